@@ -1,0 +1,50 @@
+# Every target installs what it needs on first use: a fresh clone runs
+# `make sweep SPACE=random_dqn` or `make test` directly.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+SPACE  ?= smoke
+ARGS   ?=
+SWEEP  ?=
+
+.PHONY: install sweep plan report smoke test lint format clean
+
+install: $(STAMP)
+
+# torch is installed first and pinned: the CPU build of 2.13.0 is what the
+# project is tested with, and an open range would pull a multi-GB CUDA build.
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet "torch==2.13.0"
+	$(BIN)/pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+sweep: $(STAMP)
+	$(BIN)/sweeper run $(SPACE) $(ARGS)
+
+plan: $(STAMP)
+	$(BIN)/sweeper plan $(SPACE) $(ARGS)
+
+report: $(STAMP)
+	$(BIN)/sweeper report $(SWEEP) $(ARGS)
+
+# The smoke sweep: tiny budgets, two workers, every artifact; well under a
+# minute. Run again, it resumes (nothing left to do); `rm -r results/smoke` to redo.
+smoke: $(STAMP)
+	$(BIN)/sweeper run smoke $(ARGS)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest $(ARGS)
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: $(STAMP)
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache *.egg-info

@@ -1,0 +1,67 @@
+"""The learners. Each agent is one module; this registry names them.
+
+To add an agent: write ``agents/<name>.py`` with a frozen config dataclass and
+``train(config, env, seed, budget, reporter, device) -> RunResult`` (see
+``agents.base``), then add one ``AgentSpec`` line below.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from agents import dqn
+from agents.base import AgentSpec, Budget, EnvSpec, NullReporter, Reporter, RunResult
+from agents.config import ConfigError, build_config
+
+# The default budget of a DQN run: long enough for seed 001's Configuration-3
+# to solve LunarLander-v3 (see README, "Budgets").
+DQN_BUDGET = Budget(max_steps=500_000)
+
+AGENTS: dict[str, AgentSpec] = {
+    spec.name: spec
+    for spec in (
+        AgentSpec(
+            "dqn",
+            dqn.DQNConfig,
+            dqn.train,
+            "Deep Q-network (seeds 001, 002, 004)",
+            default_budget=DQN_BUDGET,
+        ),
+        AgentSpec(
+            "ddqn",
+            dqn.DQNConfig,
+            dqn.train,
+            "Double DQN (seeds 003, 004)",
+            defaults={"double": True},
+            default_budget=DQN_BUDGET,
+        ),
+    )
+}
+
+
+def get_agent(name: str) -> AgentSpec:
+    """The registered agent ``name``; ValueError listing the known ones otherwise."""
+    try:
+        return AGENTS[name]
+    except KeyError:
+        raise ValueError(f"unknown agent {name!r}; known agents: {', '.join(AGENTS)}") from None
+
+
+def make_config(agent: str, values: dict[str, Any]) -> Any:
+    """The agent's validated config: its defaults, overridden by ``values``."""
+    spec = get_agent(agent)
+    return build_config(spec.config_type, {**spec.defaults, **values})
+
+
+__all__ = [
+    "AGENTS",
+    "AgentSpec",
+    "Budget",
+    "ConfigError",
+    "EnvSpec",
+    "NullReporter",
+    "Reporter",
+    "RunResult",
+    "get_agent",
+    "make_config",
+]

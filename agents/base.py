@@ -1,0 +1,169 @@
+"""The contract between an agent and the sweeper.
+
+An agent is one module with a frozen config dataclass and a ``train`` function::
+
+    train(config, env, seed, budget, reporter, device="cpu") -> RunResult
+
+A run is data in, data out: it never writes files and never imports optuna.
+The sweeper decides where results go; pruning reaches the agent only through
+the small ``Reporter`` protocol below.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+DEFAULT_ENV_ID = "LunarLander-v3"
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """Which Gymnasium environment to build, and with which keyword arguments."""
+
+    id: str = DEFAULT_ENV_ID
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "kwargs", dict(self.kwargs))  # a private copy
+
+    def make(self, **extra: Any) -> gym.Env:
+        """A fresh environment. ``extra`` is for things like ``render_mode``."""
+        return gym.make(self.id, **dict(self.kwargs), **extra)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "kwargs": dict(self.kwargs)}
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How long one run may train. Whichever limit is reached first ends it.
+
+    ``stop_above`` / ``stop_below`` end the run early once the mean return of
+    the last ``window`` training episodes crosses them (seed 002 stopped at
+    200 and -700 over 100 episodes). The window must be full before they apply.
+    """
+
+    max_steps: int | None = None
+    max_episodes: int | None = None
+    stop_above: float | None = None
+    stop_below: float | None = None
+    window: int = 100
+
+    def __post_init__(self) -> None:
+        if self.max_steps is None and self.max_episodes is None:
+            raise ValueError("a budget needs max_steps or max_episodes")
+        for name in ("max_steps", "max_episodes"):
+            value = getattr(self, name)
+            if value is not None and value <= 0:
+                raise ValueError(f"{name} must be positive, got {value}")
+        if self.window <= 0:
+            raise ValueError(f"window must be positive, got {self.window}")
+
+    def stop_reason(self, steps: int, scores: list[float]) -> str | None:
+        """Why a run with these totals must stop now, or None to go on."""
+        if self.max_steps is not None and steps >= self.max_steps:
+            return "max_steps"
+        if self.max_episodes is not None and len(scores) >= self.max_episodes:
+            return "max_episodes"
+        if len(scores) >= self.window and (
+            self.stop_above is not None or self.stop_below is not None
+        ):
+            recent = float(np.mean(scores[-self.window :]))
+            if self.stop_above is not None and recent >= self.stop_above:
+                return "stop_above"
+            if self.stop_below is not None and recent <= self.stop_below:
+                return "stop_below"
+        return None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "max_steps": self.max_steps,
+            "max_episodes": self.max_episodes,
+            "stop_above": self.stop_above,
+            "stop_below": self.stop_below,
+            "window": self.window,
+        }
+
+
+class Reporter(Protocol):
+    """How a run tells the outside world its progress, and learns it should stop.
+
+    Agents call ``report(mean return of the last 100 episodes, episodes finished)``
+    after every episode and stop when ``should_stop()`` turns true.
+    """
+
+    def report(self, value: float, step: int) -> None: ...
+
+    def should_stop(self) -> bool: ...
+
+
+class NullReporter:
+    """A reporter that records nothing and never stops a run."""
+
+    def report(self, value: float, step: int) -> None:
+        pass
+
+    def should_stop(self) -> bool:
+        return False
+
+
+class Policy(Protocol):
+    """A greedy policy: one action per observation row."""
+
+    def act(self, observations: np.ndarray) -> np.ndarray: ...
+
+
+# Why a run ended. "pruned" and "diverged" end a trial as PRUNED in the study.
+STOP_REASONS = (
+    "max_steps",
+    "max_episodes",
+    "stop_above",
+    "stop_below",
+    "pruned",
+    "diverged",
+)
+
+
+@dataclass
+class RunResult:
+    """Everything one training run produced, in memory."""
+
+    scores: np.ndarray  # return of every training episode
+    losses: np.ndarray | None  # mean TD loss of every episode (NaN: no update); None: no learning
+    steps: int
+    stop_reason: str
+    wall_time_s: float
+    policy: Policy
+    weights: dict[str, torch.Tensor] | None = None
+
+    @property
+    def episodes(self) -> int:
+        return len(self.scores)
+
+    @property
+    def last100_mean(self) -> float:
+        if len(self.scores) == 0:
+            return math.nan
+        return float(np.mean(self.scores[-100:]))
+
+
+TrainFn = Callable[..., RunResult]
+
+
+@dataclass(frozen=True)
+class AgentSpec:
+    """One entry of the agent registry."""
+
+    name: str
+    config_type: type
+    train: TrainFn
+    summary: str
+    defaults: Mapping[str, Any] = field(default_factory=dict)  # overrides of config defaults
+    default_budget: Budget = field(default_factory=lambda: Budget(max_steps=100_000))

@@ -1,0 +1,431 @@
+"""Deep Q-learning with experience replay and a target network; Double DQN by a flag.
+
+Follows seeds 001, 002 and 004 (Algorithm 1 of each): an epsilon-greedy
+behaviour policy, transitions stored in a replay ring, one gradient step on a
+uniform minibatch every ``train_every`` env steps once ``learning_starts``
+transitions are stored, and a target network moved towards the online one by
+Polyak averaging every ``target_update_interval`` env steps (``tau = 1`` is
+the hard copy "every C steps reset Q^ = Q"; the defaults, ``tau = 1e-3`` every
+4 steps, are the soft update seed 001's code base and seed 004's DDQN use).
+
+``double = True`` is Double DQN (van Hasselt 2015, seeds 003/004): the online
+network picks the next action and the target network evaluates it.
+
+The trainer runs a *population*: K agents stepped together, their networks
+stacked (``agents.nets``). ``train`` is the population of one. Every agent has
+its own seed, generators, environment and replay ring, so an agent's
+trajectory depends only on its own config and seed.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult
+from agents.config import ConfigError, check_range
+from agents.nets import StackedAdam, StackedMLP, TrainableParams
+from agents.replay import ReplayRing
+from agents.schedules import EpsilonSchedule
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Hyperparameters of DQN / Double DQN. Defaults follow seed 001."""
+
+    lr: float = 1e-4
+    """Adam learning rate (seed 001's default 1e-4)."""
+    gamma: float = 0.99
+    """Discount factor."""
+    batch_size: int = 64
+    """Transitions per gradient step."""
+    hidden_size: int = 64
+    """Width of every hidden layer."""
+    layers: int = 2
+    """Number of hidden layers (seed 001: a 3-layer MLP, i.e. 2 hidden)."""
+    hidden_sizes: tuple[int, ...] = ()
+    """Explicit hidden widths; when set, overrides hidden_size x layers (seed 002: 125, 100)."""
+    buffer_size: int = 100_000
+    """Replay capacity in transitions; the oldest are overwritten."""
+    learning_starts: int = 1_000
+    """Transitions stored before the first gradient step (at least one batch)."""
+    train_every: int = 4
+    """Env steps between gradient steps (seed 001: every 4 steps)."""
+    target_update_interval: int = 4
+    """Env steps between target-network updates."""
+    tau: float = 1e-3
+    """Polyak factor of each target update; 1.0 is a hard copy."""
+    double: bool = False
+    """Double DQN target: online network selects, target network evaluates."""
+    loss: Literal["mse", "huber"] = "mse"
+    """TD loss: squared error (the seeds) or Huber (smooth L1)."""
+    epsilon_schedule: Literal["exponential", "linear"] = "exponential"
+    """exponential: x epsilon_decay per episode; linear: over epsilon_decay_steps env steps."""
+    epsilon_start: float = 1.0
+    """Initial exploration rate."""
+    epsilon_min: float = 0.01
+    """Exploration floor."""
+    epsilon_decay: float = 0.995
+    """Per-episode factor of the exponential schedule (seeds 001/002)."""
+    epsilon_decay_steps: int = 100_000
+    """Env steps of the linear schedule."""
+
+    def __post_init__(self) -> None:
+        check_range("lr", self.lr, 0.0, low_open=True)
+        check_range("gamma", self.gamma, 0.0, 1.0)
+        for key in (
+            "batch_size",
+            "hidden_size",
+            "layers",
+            "buffer_size",
+            "train_every",
+            "target_update_interval",
+            "epsilon_decay_steps",
+        ):
+            check_range(key, getattr(self, key), 1)
+        check_range("learning_starts", self.learning_starts, 0)
+        check_range("tau", self.tau, 0.0, 1.0, low_open=True)
+        for key in ("epsilon_start", "epsilon_min"):
+            check_range(key, getattr(self, key), 0.0, 1.0)
+        check_range("epsilon_decay", self.epsilon_decay, 0.0, 1.0, low_open=True)
+        if any(width < 1 for width in self.hidden_sizes):
+            raise ConfigError("hidden_sizes", f"widths must be positive, got {self.hidden_sizes}")
+        if self.buffer_size < self.batch_size:
+            raise ConfigError(
+                "buffer_size",
+                f"must hold at least one batch ({self.batch_size}), got {self.buffer_size}",
+            )
+
+    def network_sizes(self, obs_dim: int, n_actions: int) -> tuple[int, ...]:
+        hidden = self.hidden_sizes or (self.hidden_size,) * self.layers
+        return (obs_dim, *hidden, n_actions)
+
+    def epsilon(self) -> EpsilonSchedule:
+        return EpsilonSchedule(
+            self.epsilon_schedule,
+            self.epsilon_start,
+            self.epsilon_min,
+            self.epsilon_decay,
+            self.epsilon_decay_steps,
+        )
+
+
+class GreedyQPolicy:
+    """The greedy policy of one trained Q-network."""
+
+    def __init__(self, net: StackedMLP, params: torch.Tensor, device: str = "cpu") -> None:
+        self.net = net
+        self.params = params.detach().to(device)
+        self.device = device
+
+    @torch.no_grad()
+    def q_values(self, observations: np.ndarray) -> np.ndarray:
+        if self.device == "cpu":
+            x = np.asarray(observations, dtype=np.float32)[None]
+            return self.net.forward_numpy(self.params.numpy(), x)[0]
+        x = torch.as_tensor(observations, dtype=torch.float32, device=self.device)
+        return self.net.forward(self.params, x.unsqueeze(0))[0].cpu().numpy()
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        return self.q_values(observations).argmax(axis=1)
+
+
+def policy_from_weights(
+    config: DQNConfig, state: dict[str, torch.Tensor], obs_dim: int, n_actions: int
+) -> GreedyQPolicy:
+    """Rebuild the greedy policy of a trial from its saved ``weights.pt``."""
+    net = StackedMLP(config.network_sizes(obs_dim, n_actions))
+    return GreedyQPolicy(net, net.load_state_dict(state))
+
+
+def train(
+    config: DQNConfig,
+    env: EnvSpec,
+    seed: int,
+    budget: Budget,
+    reporter: Reporter | None = None,
+    device: str = "cpu",
+) -> RunResult:
+    """Train one agent: a population of one."""
+    return train_population([config], [seed], env, budget, [reporter], device)[0]
+
+
+def train_population(
+    configs: Sequence[DQNConfig],
+    seeds: Sequence[int],
+    env: EnvSpec,
+    budget: Budget,
+    reporters: Sequence[Reporter | None] | None = None,
+    device: str = "cpu",
+) -> list[RunResult]:
+    """Train K agents at once. They must share the network shape and batch size."""
+    return _Population(configs, seeds, env, budget, reporters, device).run()
+
+
+class _Population:
+    """State of K agents trained in lockstep; one env step of every live agent per tick."""
+
+    def __init__(self, configs, seeds, env: EnvSpec, budget: Budget, reporters, device) -> None:
+        if len(configs) != len(seeds) or not configs:
+            raise ValueError("need one seed per config and at least one config")
+        self.configs, self.budget, self.device = list(configs), budget, device
+        self.reporters = [r or NullReporter() for r in (reporters or [None] * len(configs))]
+        self.envs = [env.make() for _ in configs]
+        space, obs_space = self.envs[0].action_space, self.envs[0].observation_space
+        if not isinstance(space, gym.spaces.Discrete) or len(obs_space.shape or ()) != 1:
+            raise ValueError(
+                f"DQN needs a flat observation and discrete actions; {env.id} has "
+                f"{obs_space} and {space}"
+            )
+        self.n_actions, obs_dim = int(space.n), int(obs_space.shape[0])
+        sizes = {c.network_sizes(obs_dim, self.n_actions) for c in configs}
+        batches = {c.batch_size for c in configs}
+        if len(sizes) > 1 or len(batches) > 1:
+            raise ValueError(
+                "a population shares one network shape and batch size; "
+                f"got shapes {sorted(sizes)} and batch sizes {sorted(batches)}"
+            )
+        self.batch_size = batches.pop()
+        self.net = StackedMLP(sizes.pop())
+
+        generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
+        self.rngs = [np.random.default_rng(int(s)) for s in seeds]
+        self.online = TrainableParams(self.net, self.net.init(generators, device))
+        self.target = self.online.flat.clone()
+        # Shares memory with the online weights: Adam's in-place updates show through.
+        self.online_numpy = self.online.flat.numpy() if device == "cpu" else None
+        self.optimizer = StackedAdam(self.online, [c.lr for c in configs])
+        self.replay = ReplayRing([c.buffer_size for c in configs], obs_dim)
+
+        def column(values, dtype=torch.float32):
+            return torch.tensor(values, dtype=dtype, device=device).unsqueeze(1)
+
+        self.gamma = column([c.gamma for c in configs])
+        self.tau = column([c.tau for c in configs])
+        self.huber = column([c.loss == "huber" for c in configs], torch.bool)
+        self.any_huber = any(c.loss == "huber" for c in configs)
+        self.everyone = torch.ones(len(configs), dtype=torch.bool, device=device)
+        self.double = column([c.double for c in configs], torch.bool)
+        self.any_double = any(c.double for c in configs)
+        self.train_every = np.array([c.train_every for c in configs])
+        self.target_every = np.array([c.target_update_interval for c in configs])
+        self.learn_from = np.array([max(c.learning_starts, c.batch_size) for c in configs])
+        self.schedules = [c.epsilon() for c in configs]
+        self.linear = [c.epsilon_schedule == "linear" for c in configs]
+        self.epsilon = np.array([s.value(0, 0) for s in self.schedules])
+
+        self.obs = np.stack(
+            [e.reset(seed=int(s))[0] for e, s in zip(self.envs, seeds, strict=True)]
+        ).astype(np.float32)
+        agents = len(configs)
+        self.active = np.ones(agents, dtype=bool)
+        self.steps = np.zeros(agents, dtype=np.int64)
+        self.episode_return = np.zeros(agents)
+        self.loss_sum = np.zeros(agents)
+        self.loss_count = np.zeros(agents, dtype=np.int64)
+        self.scores: list[list[float]] = [[] for _ in configs]
+        self.losses: list[list[float]] = [[] for _ in configs]
+        self.stop_reason: list[str | None] = [None] * agents
+        self.diverged = np.zeros(agents, dtype=bool)
+        self.start = time.perf_counter()
+        self.wall_time = np.zeros(agents)
+
+    def run(self) -> list[RunResult]:
+        while self.active.any():
+            self.tick(np.flatnonzero(self.active))
+        return [self.result(k) for k in range(len(self.configs))]
+
+    def tick(self, live: np.ndarray) -> None:
+        actions = self.choose_actions(live)
+        rewards = np.zeros(len(self.configs), dtype=np.float32)
+        terminated = np.zeros(len(self.configs), dtype=np.float32)
+        ended = np.zeros(len(self.configs), dtype=bool)
+        next_obs = self.obs.copy()
+        reset_obs = {}
+        for k in live:
+            observation, reward, term, trunc, _ = self.envs[k].step(int(actions[k]))
+            next_obs[k], rewards[k], terminated[k], ended[k] = (
+                observation,
+                reward,
+                term,
+                term or trunc,
+            )
+            if ended[k]:
+                reset_obs[k] = self.envs[k].reset()[0]
+        self.replay.add(
+            live, self.obs[live], actions[live], rewards[live], next_obs[live], terminated[live]
+        )
+        self.steps[live] += 1
+        self.episode_return[live] += rewards[live]
+
+        due = live[
+            (self.steps[live] % self.train_every[live] == 0)
+            & (self.replay.size[live] >= self.learn_from[live])
+        ]
+        if due.size:
+            self.learn(due)
+        refresh = live[self.steps[live] % self.target_every[live] == 0]
+        if refresh.size:
+            self.update_target(refresh)
+
+        for k, observation in reset_obs.items():
+            next_obs[k] = observation
+        self.obs = next_obs
+        for k in live:
+            reason = None
+            if self.diverged[k]:
+                reason = "diverged"
+            elif ended[k] or self.steps[k] == self.budget.max_steps:
+                if ended[k]:
+                    self.end_episode(k)
+                reason = self.budget.stop_reason(int(self.steps[k]), self.scores[k])
+                if reason is None and ended[k] and self.reporters[k].should_stop():
+                    reason = "pruned"
+            if reason is not None:
+                self.active[k] = False
+                self.stop_reason[k] = reason
+                self.wall_time[k] = time.perf_counter() - self.start
+
+    def choose_actions(self, live: np.ndarray) -> np.ndarray:
+        """Epsilon-greedy actions; one forward pass for the whole population."""
+        if self.device == "cpu":
+            q = self.net.forward_numpy(self.online_numpy, self.obs[:, None, :])
+            actions = q.argmax(-1)[:, 0]
+        else:
+            with torch.no_grad():
+                x = torch.from_numpy(self.obs).to(self.device).unsqueeze(1)
+                q = self.net.forward(self.online.flat, x)
+                actions = q.argmax(-1).squeeze(1).cpu().numpy()
+        for k in live:
+            if self.linear[k]:
+                self.epsilon[k] = self.schedules[k].value(len(self.scores[k]), int(self.steps[k]))
+            rng = self.rngs[k]
+            if rng.random() < self.epsilon[k]:
+                actions[k] = rng.integers(self.n_actions)
+        return actions
+
+    def learn(self, due: np.ndarray) -> None:
+        """One gradient step for each agent in ``due``."""
+        batch = self.replay.sample(due, self.batch_size, self.rngs)
+        whole = len(due) == len(self.configs)
+        rows = None if whole else torch.as_tensor(due, device=self.device)
+
+        def take(t: torch.Tensor) -> torch.Tensor:
+            return t if rows is None else t[rows]
+
+        def tensor(a: np.ndarray) -> torch.Tensor:
+            return torch.from_numpy(a).to(self.device)
+
+        obs, next_obs = tensor(batch.obs), tensor(batch.next_obs)
+        layers = self.online.rows(rows)
+        q = self.net.forward(layers, obs).gather(2, tensor(batch.actions).unsqueeze(2)).squeeze(2)
+        with torch.no_grad():
+            q_next = self.net.forward(take(self.target), next_obs)
+            best_next = next_state_value(q_next)
+            if self.any_double:
+                online_next = self.net.forward(take(self.online.flat), next_obs)
+                best_next = torch.where(
+                    take(self.double), next_state_value(q_next, online_next), best_next
+                )
+            target = td_target(
+                tensor(batch.rewards), tensor(batch.terminated), best_next, take(self.gamma)
+            )
+        per_agent = td_loss(q, target, take(self.huber) if self.any_huber else None)
+        self.online.zero_grad()
+        per_agent.sum().backward()
+        if whole:
+            mask = self.everyone
+        else:
+            mask = torch.zeros(len(self.configs), dtype=torch.bool, device=self.device)
+            mask[rows] = True
+        self.optimizer.step(mask)
+
+        values = per_agent.detach().cpu().numpy()
+        finite = np.isfinite(values)
+        self.diverged[due[~finite]] = True
+        self.loss_sum[due[finite]] += values[finite]
+        self.loss_count[due[finite]] += 1
+
+    @torch.no_grad()
+    def update_target(self, rows: np.ndarray) -> None:
+        """Polyak step ``target <- target + tau * (online - target)`` for these agents."""
+        online = self.online.flat
+        if len(rows) == len(self.configs):
+            self.target.lerp_(online, self.tau)
+            return
+        index = torch.as_tensor(rows, device=self.device)
+        self.target[index] = torch.lerp(self.target[index], online[index], self.tau[index])
+
+    def end_episode(self, k: int) -> None:
+        scores = self.scores[k]
+        scores.append(float(self.episode_return[k]))
+        count = self.loss_count[k]
+        self.losses[k].append(self.loss_sum[k] / count if count else float("nan"))
+        self.episode_return[k] = self.loss_sum[k] = self.loss_count[k] = 0
+        if not self.linear[k]:
+            self.epsilon[k] = self.schedules[k].value(len(scores), int(self.steps[k]))
+        self.reporters[k].report(float(np.mean(scores[-100:])), len(scores))
+
+    def result(self, k: int) -> RunResult:
+        params = self.online.flat[k : k + 1]
+        return RunResult(
+            scores=np.asarray(self.scores[k], dtype=np.float64),
+            losses=np.asarray(self.losses[k], dtype=np.float64),
+            steps=int(self.steps[k]),
+            stop_reason=str(self.stop_reason[k]),
+            wall_time_s=float(self.wall_time[k]),
+            policy=GreedyQPolicy(self.net, params.clone(), self.device),
+            weights=self.net.state_dict(self.online.flat, k),
+        )
+
+
+def next_state_value(
+    q_target_next: torch.Tensor, q_online_next: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Value of the next state from Q-values ``[..., actions]``.
+
+    DQN: ``max_a Q_target(s', a)``. Double DQN (``q_online_next`` given): the
+    online network picks ``a* = argmax_a Q_online(s', a)`` and the target
+    network evaluates it, ``Q_target(s', a*)``.
+
+    >>> next_state_value(torch.tensor([[1.0, 5.0]]), torch.tensor([[2.0, 0.0]]))
+    tensor([1.])
+    """
+    if q_online_next is None:
+        return q_target_next.max(-1).values
+    chosen = q_online_next.argmax(-1, keepdim=True)
+    return q_target_next.gather(-1, chosen).squeeze(-1)
+
+
+def td_loss(
+    q: torch.Tensor, target: torch.Tensor, huber: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Mean TD loss per agent over ``[K, B]`` predictions: squared error, or Huber
+    (smooth L1 with beta 1) for the agents where ``huber`` (bool ``[K, 1]``) is set."""
+    error = q - target
+    squared = error.pow(2)
+    if huber is None:
+        return squared.mean(1)
+    absolute = error.abs()
+    smooth = torch.where(absolute < 1.0, 0.5 * squared, absolute - 0.5)
+    return torch.where(huber, smooth, squared).mean(1)
+
+
+def td_target(
+    rewards: torch.Tensor, terminated: torch.Tensor, next_value: torch.Tensor, gamma: torch.Tensor
+) -> torch.Tensor:
+    """``r + gamma * (1 - terminated) * V(s')``: no bootstrapping through a true terminal.
+
+    A time-limit truncation is stored with ``terminated = 0``, so it bootstraps.
+
+    >>> td_target(torch.tensor([1.0, 1.0]), torch.tensor([0.0, 1.0]),
+    ...           torch.tensor([10.0, 10.0]), torch.tensor(0.9))
+    tensor([10.,  1.])
+    """
+    return rewards + gamma * (1.0 - terminated) * next_value

@@ -1,0 +1,1 @@
+"""The sweep driver: search spaces, Optuna studies, worker processes, leaderboard, report."""

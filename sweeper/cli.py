@@ -1,0 +1,357 @@
+"""The ``sweeper`` command line: run, plan, report, train, list.
+
+Bad input (a malformed space, a bad flag) is one line on stderr naming the
+file or flag, the key and what was expected, with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import hashlib
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
+from agents.config import config_to_dict
+from sweeper import artifacts
+from sweeper.driver import SweepMismatch, default_workers, run_sweep, sweep_dir
+from sweeper.locks import DriverBusy
+from sweeper.report import find_sweeps, format_table, load_sweep, render_report, resolve_sweep
+from sweeper.seeding import derive_seed
+from sweeper.space import NAME_PATTERN, SpaceError, available_spaces, load_space
+from sweeper.trial import TrialSpec, run_trial
+
+EXIT_BAD_INPUT = 2
+
+
+class UsageError(ValueError):
+    """Bad command-line input; the message names the flag."""
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.handler(args)
+    except (SpaceError, UsageError, SweepMismatch) as error:
+        print(f"sweeper: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except DriverBusy as error:
+        print(f"sweeper: error: {error}; wait for it or stop it first", file=sys.stderr)
+        return 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sweeper",
+        description="Reproducible hyperparameter sweeps of RL agents on Gymnasium environments.",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser(
+        "run",
+        help="run or resume a sweep",
+        description="Run a sweep (or resume it: the same command again "
+        "continues where it stopped), then its leaderboard re-runs.",
+    )
+    run.add_argument("space", help="a space name from search_spaces/ or a path to a YAML file")
+    run.add_argument(
+        "--workers",
+        type=int,
+        default=default_workers(),
+        help="worker processes (default: %(default)s)",
+    )
+    run.add_argument("--name", help="sweep name (default: the space's name)")
+    _results_flags(run, storage=True)
+    run.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
+    run.set_defaults(handler=cmd_run)
+
+    plan = commands.add_parser(
+        "plan",
+        help="print the resolved space and its trial count",
+        description="Validate a space and print it resolved, with the "
+        "number of trials; runs nothing.",
+    )
+    plan.add_argument("space", help="a space name from search_spaces/ or a path to a YAML file")
+    plan.set_defaults(handler=cmd_plan)
+
+    report = commands.add_parser(
+        "report",
+        help="print a sweep's leaderboard",
+        description="Print the leaderboard of a sweep in the shape of "
+        "seed 001's Table I (or its single-seed search scores before "
+        "the re-runs exist).",
+    )
+    report.add_argument("sweep", nargs="?", help="sweep name (default: the most recent)")
+    report.add_argument("--top", type=int, help="rows to show (default: the space's top N)")
+    _results_flags(report, storage=True)
+    report.set_defaults(handler=cmd_report)
+
+    train = commands.add_parser(
+        "train",
+        help="train one agent once, same artifacts as a trial",
+        description="Train one agent with one seed, evaluate it "
+        "greedily, write the same artifacts as a sweep trial, and print "
+        "the evaluation mean.",
+    )
+    train.add_argument("agent", help=f"one of {', '.join(AGENTS)}")
+    train.add_argument(
+        "--set",
+        dest="values",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a hyperparameter, e.g. --set lr=5e-4 (repeatable)",
+    )
+    train.add_argument("--seed", type=int, default=0, help="run seed (default: 0)")
+    train.add_argument(
+        "--env", default=EnvSpec().id, help="Gymnasium env id (default: %(default)s)"
+    )
+    train.add_argument(
+        "--env-set",
+        dest="env_values",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an env keyword, e.g. --env-set enable_wind=true",
+    )
+    train.add_argument("--steps", type=int, help="env-step budget (default: the agent's)")
+    train.add_argument("--episodes", type=int, help="episode budget")
+    train.add_argument(
+        "--eval-episodes",
+        type=int,
+        default=100,
+        help="greedy evaluation episodes (default: %(default)s)",
+    )
+    train.add_argument("--out", type=Path, help="output folder (default: results/train/...)")
+    train.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
+    train.set_defaults(handler=cmd_train)
+
+    listing = commands.add_parser(
+        "list",
+        help="list search spaces and existing sweeps",
+        description="List the shipped search spaces and the sweeps found under the results folder.",
+    )
+    _results_flags(listing, storage=False)
+    listing.set_defaults(handler=cmd_list)
+    return parser
+
+
+def _results_flags(parser: argparse.ArgumentParser, *, storage: bool) -> None:
+    parser.add_argument(
+        "--results",
+        type=Path,
+        default=Path("results"),
+        help="results folder (default: %(default)s)",
+    )
+    if storage:
+        parser.add_argument(
+            "--storage",
+            help="Optuna storage URL (default: the sweep's "
+            "journal file); e.g. postgresql://user:pass@host/db",
+        )
+
+
+def _device(name: str) -> str:
+    import torch
+
+    if name == "cpu":
+        return name
+    if name.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise UsageError(f"--device {name}: no CUDA device is available on this machine")
+        return name
+    raise UsageError(f"--device: expected cpu or cuda, got {name!r}")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    space = load_space(args.space)
+    if args.name is not None:
+        if not NAME_PATTERN.match(args.name):
+            raise UsageError(
+                f"--name: expected letters, digits, '_', '-' or '.', got {args.name!r}"
+            )
+        space = dataclasses.replace(space, name=args.name)
+    if args.workers < 1:
+        raise UsageError(f"--workers: expected a positive integer, got {args.workers}")
+    try:
+        sweep_dir(args.results, space.name)
+    except ValueError as error:
+        raise UsageError(f"--name: {error}") from None
+    board = run_sweep(
+        space,
+        args.results,
+        storage_url=args.storage,
+        workers=args.workers,
+        device=_device(args.device),
+    )
+    view = load_sweep(sweep_dir(args.results, space.name), args.storage)
+    print()
+    print(render_report(view))
+    return 0 if board is not None or space.leaderboard_top == 0 else 1
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    space = load_space(args.space)
+    print(yaml.safe_dump(space.to_dict(), sort_keys=False).rstrip())
+    print(f"trials: {space.trials}")
+    if space.leaderboard_top:
+        print(
+            f"leaderboard re-runs: {space.reruns} (top {space.leaderboard_top} x "
+            f"{space.leaderboard_seeds} seeds)"
+        )
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    if args.top is not None and args.top < 1:
+        raise UsageError(f"--top: expected a positive integer, got {args.top}")
+    try:
+        folder = resolve_sweep(args.results, args.sweep)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+    print(render_report(load_sweep(folder, args.storage), top=args.top))
+    return 0
+
+
+def parse_assignments(items: list[str], flag: str) -> dict[str, Any]:
+    """``["lr=5e-4", "hidden_sizes=[125, 100]"]`` -> values, read as YAML scalars."""
+    values: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"{flag} {item!r}: expected KEY=VALUE")
+        try:
+            values[key.strip()] = yaml.safe_load(raw) if raw.strip() else raw
+        except yaml.YAMLError:
+            values[key.strip()] = raw
+    return values
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    try:
+        spec_agent = get_agent(args.agent)
+    except ValueError as error:
+        raise UsageError(f"agent: {error}") from None
+    values = parse_assignments(args.values, "--set")
+    try:
+        config = make_config(args.agent, values)
+    except ConfigError as error:
+        raise UsageError(f"--set {error.key}: {error.message}") from None
+    env = EnvSpec(args.env, parse_assignments(args.env_values, "--env-set"))
+    try:
+        env.make().close()
+    except Exception as error:
+        raise UsageError(f"--env {args.env}: {error}") from None
+    default = spec_agent.default_budget
+    steps = args.steps if args.steps is not None else (None if args.episodes else default.max_steps)
+    try:
+        budget = Budget(max_steps=steps, max_episodes=args.episodes or default.max_episodes)
+    except ValueError as error:
+        raise UsageError(f"--steps/--episodes: {error}") from None
+    if args.seed < 0:
+        raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
+    if args.eval_episodes < 1:
+        raise UsageError(f"--eval-episodes: expected a positive integer, got {args.eval_episodes}")
+    spec = TrialSpec(
+        agent=args.agent,
+        values=config_to_dict(config),
+        env=env,
+        budget=budget,
+        seed=args.seed,
+        eval_seed=derive_seed(args.seed, 1),
+        eval_episodes=args.eval_episodes,
+    )
+    out = args.out or Path("results") / "train" / f"{args.agent}-seed{args.seed}-{_digest(spec)}"
+    if (out / "result.json").exists():
+        print(f"already trained: {out} (delete it to train again)")
+        result = artifacts.read_json(out / "result.json")
+    else:
+        import torch
+
+        torch.set_num_threads(1)
+        print(f"training {args.agent} (seed {args.seed}, {_budget_text(budget)}) -> {out}")
+        result = run_trial(spec, out, device=_device(args.device)).to_dict()
+    print(
+        f"steps {result['steps']}, episodes {result['episodes']}, "
+        f"last-100 training mean {result['train_last100']:.2f}, "
+        f"{result['wall_time_s']:.0f} s"
+    )
+    if result["eval_mean"] is None:
+        print(f"stopped: {result['stop_reason']}; no evaluation")
+        return 1
+    print(f"greedy evaluation mean over {args.eval_episodes} episodes: {result['eval_mean']:.2f}")
+    return 0
+
+
+def _budget_text(budget: Budget) -> str:
+    parts = []
+    if budget.max_steps:
+        parts.append(f"{budget.max_steps} steps")
+    if budget.max_episodes:
+        parts.append(f"{budget.max_episodes} episodes")
+    return " / ".join(parts)
+
+
+def _digest(spec: TrialSpec) -> str:
+    payload = json.dumps(
+        [spec.values, spec.env.to_dict(), spec.budget.to_dict(), spec.eval_episodes], sort_keys=True
+    )
+    return hashlib.sha256(payload.encode()).hexdigest()[:8]
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    rows = []
+    for name in available_spaces():
+        try:
+            space = load_space(name)
+            rows.append(
+                {
+                    "space": name,
+                    "agent": space.agent,
+                    "sampler": space.sampler,
+                    "trials": space.trials,
+                    "source": space.source,
+                }
+            )
+        except SpaceError as error:
+            rows.append(
+                {
+                    "space": name,
+                    "agent": "?",
+                    "sampler": "?",
+                    "trials": "?",
+                    "source": f"invalid: {error}",
+                }
+            )
+    import pandas as pd
+
+    print("Search spaces (search_spaces/):")
+    print(format_table(pd.DataFrame(rows)))
+    sweeps = find_sweeps(args.results)
+    print(f"\nSweeps in {args.results}/:")
+    if not sweeps:
+        print("(none yet; start one with `sweeper run SPACE`)")
+    for folder in sweeps:
+        try:
+            view = load_sweep(folder)
+            print(f"- {view.folder.name}: {_status(view)}")
+        except Exception as error:  # a sweep on another storage, or damaged
+            print(f"- {folder.name}: cannot read ({error})")
+    return 0
+
+
+def _status(view) -> str:
+    from sweeper.report import status_line
+
+    return status_line(view).split(": ", 1)[1]
+
+
+if __name__ == "__main__":
+    sys.exit(main())

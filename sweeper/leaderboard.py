@@ -1,0 +1,160 @@
+"""The leaderboard: the best configurations of a search, re-trained over fresh seeds.
+
+Single-seed scores are noisy, so after the search the top N *distinct*
+configurations (ranked by their best search score) are re-trained with
+``seeds`` new seeds each, as seed 001 did for its Table I. The re-runs are
+trials of a second study, queued once, so any worker on any machine can take
+them, each exactly once, and an interrupted leaderboard phase resumes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import optuna
+import pandas as pd
+from optuna.trial import FrozenTrial, TrialState
+
+from sweeper import seeding
+from sweeper.space import SearchSpace
+
+
+@dataclass(frozen=True)
+class Candidate:
+    params: dict[str, Any]
+    best: FrozenTrial  # the search trial with the highest score for these params
+    trials: int  # search trials that drew these params
+
+
+def completed(trials: list[FrozenTrial]) -> list[FrozenTrial]:
+    return [
+        t
+        for t in trials
+        if t.state == TrialState.COMPLETE and t.value is not None and math.isfinite(t.value)
+    ]
+
+
+def distinct_configs(trials: list[FrozenTrial]) -> list[Candidate]:
+    """Completed trials grouped by their parameters, best group first."""
+    groups: dict[tuple, list[FrozenTrial]] = {}
+    for trial in completed(trials):
+        groups.setdefault(tuple(sorted(trial.params.items())), []).append(trial)
+    candidates = [
+        Candidate(dict(key), max(group, key=lambda t: t.value), len(group))
+        for key, group in groups.items()
+    ]
+    return sorted(candidates, key=lambda c: (-c.best.value, c.best.number))
+
+
+def queue_reruns(rerun_study: optuna.Study, search_study: optuna.Study, space: SearchSpace) -> int:
+    """Queue the re-runs of the top configurations, once. Call under the sweep lock.
+
+    Returns how many were queued (0 if they already were)."""
+    if rerun_study.get_trials(deepcopy=False):
+        return 0
+    candidates = distinct_configs(search_study.get_trials(deepcopy=False))
+    queued = 0
+    for rank, candidate in enumerate(candidates[: space.leaderboard_top], start=1):
+        for run in range(1, space.leaderboard_seeds + 1):
+            seed = seeding.rerun_seed(space.seed, candidate.best.number, run)
+            rerun_study.enqueue_trial(
+                candidate.params,
+                user_attrs={
+                    "seed": seed,
+                    "rank": rank,
+                    "run": run,
+                    "source_trial": candidate.best.number,
+                    "label": f"conf {rank} run {run}",
+                },
+            )
+            queued += 1
+    return queued
+
+
+def param_names(space: SearchSpace) -> list[str]:
+    return [p.name for p in space.params]
+
+
+def leaderboard(
+    search_trials: list[FrozenTrial], rerun_trials: list[FrozenTrial], space: SearchSpace
+) -> pd.DataFrame:
+    """One row per configuration: rank, parameters, Run 1..Run S, Average, Std, Solved.
+
+    ``Std`` is the sample standard deviation (ddof 1) of the runs that finished.
+    A run that diverged or is still missing counts as NaN and is left out of
+    the average; ``Runs`` says how many went in.
+    """
+    by_number = {t.number: t for t in search_trials}
+    rows: dict[int, dict[str, Any]] = {}
+    for trial in rerun_trials:
+        if "rank" not in trial.user_attrs:
+            continue
+        rank = trial.user_attrs["rank"]
+        source = by_number.get(trial.user_attrs["source_trial"])
+        row = rows.setdefault(rank, _row_start(rank, trial, source, space))
+        if trial.state == TrialState.COMPLETE and trial.value is not None:
+            row[f"Run {trial.user_attrs['run']}"] = trial.value
+    runs = [f"Run {i}" for i in range(1, space.leaderboard_seeds + 1)]
+    frame = pd.DataFrame(list(rows.values()))
+    if frame.empty:
+        return pd.DataFrame(columns=["Rank", "Conf.", *param_names(space), *runs, "Average"])
+    for column in runs:
+        if column not in frame:
+            frame[column] = np.nan
+    values = frame[runs].astype(float)
+    frame["Runs"] = values.notna().sum(axis=1)
+    frame["Average"] = values.mean(axis=1)
+    frame["Std"] = values.std(axis=1, ddof=1)
+    threshold = space.solved_threshold
+    frame["Solved"] = frame["Average"] >= threshold if threshold is not None else False
+    frame = frame.sort_values(["Average", "Conf."], ascending=[False, True], na_position="last")
+    frame.insert(0, "Rank", range(1, len(frame) + 1))
+    columns = [
+        "Rank",
+        "Conf.",
+        "Search trial",
+        *param_names(space),
+        "Search",
+        *runs,
+        "Runs",
+        "Average",
+        "Std",
+        "Solved",
+    ]
+    return frame[columns].reset_index(drop=True)
+
+
+def _row_start(
+    rank: int, trial: FrozenTrial, source: FrozenTrial | None, space: SearchSpace
+) -> dict[str, Any]:
+    row: dict[str, Any] = {"Conf.": rank}
+    row["Search trial"] = (
+        source.user_attrs.get("label", f"trial {source.number}")
+        if source
+        else f"trial {trial.user_attrs['source_trial']}"
+    )
+    row.update({name: trial.params.get(name) for name in param_names(space)})
+    row["Search"] = source.value if source is not None else np.nan
+    return row
+
+
+def search_table(search_trials: list[FrozenTrial], space: SearchSpace, top: int) -> pd.DataFrame:
+    """The best single-seed search trials, for before the re-runs exist."""
+    rows = []
+    for trial in sorted(completed(search_trials), key=lambda t: (-t.value, t.number))[:top]:
+        row: dict[str, Any] = {
+            "Trial": trial.user_attrs.get("label", str(trial.number)),
+            "#": trial.number,
+        }
+        row.update({name: trial.params.get(name) for name in param_names(space)})
+        row["Score"] = trial.value
+        row["Steps"] = trial.user_attrs.get("steps")
+        row["Seconds"] = trial.user_attrs.get("wall_time_s")
+        rows.append(row)
+    frame = pd.DataFrame(rows)
+    if not frame.empty:
+        frame.insert(0, "Rank", range(1, len(frame) + 1))
+    return frame

@@ -1,0 +1,136 @@
+"""Reading a sweep back: find it, load its trials, print its leaderboard."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import optuna
+import pandas as pd
+from optuna.trial import FrozenTrial, TrialState
+
+from sweeper import artifacts
+from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
+from sweeper.leaderboard import leaderboard, search_table
+from sweeper.space import SearchSpace, parse_space
+from sweeper.study import RERUNS, SEARCH, open_storage, study_name
+from sweeper.worker import counts_towards_plan
+
+
+@dataclass
+class SweepView:
+    folder: Path
+    space: SearchSpace
+    search: list[FrozenTrial]
+    reruns: list[FrozenTrial]
+
+
+def find_sweeps(results_root: Path) -> list[Path]:
+    """Sweep folders under ``results_root``, most recently changed first."""
+    if not results_root.is_dir():
+        return []
+    found = [p.parent for p in results_root.glob(f"*/{SWEEP_RECORD}")]
+    return sorted(found, key=lambda p: p.stat().st_mtime, reverse=True)
+
+
+def resolve_sweep(results_root: Path, name: str | None) -> Path:
+    sweeps = find_sweeps(results_root)
+    if name is None:
+        if not sweeps:
+            raise ValueError(f"no sweeps in {results_root}; run one with `sweeper run SPACE`")
+        return sweeps[0]
+    folder = results_root / name
+    if not (folder / SWEEP_RECORD).is_file():
+        known = ", ".join(p.name for p in sweeps) or "none"
+        raise ValueError(f"unknown sweep {name!r} in {results_root}; existing sweeps: {known}")
+    return folder
+
+
+def load_sweep(folder: Path, storage_url: str | None = None) -> SweepView:
+    record_path = folder / SWEEP_RECORD
+    record = artifacts.read_json(record_path)
+    space = parse_space(record["space"], source=str(record_path), default_name=folder.name)
+    storage = open_storage(storage_url, folder)
+
+    def trials(phase: str) -> list[FrozenTrial]:
+        try:
+            study = optuna.load_study(study_name=study_name(space.name, phase), storage=storage)
+        except KeyError:
+            return []
+        return study.get_trials(deepcopy=False)
+
+    return SweepView(folder, space, trials(SEARCH), trials(RERUNS))
+
+
+SCORE_COLUMNS = ("Search", "Average", "Std", "Score", "Seconds")
+
+
+def format_table(frame: pd.DataFrame) -> str:
+    """A plain-text table: scores with two decimals, hyperparameters as written (5e-04)."""
+    if frame.empty:
+        return "(no rows)"
+    formatters = {}
+    for column in frame.columns:
+        if frame[column].dtype.kind != "f":
+            continue
+        if column in SCORE_COLUMNS or str(column).startswith("Run "):
+            formatters[column] = lambda v: "-" if pd.isna(v) else f"{v:.2f}"
+        else:
+            formatters[column] = lambda v: "-" if pd.isna(v) else f"{v:g}"
+    return frame.to_string(index=False, formatters=formatters, na_rep="-")
+
+
+def status_line(view: SweepView) -> str:
+    space, trials = view.space, view.search
+    finished = [t for t in trials if t.state.is_finished() and counts_towards_plan(t)]
+    pruned = sum(1 for t in finished if t.state == TrialState.PRUNED)
+    failed = sum(1 for t in finished if t.state == TrialState.FAIL)
+    running = sum(1 for t in trials if t.state == TrialState.RUNNING)
+    parts = [
+        f"sweep {space.name} ({space.agent}, {space.sampler} sampler, {space.env.id})",
+        f"{len(finished)}/{space.trials} trials finished",
+    ]
+    extras = [
+        f"{n} {what}"
+        for n, what in ((pruned, "pruned"), (failed, "failed"), (running, "running"))
+        if n
+    ]
+    if extras:
+        parts[-1] += f" ({', '.join(extras)})"
+    return ": ".join(parts[:1]) + ": " + "; ".join(parts[1:])
+
+
+def render_report(view: SweepView, top: int | None = None) -> str:
+    """The leaderboard in the shape of seed 001's Table I, or the search scores before it."""
+    space = view.space
+    top = top or space.leaderboard_top or 10
+    lines = [status_line(view)]
+    done_reruns = [t for t in view.reruns if t.state.is_finished() and counts_towards_plan(t)]
+    planned_reruns = [t for t in view.reruns if counts_towards_plan(t)]
+    if planned_reruns and len(done_reruns) == len(planned_reruns):
+        board = leaderboard(view.search, view.reruns, space).head(top)
+        lines.append(
+            f"\nLeaderboard: top {len(board)} configurations, each re-trained with "
+            f"{space.leaderboard_seeds} fresh seeds (objective: {space.objective}; "
+            f"Solved = Average >= {space.solved_threshold})"
+        )
+        lines.append(format_table(board))
+        csv = view.folder / LEADERBOARD_CSV
+        if csv.exists():
+            lines.append(f"\nsaved as {csv}")
+    else:
+        if space.leaderboard_top == 0:
+            lines.append("\nThis space has no leaderboard phase (leaderboard.top: 0).")
+        elif planned_reruns:
+            lines.append(
+                f"\nLeaderboard re-runs in progress: {len(done_reruns)}/"
+                f"{len(planned_reruns)} done. Until they finish, the scores below "
+                "are single-seed search scores."
+            )
+        else:
+            lines.append(
+                "\nNo leaderboard yet: the re-runs over several seeds start when the "
+                "search finishes. Single-seed search scores so far:"
+            )
+        lines.append(format_table(search_table(view.search, space, top)))
+    return "\n".join(lines)

@@ -1,0 +1,44 @@
+"""Every random number of a sweep derives from the sweep seed.
+
+A trial's seed is a function of (sweep seed, trial number), never of time or
+of which worker ran it, so the same sweep run twice gives the same numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# Streams, so that no two uses of the sweep seed ever collide.
+TRIAL, EVAL, SAMPLER, RERUN, RERUN_EVAL = range(5)
+
+
+def derive_seed(*parts: int) -> int:
+    """A 32-bit seed mixed from integers (numpy's SeedSequence).
+
+    >>> derive_seed(1, TRIAL, 0) == derive_seed(1, TRIAL, 0) != derive_seed(1, TRIAL, 1)
+    True
+    """
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0])
+
+
+def trial_seed(sweep_seed: int, number: int) -> int:
+    return derive_seed(sweep_seed, TRIAL, number)
+
+
+def sampler_seed(sweep_seed: int, number: int) -> int:
+    return derive_seed(sweep_seed, SAMPLER, number)
+
+
+def search_eval_seed(sweep_seed: int) -> int:
+    """All search trials are evaluated on the same episodes (common random numbers)."""
+    return derive_seed(sweep_seed, EVAL)
+
+
+def rerun_seed(sweep_seed: int, source_trial: int, run: int) -> int:
+    return derive_seed(sweep_seed, RERUN, source_trial, run)
+
+
+def rerun_eval_seed(sweep_seed: int) -> int:
+    """Leaderboard re-runs are evaluated on fresh episodes, not the ones the search
+    selected on, so the leaderboard carries no selection bias from evaluation."""
+    return derive_seed(sweep_seed, RERUN_EVAL)

@@ -1,0 +1,524 @@
+"""Search spaces: YAML in, a validated ``SearchSpace`` out.
+
+Everything is checked once, here, before anything runs or is written: unknown
+keys, wrong types, empty choice lists, bad ranges, and every value a searched
+parameter can take is built into a real agent config so the agent's own
+validation speaks too. Each problem is one ``SpaceError`` naming the file, the
+key and what was expected.
+
+A space file looks like this (see ``search_spaces/`` for real ones)::
+
+    agent: dqn
+    sampler: random            # random | grid | tpe
+    trials: 400                # or experiments x trials_per_experiment
+    seed: 1
+    budget: {max_steps: 500000}
+    fixed: {epsilon_decay: 0.995}
+    params:
+      lr: [0.005, 0.001]       # a list is a categorical choice
+      gamma: {low: 0.9, high: 0.999, log: true}
+    leaderboard: {top: 15, seeds: 5}
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import optuna
+import yaml
+
+from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
+from agents.config import coerce, describe, field_types
+
+SPACES_DIR = Path(__file__).resolve().parent.parent / "search_spaces"
+SAMPLERS = ("random", "grid", "tpe")
+PRUNERS = ("none", "median")
+OBJECTIVES = ("eval", "train_last100")
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+TOP_KEYS = {
+    "name", "description", "source", "agent", "env", "sampler", "trials", "experiments",
+    "trials_per_experiment", "seed", "budget", "objective", "eval_episodes", "pruner", "fixed",
+    "params", "leaderboard",
+}  # fmt: skip
+BUDGET_KEYS = {"max_steps", "max_episodes", "stop_above", "stop_below", "window"}
+RANGE_KEYS = {"low", "high", "log", "step"}
+
+
+class SpaceError(ValueError):
+    """A malformed search space: one line naming the file, the key and what was expected."""
+
+    def __init__(self, source: str, key: str, message: str) -> None:
+        super().__init__(f"{source}: {key}: {message}")
+
+
+@dataclass(frozen=True)
+class Param:
+    """One searched hyperparameter: a list of choices, or an int/float range."""
+
+    name: str
+    choices: tuple[Any, ...] = ()
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    step: float | None = None
+    integer: bool = False
+
+    def suggest(self, trial: optuna.Trial) -> Any:
+        if self.choices:
+            return trial.suggest_categorical(self.name, list(self.choices))
+        if self.integer:
+            return trial.suggest_int(
+                self.name, int(self.low), int(self.high), step=int(self.step or 1), log=self.log
+            )
+        return trial.suggest_float(self.name, self.low, self.high, step=self.step, log=self.log)
+
+    def to_dict(self) -> dict[str, Any]:
+        if self.choices:
+            return {"choices": list(self.choices)}
+        out: dict[str, Any] = {"low": self.low, "high": self.high, "log": self.log}
+        if self.step is not None:
+            out["step"] = self.step
+        return out
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """A validated search space. ``trials`` is the planned number of search trials."""
+
+    name: str
+    source_file: str
+    agent: str
+    env: EnvSpec
+    sampler: str
+    trials: int
+    seed: int
+    budget: Budget
+    objective: str = "eval"
+    eval_episodes: int = 100
+    pruner: str = "none"
+    fixed: dict[str, Any] = field(default_factory=dict)
+    params: tuple[Param, ...] = ()
+    leaderboard_top: int = 10
+    leaderboard_seeds: int = 5
+    trials_per_experiment: int | None = None
+    description: str = ""
+    source: str = ""
+
+    def suggest(self, trial: optuna.Trial) -> dict[str, Any]:
+        """Ask the trial for a value of every searched parameter."""
+        return {p.name: p.suggest(trial) for p in self.params}
+
+    def config_values(self, params: Mapping[str, Any]) -> dict[str, Any]:
+        """Fixed values overridden by a trial's searched values."""
+        return {**self.fixed, **params}
+
+    def grid(self) -> dict[str, list[Any]]:
+        return {p.name: list(p.choices) for p in self.params}
+
+    def label(self, number: int) -> str:
+        """How a trial is named in reports: seed 001 counted 'experiment 13, trial 10'."""
+        if self.trials_per_experiment:
+            experiment, trial = divmod(number, self.trials_per_experiment)
+            return f"exp {experiment + 1} trial {trial + 1}"
+        return f"trial {number}"
+
+    @property
+    def reruns(self) -> int:
+        return self.leaderboard_top * self.leaderboard_seeds
+
+    @property
+    def solved_threshold(self) -> float | None:
+        """The env's own 'solved' return (200 for LunarLander), if it declares one."""
+        threshold = gym.spec(self.env.id).reward_threshold
+        return None if threshold is None else float(threshold)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved space: what ``sweeper plan`` prints and a sweep records."""
+        out: dict[str, Any] = {
+            "name": self.name,
+            "agent": self.agent,
+            "env": self.env.to_dict(),
+            "sampler": self.sampler,
+            "trials": self.trials,
+            "seed": self.seed,
+            "budget": self.budget.to_dict(),
+            "objective": self.objective,
+            "eval_episodes": self.eval_episodes,
+            "pruner": self.pruner,
+            "fixed": dict(self.fixed),
+            "params": {p.name: p.to_dict() for p in self.params},
+            "leaderboard": {"top": self.leaderboard_top, "seeds": self.leaderboard_seeds},
+        }
+        if self.trials_per_experiment:
+            out["experiments"] = self.trials // self.trials_per_experiment
+            out["trials_per_experiment"] = self.trials_per_experiment
+        return out
+
+
+def resolve_space_path(name_or_path: str) -> Path:
+    """A space given by name (``random_dqn``) or by path (``my/space.yaml``)."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml") or "/" in name_or_path:
+        if not candidate.is_file():
+            raise SpaceError(name_or_path, "file", "no such search space file")
+        return candidate
+    for folder in (Path.cwd() / "search_spaces", SPACES_DIR):
+        path = folder / f"{name_or_path}.yaml"
+        if path.is_file():
+            return path
+    known = ", ".join(available_spaces()) or "none"
+    raise SpaceError(name_or_path, "space", f"unknown search space; known spaces: {known}")
+
+
+def available_spaces() -> list[str]:
+    names = {p.stem for p in SPACES_DIR.glob("*.yaml")}
+    names |= {p.stem for p in (Path.cwd() / "search_spaces").glob("*.yaml")}
+    return sorted(names)
+
+
+def load_space(name_or_path: str) -> SearchSpace:
+    """Read and validate a search space. Raises ``SpaceError``."""
+    path = resolve_space_path(name_or_path)
+    data = _load_document(path, ())
+    return parse_space(data, source=str(path), default_name=path.stem)
+
+
+def _read_yaml(path: Path) -> Any:
+    source = str(path)
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        mark = getattr(error, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark else "yaml"
+        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+        raise SpaceError(source, where, f"not valid YAML ({problem})") from None
+    except (OSError, UnicodeDecodeError) as error:
+        reason = getattr(error, "strerror", None) or str(error)
+        raise SpaceError(source, "file", f"cannot read ({reason})") from None
+
+
+def _load_document(path: Path, chain: tuple[Path, ...]) -> Any:
+    """The YAML document at ``path``, with ``extends: BASE`` resolved.
+
+    A space that extends another takes the base's keys and overrides them:
+    mappings merge key by key, anything else (lists included) is replaced.
+    The base's ``name`` is never inherited."""
+    data = _read_yaml(path)
+    if not isinstance(data, dict) or "extends" not in data:
+        return data
+    source = str(path)
+    base_name = data.pop("extends")
+    if not isinstance(base_name, str) or not base_name:
+        raise SpaceError(source, "extends", f"expected the name of a space, got {base_name!r}")
+    sibling = path.parent / f"{base_name}.yaml"
+    try:
+        base_path = sibling if sibling.is_file() else resolve_space_path(base_name)
+    except SpaceError:
+        raise SpaceError(source, "extends", f"no space named {base_name!r}") from None
+    if base_path.resolve() in chain or base_path.resolve() == path.resolve():
+        raise SpaceError(source, "extends", f"{base_name!r} extends itself (a cycle)")
+    base = _load_document(base_path, (*chain, path.resolve()))
+    if not isinstance(base, dict):
+        raise SpaceError(str(base_path), "space", f"expected a mapping, got {_show(base)}")
+    base.pop("name", None)
+    return _merge(base, data)
+
+
+def _merge(base: dict, override: dict) -> dict:
+    merged = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = _merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def parse_space(data: Any, *, source: str, default_name: str) -> SearchSpace:
+    """Validate an already-loaded YAML document (see module docstring)."""
+    reader = _Reader(source)
+    top = reader.mapping(data, "space", TOP_KEYS)
+
+    name = reader.get(top, "name", str, default_name)
+    if not NAME_PATTERN.match(name) or name in (".", ".."):
+        raise SpaceError(
+            source,
+            "name",
+            "expected letters, digits, '_', '-' or '.', "
+            f"not starting with '.' or '-', got {name!r}",
+        )
+    agent = reader.get(top, "agent", str)
+    if agent not in AGENTS:
+        raise SpaceError(source, "agent", f"expected one of {', '.join(AGENTS)}, got {agent!r}")
+
+    env = _parse_env(reader, top.get("env"))
+    sampler = reader.choice(top, "sampler", SAMPLERS, "random")
+    pruner = reader.choice(top, "pruner", PRUNERS, "none")
+    objective = reader.choice(top, "objective", OBJECTIVES, "eval")
+    seed = reader.get(top, "seed", int, 0)
+    if seed < 0:
+        raise SpaceError(source, "seed", f"expected a non-negative integer, got {seed}")
+    eval_episodes = reader.positive(top, "eval_episodes", 100, allow_zero=objective != "eval")
+
+    config_type = get_agent(agent).config_type
+    fixed = _parse_fixed(reader, top.get("fixed"), config_type)
+    params = _parse_params(reader, top.get("params"), config_type, fixed)
+    _check_configs(reader, agent, fixed, params)
+
+    trials, per_experiment = _parse_trials(reader, top, sampler, params)
+    budget = _parse_budget(reader, top.get("budget"))
+    board = reader.mapping(top.get("leaderboard", {}), "leaderboard", {"top", "seeds"})
+    top_n = reader.positive(board, "top", 10, key_prefix="leaderboard.", allow_zero=True)
+    seeds = reader.positive(board, "seeds", 5, key_prefix="leaderboard.")
+
+    return SearchSpace(
+        name=name, source_file=source, agent=agent, env=env, sampler=sampler, trials=trials,
+        seed=seed, budget=budget, objective=objective, eval_episodes=eval_episodes,
+        pruner=pruner, fixed=fixed, params=params, leaderboard_top=top_n,
+        leaderboard_seeds=seeds, trials_per_experiment=per_experiment,
+        description=reader.get(top, "description", str, ""),
+        source=reader.get(top, "source", str, ""),
+    )  # fmt: skip
+
+
+class _Reader:
+    """Typed access to YAML mappings, raising SpaceError with the key path."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, message: str) -> SpaceError:
+        return SpaceError(self.source, key, message)
+
+    def mapping(self, value: Any, key: str, allowed: set[str] | None = None) -> dict[str, Any]:
+        if value is None:
+            value = {}
+        if not isinstance(value, dict):
+            raise self.fail(key, f"expected a mapping, got {_show(value)}")
+        for k in value:
+            if not isinstance(k, str):
+                raise self.fail(key, f"keys must be strings, got {k!r}")
+            if allowed is not None and k not in allowed:
+                prefix = "" if key == "space" else f"{key}."
+                raise self.fail(
+                    f"{prefix}{k}", f"unknown key; expected one of {', '.join(sorted(allowed))}"
+                )
+        return value
+
+    def get(self, data: dict, key: str, kind: type, default: Any = ..., prefix: str = "") -> Any:
+        if key not in data or data[key] is None:
+            if default is ...:
+                raise self.fail(prefix + key, f"missing; expected {describe(kind)}")
+            return default
+        try:
+            return coerce(kind, data[key])
+        except ValueError as error:
+            raise self.fail(prefix + key, str(error)) from None
+
+    def choice(self, data: dict, key: str, allowed: tuple[str, ...], default: str) -> str:
+        value = self.get(data, key, str, default)
+        if value not in allowed:
+            raise self.fail(key, f"expected one of {', '.join(allowed)}, got {value!r}")
+        return value
+
+    def positive(
+        self,
+        data: dict,
+        key: str,
+        default: int | None,
+        *,
+        key_prefix: str = "",
+        allow_zero: bool = False,
+    ) -> Any:
+        value = self.get(data, key, int, default, prefix=key_prefix)
+        if value is not None and (value < 0 or (value == 0 and not allow_zero)):
+            bound = "non-negative" if allow_zero else "positive"
+            raise self.fail(key_prefix + key, f"expected a {bound} integer, got {value}")
+        return value
+
+
+def _show(value: Any) -> str:
+    return "nothing" if value is None else f"{type(value).__name__} {value!r}"
+
+
+def _parse_env(reader: _Reader, value: Any) -> EnvSpec:
+    if value is None:
+        return EnvSpec()
+    if isinstance(value, str):
+        value = {"id": value}
+    env = reader.mapping(value, "env", {"id", "kwargs"})
+    env_id = reader.get(env, "id", str, EnvSpec().id, prefix="env.")
+    kwargs = reader.mapping(env.get("kwargs"), "env.kwargs")
+    if env_id not in gym.registry:
+        raise reader.fail("env.id", f"unknown Gymnasium environment {env_id!r}")
+    spec = EnvSpec(env_id, kwargs)
+    try:
+        spec.make().close()
+    except Exception as error:  # the env's own constructor rejects bad kwargs
+        raise reader.fail("env.kwargs", f"{env_id} rejected them: {error}") from None
+    return spec
+
+
+def _parse_fixed(reader: _Reader, value: Any, config_type: type) -> dict[str, Any]:
+    fixed = reader.mapping(value, "fixed")
+    types_ = field_types(config_type)
+    out = {}
+    for key, raw in fixed.items():
+        if key not in types_:
+            raise reader.fail(
+                f"fixed.{key}",
+                f"unknown hyperparameter of {config_type.__name__}"
+                f"; known: {', '.join(sorted(types_))}",
+            )
+        try:
+            out[key] = coerce(types_[key], raw)
+        except ValueError as error:
+            raise reader.fail(f"fixed.{key}", str(error)) from None
+    return out
+
+
+def _parse_params(
+    reader: _Reader, value: Any, config_type: type, fixed: dict[str, Any]
+) -> tuple[Param, ...]:
+    params = reader.mapping(value, "params")
+    types_ = field_types(config_type)
+    out = []
+    for name, spec in params.items():
+        key = f"params.{name}"
+        if name not in types_:
+            raise reader.fail(
+                key,
+                f"unknown hyperparameter of {config_type.__name__}; "
+                f"known: {', '.join(sorted(types_))}",
+            )
+        if name in fixed:
+            raise reader.fail(key, "also set under fixed; a parameter is either fixed or searched")
+        kind = types_[name]
+        if isinstance(spec, list):
+            spec = {"choices": spec}
+        if isinstance(spec, dict) and "choices" in spec:
+            out.append(_parse_choices(reader, key, name, spec, kind))
+        elif isinstance(spec, dict):
+            out.append(_parse_range(reader, key, name, spec, kind))
+        else:
+            raise reader.fail(
+                key,
+                "expected a list of choices or a mapping with "
+                f"choices, or low/high; got {_show(spec)}",
+            )
+    return tuple(out)
+
+
+def _parse_choices(reader: _Reader, key: str, name: str, spec: dict, kind: Any) -> Param:
+    reader.mapping(spec, key, {"choices"})
+    raw = spec["choices"]
+    if not isinstance(raw, list) or not raw:
+        raise reader.fail(f"{key}.choices", f"expected a non-empty list, got {_show(raw)}")
+    values = []
+    for i, item in enumerate(raw):
+        try:
+            value = coerce(kind, item)
+        except ValueError as error:
+            raise reader.fail(f"{key}.choices[{i}]", str(error)) from None
+        if isinstance(value, tuple):
+            raise reader.fail(f"{key}.choices[{i}]", "list-valued parameters cannot be searched")
+        values.append(value)
+    if len(set(values)) != len(values):
+        raise reader.fail(f"{key}.choices", f"duplicate choices in {raw}")
+    return Param(name, choices=tuple(values))
+
+
+def _parse_range(reader: _Reader, key: str, name: str, spec: dict, kind: Any) -> Param:
+    reader.mapping(spec, key, RANGE_KEYS)
+    integer = kind is int
+    if kind not in (int, float):
+        raise reader.fail(key, f"a range needs a numeric parameter; {name} is {describe(kind)}")
+    number = int if integer else float
+    low = reader.get(spec, "low", number, prefix=f"{key}.")
+    high = reader.get(spec, "high", number, prefix=f"{key}.")
+    log = reader.get(spec, "log", bool, False, prefix=f"{key}.")
+    step = reader.get(spec, "step", number, None, prefix=f"{key}.")
+    if not (math.isfinite(low) and math.isfinite(high)):
+        raise reader.fail(key, "low and high must be finite")
+    if low > high:
+        raise reader.fail(key, f"low ({low}) must not exceed high ({high})")
+    if log and low <= 0:
+        raise reader.fail(f"{key}.low", f"a log-scale range needs low > 0, got {low}")
+    if step is not None and step <= 0:
+        raise reader.fail(f"{key}.step", f"expected a positive step, got {step}")
+    if step is not None and log:
+        raise reader.fail(f"{key}.step", "step cannot be combined with log: true")
+    return Param(name, low=low, high=high, log=log, step=step, integer=integer)
+
+
+def _check_configs(
+    reader: _Reader, agent: str, fixed: dict[str, Any], params: tuple[Param, ...]
+) -> None:
+    """Build the config for the fixed values and every extreme a parameter can take."""
+    try:
+        make_config(agent, fixed)
+    except ConfigError as error:
+        raise reader.fail(f"fixed.{error.key}", error.message) from None
+    for param in params:
+        values = param.choices or (param.low, param.high)
+        for value in values:
+            try:
+                make_config(agent, {**fixed, param.name: value})
+            except ConfigError as error:
+                where = f"params.{param.name}" if error.key == param.name else f"fixed.{error.key}"
+                raise reader.fail(where, f"{error.message} (with {param.name}={value!r})") from None
+
+
+def _parse_trials(
+    reader: _Reader, top: dict, sampler: str, params: tuple[Param, ...]
+) -> tuple[int, int | None]:
+    experiments = reader.positive(top, "experiments", None)
+    per_experiment = reader.positive(top, "trials_per_experiment", None)
+    if (experiments is None) != (per_experiment is None):
+        missing = "trials_per_experiment" if per_experiment is None else "experiments"
+        raise reader.fail(missing, "experiments and trials_per_experiment go together")
+    trials = reader.positive(top, "trials", None)
+    if experiments is not None:
+        if trials is not None and trials != experiments * per_experiment:
+            raise reader.fail(
+                "trials",
+                f"expected experiments x trials_per_experiment = "
+                f"{experiments * per_experiment}, got {trials}",
+            )
+        trials = experiments * per_experiment
+    if sampler == "grid":
+        ranged = [p.name for p in params if not p.choices]
+        if ranged:
+            raise reader.fail(f"params.{ranged[0]}", "the grid sampler needs a list of choices")
+        if not params:
+            raise reader.fail("params", "the grid sampler needs at least one parameter")
+        size = math.prod(len(p.choices) for p in params)
+        if trials is not None and trials != size:
+            raise reader.fail("trials", f"the grid has {size} points; omit trials or set {size}")
+        return size, per_experiment
+    if trials is None:
+        raise reader.fail("trials", f"missing; the {sampler} sampler needs a number of trials")
+    return trials, per_experiment
+
+
+def _parse_budget(reader: _Reader, value: Any) -> Budget:
+    data = reader.mapping(value, "budget", BUDGET_KEYS)
+    if not data:
+        raise reader.fail("budget", "missing; expected max_steps and/or max_episodes")
+    steps = reader.positive(data, "max_steps", None, key_prefix="budget.")
+    episodes = reader.positive(data, "max_episodes", None, key_prefix="budget.")
+    if steps is None and episodes is None:
+        raise reader.fail("budget", "expected max_steps and/or max_episodes")
+    above = reader.get(data, "stop_above", float, None, prefix="budget.")
+    below = reader.get(data, "stop_below", float, None, prefix="budget.")
+    if above is not None and below is not None and below >= above:
+        raise reader.fail("budget.stop_below", f"must be below stop_above ({above}), got {below}")
+    window = reader.positive(data, "window", 100, key_prefix="budget.")
+    return Budget(steps, episodes, above, below, window)

@@ -1,0 +1,64 @@
+"""Optuna plumbing chosen by name: storages, samplers and pruners, in one place.
+
+The default storage is an Optuna journal file inside the sweep's results
+folder: several processes append to it safely (SQLite locks under parallel
+writers). ``--storage URL`` takes any Optuna RDB URL, e.g. PostgreSQL.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import optuna
+from optuna.storages import BaseStorage, JournalStorage, RDBStorage
+from optuna.storages.journal import JournalFileBackend
+
+JOURNAL_FILE = "journal.log"
+SEARCH, RERUNS = "search", "reruns"
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+
+
+def open_storage(url: str | None, sweep_dir: Path) -> BaseStorage:
+    """The sweep's storage: its journal file by default, or the RDB at ``url``."""
+    if url is None:
+        return JournalStorage(JournalFileBackend(str(sweep_dir / JOURNAL_FILE)))
+    return RDBStorage(url)
+
+
+def redact(url: str | None) -> str:
+    """A storage URL fit to print: the password replaced by ***.
+
+    >>> redact("postgresql://me:secret@db:5432/sweeps")
+    'postgresql://me:***@db:5432/sweeps'
+    """
+    if url is None:
+        return f"journal file ({JOURNAL_FILE})"
+    return re.sub(r"(//[^:/@]+:)[^@]*@", r"\1***@", url)
+
+
+def study_name(sweep: str, phase: str) -> str:
+    return sweep if phase == SEARCH else f"{sweep}:{phase}"
+
+
+def make_sampler(
+    name: str, seed: int, grid: dict[str, list] | None = None
+) -> optuna.samplers.BaseSampler:
+    """Sampler by name, seeded. TPE runs with ``constant_liar`` so that parallel
+    workers treat each other's running trials as bad and do not pick the same point."""
+    if name == "random":
+        return optuna.samplers.RandomSampler(seed=seed)
+    if name == "grid":
+        return optuna.samplers.GridSampler(grid or {}, seed=seed)
+    if name == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, constant_liar=True)
+    raise ValueError(f"unknown sampler {name!r}")
+
+
+def make_pruner(name: str) -> optuna.pruners.BasePruner:
+    if name == "none":
+        return optuna.pruners.NopPruner()
+    if name == "median":
+        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
+    raise ValueError(f"unknown pruner {name!r}")

@@ -1,0 +1,125 @@
+"""One trial, start to finish: build the config, train, evaluate, write artifacts.
+
+``sweeper run`` (through the workers) and ``sweeper train`` both come here,
+so a single run and a sweep trial produce exactly the same files.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents import Budget, EnvSpec, Reporter, RunResult, get_agent, make_config
+from agents.config import config_to_dict
+from agents.evaluation import evaluate
+from sweeper import artifacts
+
+# Stop reasons that end a trial as PRUNED in the study: its score is not comparable.
+PRUNED_REASONS = ("pruned", "diverged")
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """Everything one trial needs; plain data, so it crosses process boundaries."""
+
+    agent: str
+    values: dict[str, Any]  # config values: the space's fixed values and this trial's params
+    env: EnvSpec
+    budget: Budget
+    seed: int
+    eval_seed: int
+    eval_episodes: int = 100
+    objective: str = "eval"  # "eval": greedy evaluation mean; "train_last100"
+    meta: dict[str, Any] = field(default_factory=dict)  # trial number, label, params...
+
+
+@dataclass(frozen=True)
+class TrialOutcome:
+    objective: float | None  # None when pruned
+    pruned: bool
+    stop_reason: str
+    steps: int
+    episodes: int
+    train_last100: float
+    eval_mean: float | None
+    wall_time_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return self.__dict__.copy()
+
+
+def run_trial(
+    spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None, device: str = "cpu"
+) -> TrialOutcome:
+    """Train and evaluate ``spec``; write its artifacts atomically into ``out_dir``."""
+    start = time.perf_counter()
+    agent = get_agent(spec.agent)
+    config = make_config(spec.agent, spec.values)
+    result = agent.train(config, spec.env, spec.seed, spec.budget, reporter, device=device)
+    pruned = result.stop_reason in PRUNED_REASONS
+    returns = (
+        np.zeros(0)
+        if pruned
+        else evaluate(result.policy, spec.env, spec.eval_episodes, spec.eval_seed)
+    )
+    eval_mean = float(returns.mean()) if returns.size else None
+    objective = None if pruned else _objective(spec.objective, result, eval_mean)
+    outcome = TrialOutcome(
+        objective=objective,
+        pruned=pruned,
+        stop_reason=result.stop_reason,
+        steps=result.steps,
+        episodes=result.episodes,
+        train_last100=result.last100_mean,
+        eval_mean=eval_mean,
+        wall_time_s=time.perf_counter() - start,
+    )
+    _write(out_dir, spec, config, result, returns, outcome)
+    return outcome
+
+
+def _objective(name: str, result: RunResult, eval_mean: float | None) -> float:
+    value = eval_mean if name == "eval" else result.last100_mean
+    if value is None or not math.isfinite(value):
+        raise ValueError(f"objective {name!r} is not a finite number ({value})")
+    return value
+
+
+def _write(
+    out_dir: Path,
+    spec: TrialSpec,
+    config: Any,
+    result: RunResult,
+    returns: np.ndarray,
+    outcome: TrialOutcome,
+) -> None:
+    record = {
+        "agent": spec.agent,
+        "config": config_to_dict(config),
+        "seed": spec.seed,
+        "eval_seed": spec.eval_seed,
+        "eval_episodes": spec.eval_episodes,
+        "objective": spec.objective,
+        "env": spec.env.to_dict(),
+        "budget": spec.budget.to_dict(),
+        **spec.meta,
+    }
+
+    def fill(folder: Path) -> None:
+        artifacts.write_file_atomic(folder / "scores.npy", artifacts.npy_bytes(result.scores))
+        if result.losses is not None:
+            artifacts.write_file_atomic(folder / "losses.npy", artifacts.npy_bytes(result.losses))
+        artifacts.write_file_atomic(folder / "eval.npy", artifacts.npy_bytes(returns))
+        if result.weights is not None:
+            artifacts.write_file_atomic(
+                folder / "weights.pt", artifacts.torch_bytes(result.weights)
+            )
+        artifacts.write_json_atomic(folder / "config.json", record)
+        artifacts.write_json_atomic(folder / "result.json", outcome.to_dict())
+
+    artifacts.write_dir_atomic(out_dir, fill)

@@ -1,0 +1,267 @@
+"""A worker process: claim a trial, run it, tell the study; until no work is left.
+
+Local workers (started by the driver) and workers on other machines run this
+same loop against the same study. Claiming is serialised by a lock so that a
+sweep ends with exactly its planned number of trials: a worker may only create
+a new trial while fewer than planned are pending, running or finished, and a
+queued trial (a retry, a leaderboard re-run) is always taken first.
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+import torch
+from optuna.trial import FrozenTrial, TrialState
+
+from sweeper import seeding
+from sweeper.artifacts import trial_dir
+from sweeper.locks import sweep_lock
+from sweeper.space import SearchSpace
+from sweeper.study import RERUNS, SEARCH, make_pruner, make_sampler, open_storage, study_name
+from sweeper.trial import TrialOutcome, TrialSpec, run_trial
+
+REPORT_EVERY = 10  # episodes between intermediate values sent to the study
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One study of a sweep: the search itself, or the leaderboard re-runs."""
+
+    kind: str  # SEARCH or RERUNS
+    space: SearchSpace
+    sweep_dir: Path
+    storage_url: str | None = None
+
+    @property
+    def study_name(self) -> str:
+        return study_name(self.space.name, self.kind)
+
+    @property
+    def planned_new(self) -> int:
+        """Trials a worker may create; re-runs are all queued up front, so none."""
+        return self.space.trials if self.kind == SEARCH else 0
+
+    def sampler(self, slot: int) -> optuna.samplers.BaseSampler:
+        """The sampler for the trial in planned slot ``slot`` (see ``claim``).
+
+        Random and TPE samplers are seeded from (sweep seed, slot), so a
+        trial's draw does not depend on which worker asked first. The grid
+        sampler takes the sweep seed itself: it shuffles the grid once with it
+        and hands out its points in that order, so every claim must see the
+        same shuffle."""
+        if self.kind == RERUNS:
+            return quiet_sampler()  # never samples: every re-run is queued
+        if self.space.sampler == "grid":
+            return make_sampler("grid", self.space.seed, self.space.grid())
+        return make_sampler(self.space.sampler, seeding.sampler_seed(self.space.seed, slot))
+
+    def open_study(self) -> optuna.Study:
+        storage = open_storage(self.storage_url, self.sweep_dir)
+        return optuna.load_study(
+            study_name=self.study_name,
+            storage=storage,
+            sampler=quiet_sampler(),
+            pruner=make_pruner(self.space.pruner),
+        )
+
+    def trial_spec(self, trial: optuna.Trial, slot: int) -> TrialSpec:
+        """Ask the trial for its parameters and record its slot, seed and label.
+
+        A queued trial (a retry, a re-run) brings its own in its user attrs."""
+        space = self.space
+        params = space.suggest(trial)
+        attrs = trial.user_attrs
+        slot = attrs.get("slot", slot)
+        seed = attrs.get("seed", seeding.trial_seed(space.seed, slot))
+        label = attrs.get("label", space.label(slot))
+        for key, value in (("slot", slot), ("seed", seed), ("label", label), ("claimed", True)):
+            trial.set_user_attr(key, value)  # "claimed" last: the claim is complete
+        eval_seed = (
+            seeding.search_eval_seed(space.seed)
+            if self.kind == SEARCH
+            else seeding.rerun_eval_seed(space.seed)
+        )
+        return TrialSpec(
+            agent=space.agent,
+            values=space.config_values(params),
+            env=space.env,
+            budget=space.budget,
+            seed=seed,
+            eval_seed=eval_seed,
+            eval_episodes=space.eval_episodes,
+            objective=space.objective,
+            meta={
+                "trial": trial.number,
+                "slot": slot,
+                "label": label,
+                "params": params,
+                "phase": self.kind,
+            },
+        )
+
+
+@dataclass(frozen=True)
+class WorkerJob:
+    phase: Phase
+    device: str = "cpu"
+    worker: int = 0
+
+
+class OptunaReporter:
+    """The agent-facing reporter of one trial: intermediate values and pruning."""
+
+    def __init__(self, trial: optuna.Trial, every: int = REPORT_EVERY) -> None:
+        self.trial = trial
+        self.every = every
+        self.pending = False
+
+    def report(self, value: float, step: int) -> None:
+        if step % self.every == 0 and math.isfinite(value):
+            self.trial.report(value, step)
+            self.pending = True
+
+    def should_stop(self) -> bool:
+        if not self.pending:
+            return False
+        self.pending = False
+        return self.trial.should_prune()
+
+
+def counts_towards_plan(trial: FrozenTrial) -> bool:
+    """Whether a trial takes one of the planned slots. A failed trial that gave
+    its slot away (to its retry, or because it died while being claimed)
+    does not."""
+    if trial.state == TrialState.FAIL:
+        return trial.user_attrs.get("counted", True)
+    return True
+
+
+def claim(study: optuna.Study, phase: Phase) -> tuple[optuna.Trial, TrialSpec] | None:
+    """The next trial to run, or None when the phase has no work left.
+
+    Every planned trial owns a *slot* 0..N-1: a new trial takes the next free
+    one, a retry keeps its original's. Seeds and labels ("exp 13 trial 10")
+    come from the slot, not from Optuna's trial number, which retries advance.
+    """
+    with sweep_lock(phase.sweep_dir):
+        trials = study.get_trials(deepcopy=False)
+        queued = any(t.state == TrialState.WAITING for t in trials)
+        taken = sum(1 for t in trials if counts_towards_plan(t))
+        if not queued and taken >= phase.planned_new:
+            return None
+        study.sampler = phase.sampler(taken)
+        try:
+            trial = study.ask()  # a queued trial first, if any
+            # Parameters are drawn inside the lock: TPE's constant liar must see them.
+            spec = phase.trial_spec(trial, slot=taken)
+        finally:
+            study.sampler = quiet_sampler()
+        return trial, spec
+
+
+def quiet_sampler() -> optuna.samplers.BaseSampler:
+    """The sampler a study holds between claims, when trials are told.
+
+    ``GridSampler.after_trial`` calls ``study.stop()`` once the grid is used up,
+    which raises outside ``study.optimize``; none of our samplers needs its
+    ``after_trial`` hook, so tells go through a sampler that does nothing there."""
+    return optuna.samplers.RandomSampler(seed=0)
+
+
+def fail_and_retry(study: optuna.Study, trial: FrozenTrial | optuna.Trial, reason: str) -> bool:
+    """Mark a trial FAIL with ``reason`` and queue it again if it deserves it.
+
+    A trial that failed once is retried once, with the same parameters, seed
+    and slot; a retry that fails stays failed and keeps its slot. A trial that
+    died while being claimed (before "claimed" was recorded) never ran: a
+    queued one goes back in the queue as it was, a fresh one frees its slot.
+    Call under the sweep lock. Returns whether something was queued."""
+    live = trial if isinstance(trial, optuna.Trial) else optuna.Trial(study, trial._trial_id)
+    attrs = dict(trial.user_attrs)
+    live.set_user_attr("error", reason[-2000:])
+    if not attrs.get("claimed"):
+        fixed = trial.system_attrs.get("fixed_params")
+        if fixed is not None:
+            study.enqueue_trial(fixed, user_attrs=attrs)
+        live.set_user_attr("counted", False)
+        study.tell(trial.number, state=TrialState.FAIL)
+        return fixed is not None
+    if "retry_of" in attrs:
+        study.tell(trial.number, state=TrialState.FAIL)
+        return False
+    carried = {
+        k: v
+        for k, v in attrs.items()
+        if k in ("slot", "seed", "label", "source_trial", "rank", "run")
+    }
+    live.set_user_attr("counted", False)
+    study.enqueue_trial(trial.params, user_attrs={**carried, "retry_of": trial.number})
+    study.tell(trial.number, state=TrialState.FAIL)
+    return True
+
+
+def run_worker(job: WorkerJob) -> int:
+    """Run trials of ``job.phase`` until none are left; returns how many this worker ran."""
+    torch.set_num_threads(1)
+    phase = job.phase
+    study = phase.open_study()
+    done = 0
+    while (claimed := claim(study, phase)) is not None:
+        trial, spec = claimed
+        execute(study, trial, spec, phase, job.device)
+        done += 1
+    return done
+
+
+def execute(
+    study: optuna.Study, trial: optuna.Trial, spec: TrialSpec, phase: Phase, device: str
+) -> TrialOutcome | None:
+    out_dir = trial_dir(phase.sweep_dir, phase.kind, trial.number)
+    try:
+        outcome = run_trial(spec, out_dir, OptunaReporter(trial), device)
+    except Exception as error:
+        reason = "".join(traceback.format_exception_only(error)).strip()
+        with sweep_lock(phase.sweep_dir):
+            retried = fail_and_retry(study, trial, traceback.format_exc())
+        print(
+            f"[{phase.space.name}] {spec.meta['label']} (#{trial.number}) failed: {reason}"
+            + ("; queued for one retry" if retried else ""),
+            flush=True,
+        )
+        return None
+    for key in ("stop_reason", "steps", "episodes", "train_last100", "eval_mean", "wall_time_s"):
+        value: Any = getattr(outcome, key)
+        trial.set_user_attr(key, value)
+    if outcome.pruned:
+        study.tell(trial, state=TrialState.PRUNED)
+    else:
+        study.tell(trial, outcome.objective)
+    print(progress_line(study, phase, trial.number, spec, outcome), flush=True)
+    return outcome
+
+
+def progress_line(
+    study: optuna.Study, phase: Phase, number: int, spec: TrialSpec, outcome: TrialOutcome
+) -> str:
+    """One line per finished trial: progress, this trial's score, the best so far."""
+    trials = study.get_trials(deepcopy=False)
+    finished = sum(1 for t in trials if t.state.is_finished() and counts_towards_plan(t))
+    planned = phase.planned_new or sum(1 for t in trials if counts_towards_plan(t))
+    result = f"pruned ({outcome.stop_reason})" if outcome.pruned else f"{outcome.objective:.2f}"
+    line = (
+        f"[{phase.study_name}] {finished}/{planned} | {spec.meta['label']} (#{number}): "
+        f"{result} | {outcome.steps} steps, {outcome.episodes} episodes, "
+        f"{outcome.wall_time_s:.0f} s"
+    )
+    if phase.kind == SEARCH:
+        complete = [t for t in trials if t.state == TrialState.COMPLETE and t.value is not None]
+        best = max(complete, key=lambda t: t.value, default=None)
+        if best is not None:
+            line += f" | best {best.value:.2f} ({best.user_attrs.get('label')})"
+    return line

@@ -1,0 +1,3 @@
+# expect: space: expected a mapping
+- agent
+- dqn

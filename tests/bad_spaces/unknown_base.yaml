@@ -1,0 +1,2 @@
+# expect: extends: no space named 'no_such_space'
+extends: no_such_space

@@ -1,0 +1,5 @@
+# expect: sampler: expected one of random, grid, tpe, got 'bayes'
+agent: dqn
+sampler: bayes
+trials: 2
+budget: {max_steps: 100}

@@ -1,0 +1,38 @@
+"""Shared test set-up: one torch thread, deterministic and quiet."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+torch.set_num_threads(1)
+ROOT = Path(__file__).resolve().parent.parent
+SWEEPER = str(Path(sys.executable).parent / "sweeper")
+
+
+@pytest.fixture
+def results(tmp_path: Path) -> Path:
+    folder = tmp_path / "results"
+    folder.mkdir()
+    return folder
+
+
+@pytest.fixture
+def write_space(tmp_path: Path):
+    """Write a YAML space into a temporary folder; returns its path."""
+
+    def write(text: str, name: str = "space") -> Path:
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(text)
+        return path
+
+    return write
+
+
+def run_env() -> dict[str, str]:
+    """Environment for sweeper subprocesses: one thread per process."""
+    return {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}

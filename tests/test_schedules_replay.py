@@ -1,0 +1,78 @@
+"""Exploration schedules and the replay ring."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.replay import ReplayRing
+from agents.schedules import EpsilonSchedule
+
+
+def test_exponential_decays_per_episode_and_stops_at_the_floor():
+    schedule = EpsilonSchedule("exponential", start=1.0, minimum=0.01, decay=0.995, decay_steps=1)
+    assert schedule.value(0, 0) == 1.0
+    assert schedule.value(1, 999) == pytest.approx(0.995)  # steps do not matter
+    assert schedule.value(100, 0) == pytest.approx(0.995**100)
+    assert schedule.value(918, 0) == pytest.approx(0.995**918)  # 0.01004, just above 0.01
+    assert schedule.value(919, 0) == 0.01 and schedule.value(5000, 0) == 0.01
+
+
+def test_linear_reaches_the_minimum_after_decay_steps_and_stays():
+    schedule = EpsilonSchedule("linear", start=1.0, minimum=0.1, decay=1.0, decay_steps=1000)
+    assert schedule.value(0, 0) == 1.0
+    assert schedule.value(7, 500) == pytest.approx(0.55)  # episodes do not matter
+    assert schedule.value(0, 1000) == pytest.approx(0.1)
+    assert schedule.value(0, 10**6) == pytest.approx(0.1)
+
+
+def _add(ring: ReplayRing, agents: list[int], value: float) -> None:
+    n = len(agents)
+    obs = np.full((n, 2), value, dtype=np.float32)
+    ring.add(np.array(agents), obs, np.full(n, int(value)), np.full(n, value), obs + 1, np.zeros(n))
+
+
+def test_ring_wraps_around_overwriting_the_oldest():
+    ring = ReplayRing([3], obs_dim=2)
+    for value in range(5):
+        _add(ring, [0], float(value))
+    assert ring.size[0] == 3 and ring.position[0] == 2
+    # slots 0 and 1 were overwritten by transitions 3 and 4; slot 2 still holds 2
+    assert ring.rewards[0].tolist() == [3.0, 4.0, 2.0]
+    assert ring.next_obs[0, :, 0].tolist() == [4.0, 5.0, 3.0]
+
+
+def test_agents_keep_their_own_capacity_in_one_allocation():
+    ring = ReplayRing([2, 4], obs_dim=2)
+    for value in range(5):
+        _add(ring, [0, 1], float(value))
+    assert ring.size.tolist() == [2, 4]
+    assert ring.rewards.shape == (2, 4)
+    assert sorted(ring.rewards[0, :2].tolist()) == [3.0, 4.0]
+    assert sorted(ring.rewards[1].tolist()) == [1.0, 2.0, 3.0, 4.0]
+
+
+def test_sampling_draws_only_stored_transitions_with_each_agents_generator():
+    ring = ReplayRing([100, 100], obs_dim=2)
+    for value in range(10):
+        _add(ring, [0], float(value))  # agent 0 holds 10, agent 1 holds 3
+    for value in range(3):
+        _add(ring, [1], float(100 + value))
+    rngs = [np.random.default_rng(0), np.random.default_rng(1)]
+    batch = ring.sample(np.array([0, 1]), 64, rngs)
+    assert batch.obs.shape == (2, 64, 2) and batch.actions.shape == (2, 64)
+    assert set(batch.rewards[0].tolist()) <= set(map(float, range(10)))
+    assert set(batch.rewards[1].tolist()) <= {100.0, 101.0, 102.0}
+    # rows stay aligned: next_obs is obs + 1 in every sampled transition
+    assert np.array_equal(batch.next_obs, batch.obs + 1)
+    # sampling agent 0 alone leaves agent 1's generator where it was
+    untouched = np.random.default_rng(1)
+    untouched.integers(0, 3, size=64)
+    ring.sample(np.array([0]), 64, rngs)
+    assert rngs[1].integers(1 << 30) == untouched.integers(1 << 30)
+
+
+def test_sampling_an_empty_ring_is_an_error():
+    ring = ReplayRing([5], obs_dim=1)
+    with pytest.raises(ValueError, match="empty replay buffer"):
+        ring.sample(np.array([0]), 4, [np.random.default_rng(0)])

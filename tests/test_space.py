@@ -1,0 +1,142 @@
+"""Search spaces: the shipped ones plan as documented, bad ones fail with one clear line."""
+
+from __future__ import annotations
+
+import itertools
+import subprocess
+from pathlib import Path
+
+import optuna
+import pytest
+
+from sweeper.cli import main
+from sweeper.space import SpaceError, available_spaces, load_space
+from sweeper.study import SEARCH
+from sweeper.worker import Phase, quiet_sampler
+from tests.conftest import SWEEPER, run_env
+
+BAD_SPACES = sorted((Path(__file__).parent / "bad_spaces").glob("*.yaml"))
+
+
+def expected_message(path: Path) -> str:
+    first = path.read_text().splitlines()[0]
+    assert first.startswith("# expect: "), f"{path} must start with '# expect: <message>'"
+    return first.removeprefix("# expect: ")
+
+
+@pytest.mark.parametrize(
+    ("space", "trials"),
+    [
+        ("random_dqn", 400),
+        ("grid_dqn", 16),
+        ("grid_dqn_wind", 16),
+        ("grid_ddqn", 16),
+        ("grid_ddqn_wind", 16),
+        ("grid_epsilon", 192),
+        ("grid_epsilon_gamma99", 240),
+        ("tpe_dqn", 100),
+        ("smoke", 4),
+    ],
+)
+def test_shipped_spaces_plan_their_documented_trial_counts(space, trials, capsys):
+    assert main(["plan", space]) == 0
+    out = capsys.readouterr().out
+    assert f"\ntrials: {trials}\n" in out
+
+
+def test_every_shipped_space_loads():
+    assert {"random_dqn", "grid_dqn", "grid_epsilon", "tpe_dqn", "smoke"} <= set(available_spaces())
+    for name in available_spaces():
+        load_space(name)
+
+
+def test_random_dqn_is_seed_001s_search():
+    space = load_space("random_dqn")
+    assert space.grid() == {
+        "lr": [0.005, 0.001, 0.0005, 0.0001],
+        "gamma": [0.99, 0.95, 0.85, 0.80],
+        "batch_size": [32, 64, 128],
+        "hidden_size": [32, 64, 128],
+    }
+    assert (space.leaderboard_top, space.leaderboard_seeds) == (15, 5)
+    assert space.label(0) == "exp 1 trial 1"
+    assert space.label(249) == "exp 13 trial 10"  # the paper's best single run
+    assert space.label(399) == "exp 20 trial 20"
+
+
+def test_extended_spaces_inherit_and_override():
+    wind, ddqn = load_space("grid_ddqn_wind"), load_space("grid_ddqn")
+    assert wind.env.kwargs == {"enable_wind": True} and ddqn.env.kwargs == {"enable_wind": False}
+    assert wind.agent == ddqn.agent == "ddqn"
+    assert wind.fixed["tau"] == 0.001 and load_space("grid_dqn").fixed["tau"] == 1.0
+    assert wind.name == "grid_ddqn_wind"
+    assert load_space("grid_epsilon_gamma99").grid()["gamma"] == [1.0, 0.5, 0.3, 0.1, 0.99]
+
+
+@pytest.mark.parametrize("name", ["grid_dqn", "grid_epsilon"])
+def test_grid_enumerates_exactly_its_product(name, tmp_path):
+    space = load_space(name)
+    phase = Phase(SEARCH, space, tmp_path)
+    study = optuna.create_study(direction="maximize")
+    seen = []
+    for number in range(space.trials):
+        study.sampler = phase.sampler(number)
+        trial = study.ask()
+        params = space.suggest(trial)
+        seen.append(tuple(params[p] for p in space.grid()))
+        study.sampler = quiet_sampler()
+        study.tell(trial, 0.0)
+    assert sorted(seen) == sorted(itertools.product(*space.grid().values()))
+
+
+def test_random_draws_depend_only_on_trial_number(tmp_path):
+    space = load_space("random_dqn")
+    phase = Phase(SEARCH, space, tmp_path)
+
+    def draw(numbers):
+        study = optuna.create_study(direction="maximize")
+        out = {}
+        for number in numbers:
+            study.sampler = phase.sampler(number)
+            out[number] = space.suggest(study.ask())
+        return out
+
+    forward, shuffled = draw(range(6)), draw([5, 3, 1, 0, 2, 4])
+    assert forward == shuffled
+    assert len({tuple(p.items()) for p in forward.values()}) > 1
+
+
+def test_yaml_numbers_without_a_decimal_point_are_read_as_numbers(write_space):
+    # PyYAML reads 1e-4 as a string; the space reader converts it for numeric keys.
+    path = write_space("agent: dqn\ntrials: 1\nbudget: {max_steps: 1e3}\nfixed: {lr: 1e-4}\n")
+    space = load_space(str(path))
+    assert space.fixed["lr"] == 1e-4 and space.budget.max_steps == 1000
+
+
+@pytest.mark.parametrize("path", BAD_SPACES, ids=lambda p: p.stem)
+def test_bad_space_is_one_clear_line_exit_2_and_nothing_written(path, results, capsys):
+    expected = expected_message(path)
+    with pytest.raises(SpaceError) as error:
+        load_space(str(path))
+    assert str(error.value).startswith(f"{path}: ")
+    assert expected in str(error.value)
+
+    assert main(["run", str(path), "--results", str(results)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err and str(path) in err
+    assert list(results.iterdir()) == []
+
+
+def test_unknown_space_name_lists_known_spaces(capsys):
+    assert main(["plan", "no_such_space"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown search space" in err and "random_dqn" in err
+
+
+def test_console_script_exit_code_for_a_bad_space():
+    path = BAD_SPACES[0]
+    done = subprocess.run(
+        [SWEEPER, "plan", str(path)], capture_output=True, text=True, env=run_env()
+    )
+    assert done.returncode == 2
+    assert done.stderr.startswith("sweeper: error: ") and expected_message(path) in done.stderr

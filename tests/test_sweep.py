@@ -1,0 +1,239 @@
+"""End to end: a 2-worker smoke sweep, its artifacts and leaderboard, resume, determinism."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import optuna
+import pandas as pd
+import pytest
+from optuna.trial import TrialState
+
+from agents import EnvSpec, make_config
+from agents.dqn import policy_from_weights
+from agents.evaluation import evaluate
+from sweeper.artifacts import load_weights
+from sweeper.cli import main
+from sweeper.driver import create_studies, prepare_sweep, run_phase
+from sweeper.locks import driver_lock
+from sweeper.report import load_sweep, render_report
+from sweeper.space import load_space
+from sweeper.study import RERUNS, SEARCH, open_storage, study_name
+from sweeper.worker import Phase
+from tests.conftest import SWEEPER, run_env
+
+TRIAL_FILES = {"scores.npy", "losses.npy", "eval.npy", "config.json", "result.json", "weights.pt"}
+
+
+def trials_of(folder: Path, name: str, phase: str = SEARCH) -> list[optuna.trial.FrozenTrial]:
+    study = optuna.load_study(
+        study_name=study_name(name, phase), storage=open_storage(None, folder)
+    )
+    return study.get_trials()
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory) -> Path:
+    """The shipped smoke sweep, run once with 2 workers."""
+    results = tmp_path_factory.mktemp("smoke") / "results"
+    assert main(["run", "smoke", "--results", str(results), "--workers", "2"]) == 0
+    return results / "smoke"
+
+
+def test_smoke_sweep_writes_every_artifact(smoke):
+    space = load_space("smoke")
+    search = trials_of(smoke, "smoke")
+    assert len(search) == space.trials == 4
+    assert all(t.state == TrialState.COMPLETE for t in search)
+    for trial in search:
+        folder = smoke / "trials" / str(trial.number)
+        assert {p.name for p in folder.iterdir()} == TRIAL_FILES
+        scores, losses = np.load(folder / "scores.npy"), np.load(folder / "losses.npy")
+        returns = np.load(folder / "eval.npy")
+        record = json.loads((folder / "config.json").read_text())
+        result = json.loads((folder / "result.json").read_text())
+        assert len(scores) == len(losses) == result["episodes"] > 0
+        assert result["steps"] == space.budget.max_steps
+        assert len(returns) == space.eval_episodes
+        assert trial.value == pytest.approx(returns.mean()) == pytest.approx(result["objective"])
+        assert record["seed"] == trial.user_attrs["seed"]
+        assert record["params"] == trial.params
+        assert record["config"]["buffer_size"] == space.fixed["buffer_size"]
+        # The saved weights are the trained policy: reloading them replays eval.npy.
+        config = make_config("dqn", record["config"])
+        policy = policy_from_weights(config, load_weights(folder / "weights.pt"), 8, 4)
+        env = EnvSpec(**record["env"])
+        replayed = evaluate(policy, env, record["eval_episodes"], record["eval_seed"])
+        assert np.allclose(replayed, returns)
+    assert not list(smoke.glob("**/*.tmp"))  # nothing half-written left behind
+
+
+def test_smoke_sweep_leaderboard_reruns_the_top_configs(smoke):
+    space = load_space("smoke")
+    reruns = trials_of(smoke, "smoke", RERUNS)
+    assert len(reruns) == space.reruns == 4
+    assert all(t.state == TrialState.COMPLETE for t in reruns)
+    search = {t.number: t for t in trials_of(smoke, "smoke")}
+    for run in reruns:
+        source = search[run.user_attrs["source_trial"]]
+        assert run.params == source.params
+        assert run.user_attrs["seed"] != source.user_attrs["seed"]  # fresh seeds
+        assert (smoke / "reruns" / str(run.number) / "scores.npy").exists()
+    board = pd.read_csv(smoke / "leaderboard.csv")
+    assert list(board.columns) == [
+        "Rank",
+        "Conf.",
+        "Search trial",
+        "lr",
+        "gamma",
+        "batch_size",
+        "Search",
+        "Run 1",
+        "Run 2",
+        "Runs",
+        "Average",
+        "Std",
+        "Solved",
+    ]
+    assert len(board) == space.leaderboard_top
+    assert board["Rank"].tolist() == [1, 2]
+    assert board["Average"].tolist() == sorted(board["Average"], reverse=True)
+    for _, row in board.iterrows():
+        runs = [run.value for run in reruns if run.user_attrs["rank"] == row["Conf."]]
+        assert sorted([row["Run 1"], row["Run 2"]]) == pytest.approx(sorted(runs))
+        assert row["Average"] == pytest.approx(np.mean(runs))
+        assert row["Std"] == pytest.approx(np.std(runs, ddof=1))
+        assert row["Solved"] == (row["Average"] >= 200)
+    # The top configurations are the best distinct parameter sets of the search.
+    best = sorted(search.values(), key=lambda t: -t.value)
+    assert board.loc[board["Conf."] == 1, "Search"].item() == pytest.approx(best[0].value)
+
+
+def test_report_prints_the_leaderboard_table(smoke, capsys):
+    assert main(["report", "smoke", "--results", str(smoke.parent)]) == 0
+    out = capsys.readouterr().out
+    assert "4/4 trials finished" in out and "Leaderboard: top 2" in out
+    assert "Run 1" in out and "Average" in out and "Solved" in out
+
+
+def test_same_sweep_twice_gives_identical_scores(smoke, tmp_path):
+    again = tmp_path / "results"
+    assert main(["run", "smoke", "--results", str(again), "--workers", "2"]) == 0
+    for phase in ("trials", "reruns"):
+        for folder in sorted((smoke / phase).iterdir()):
+            twin = again / "smoke" / phase / folder.name
+            for name in ("scores.npy", "losses.npy", "eval.npy"):
+                assert np.array_equal(
+                    np.load(folder / name), np.load(twin / name), equal_nan=True
+                ), f"{phase}/{folder.name}/{name}"
+    assert (smoke / "leaderboard.csv").read_text() == (
+        again / "smoke" / "leaderboard.csv"
+    ).read_text()
+
+
+def test_running_a_finished_sweep_again_reruns_nothing(smoke, capsys):
+    before = {p: p.stat().st_mtime_ns for p in smoke.glob("*/*/result.json")}
+    assert main(["run", "smoke", "--results", str(smoke.parent)]) == 0
+    assert {p: p.stat().st_mtime_ns for p in smoke.glob("*/*/result.json")} == before
+    assert len(trials_of(smoke, "smoke")) == 4
+
+
+SLOW_SPACE = """\
+agent: dqn
+sampler: random
+trials: 6
+seed: 11
+budget: {max_steps: 2500}
+eval_episodes: 3
+fixed: {buffer_size: 5000, learning_starts: 200, hidden_size: 32}
+params:
+  lr: [0.001, 0.0005, 0.0001]
+  batch_size: [32, 64]
+leaderboard: {top: 0}
+"""
+
+
+def test_killed_sweep_resumes_without_repeating_or_losing_trials(write_space, results):
+    path = write_space(SLOW_SPACE, name="resume")
+    folder = results / "resume"
+    command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2"]
+    process = subprocess.Popen(
+        command,
+        env=run_env(),
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 120
+    while len(list(folder.glob("trials/*/result.json"))) < 2:
+        assert process.poll() is None, "the sweep ended before it could be interrupted"
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)  # the driver and its workers, mid-trial
+    process.wait()
+    survivors = {p.parent.name: p.stat().st_mtime_ns for p in folder.glob("trials/*/result.json")}
+    assert 2 <= len(survivors) < 6
+
+    done = subprocess.run(command, env=run_env(), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    trials = trials_of(folder, "resume")
+    complete = [t for t in trials if t.state == TrialState.COMPLETE]
+    orphans = [t for t in trials if t.state == TrialState.FAIL]
+    assert len(complete) == 6  # the total stays as planned
+    assert {t.user_attrs["label"] for t in complete} == {f"trial {n}" for n in range(6)}
+    assert orphans and all(t.user_attrs["counted"] is False for t in orphans)
+    # Orphans that had started training are retried with the same parameters,
+    # seed and slot; one killed while being claimed (a few ms) never ran.
+    retries = {t.user_attrs["retry_of"]: t for t in complete if "retry_of" in t.user_attrs}
+    started = [t for t in orphans if t.user_attrs.get("claimed")]
+    assert sorted(retries) == sorted(t.number for t in started)
+    for orphan in started:
+        retry = retries[orphan.number]
+        assert retry.params == orphan.params
+        for key in ("seed", "slot", "label"):
+            assert retry.user_attrs[key] == orphan.user_attrs[key]
+    assert "recovered" in done.stdout
+    # Trials finished before the kill were not run again.
+    for name, mtime in survivors.items():
+        assert (folder / "trials" / name / "result.json").stat().st_mtime_ns == mtime
+
+
+def test_report_before_the_reruns_shows_search_scores(write_space, results, capsys):
+    space = load_space(
+        str(
+            write_space(
+                SLOW_SPACE.replace("{top: 0}", "{top: 2, seeds: 2}").replace(
+                    "trials: 6", "trials: 2"
+                ),
+                name="early",
+            )
+        )
+    )
+    folder = prepare_sweep(space, results, None)
+    search = Phase(SEARCH, space, folder)
+    create_studies([search, Phase(RERUNS, space, folder)])
+    run_phase(search, workers=1, device="cpu")
+    capsys.readouterr()
+    report = render_report(load_sweep(folder))
+    assert "No leaderboard yet" in report and "single-seed" in report.lower()
+    assert "trial 0" in report and "trial 1" in report
+
+
+def test_a_different_space_under_the_same_name_is_refused(smoke, write_space, capsys):
+    changed = load_space("smoke").source_file
+    text = Path(changed).read_text().replace("trials: 4", "trials: 5")
+    path = write_space(text, name="smoke")
+    assert main(["run", str(path), "--results", str(smoke.parent)]) == 2
+    assert "holds a sweep of a different space (trials changed)" in capsys.readouterr().err
+
+
+def test_a_second_driver_on_the_same_sweep_is_refused(smoke, capsys):
+    with driver_lock(smoke):
+        assert main(["run", "smoke", "--results", str(smoke.parent)]) == 1
+    assert "is being run by pid" in capsys.readouterr().err
