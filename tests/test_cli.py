@@ -1,0 +1,93 @@
+"""The command line: train, help, list, report, and one-line errors for bad flags."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from sweeper.cli import main
+
+TINY = ["--steps", "600", "--eval-episodes", "3", "--set", "learning_starts=100",
+        "--set", "buffer_size=1000", "--set", "hidden_size=16"]
+
+
+def test_train_writes_trial_artifacts_and_prints_the_eval_mean(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["train", "dqn", "--set", "lr=5e-4", "--set", "batch_size=32", "--seed", "3",
+            "--out", str(out), *TINY]
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    returns = np.load(out / "eval.npy")
+    assert len(returns) == 3
+    assert f"greedy evaluation mean over 3 episodes: {returns.mean():.2f}" in printed
+    record = json.loads((out / "config.json").read_text())
+    assert record["config"]["lr"] == 5e-4 and record["config"]["batch_size"] == 32
+    assert record["seed"] == 3 and record["budget"]["max_steps"] == 600
+    assert {p.name for p in out.iterdir()} >= {"scores.npy", "losses.npy", "weights.pt"}
+    # The same command again reuses the finished run.
+    assert main(args) == 0
+    assert "already trained" in capsys.readouterr().out
+
+
+def test_train_ddqn_on_a_windy_lander(tmp_path, capsys):
+    out = tmp_path / "ddqn"
+    assert main(["train", "ddqn", "--env-set", "enable_wind=true", "--out", str(out), *TINY]) == 0
+    record = json.loads((out / "config.json").read_text())
+    assert record["config"]["double"] is True
+    assert record["env"] == {"id": "LunarLander-v3", "kwargs": {"enable_wind": True}}
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--set", "lr=abc"], "--set lr: expected a number, got 'abc'"),
+        (["--set", "learning_rate=0.1"], "--set learning_rate: unknown key for DQNConfig"),
+        (["--set", "gamma=2"], "--set gamma: expected a value >= 0.0 and <= 1.0, got 2.0"),
+        (["--set", "lr"], "--set 'lr': expected KEY=VALUE"),
+        (["--steps", "0"], "--steps/--episodes: max_steps must be positive, got 0"),
+        (["--env", "NoSuchEnv-v0"], "--env NoSuchEnv-v0:"),
+        (["--env-set", "enable_wnd=true"], "--env LunarLander-v3:"),
+        (["--eval-episodes", "0"], "--eval-episodes: expected a positive integer, got 0"),
+        (["--device", "tpu"], "--device: expected cpu or cuda, got 'tpu'"),
+    ],
+)
+def test_bad_train_flags_are_one_line_and_exit_2(args, message, tmp_path, capsys):
+    out = tmp_path / "never"
+    assert main(["train", "dqn", "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not out.exists()
+
+
+def test_train_unknown_agent(capsys):
+    assert main(["train", "ppo"]) == 2
+    assert "unknown agent 'ppo'; known agents: dqn, ddqn" in capsys.readouterr().err
+
+
+def test_report_unknown_sweep_names_the_existing_ones(results, capsys):
+    assert main(["report", "nope", "--results", str(results)]) == 2
+    assert "unknown sweep 'nope'" in capsys.readouterr().err
+
+
+def test_bad_run_flags(results, capsys):
+    assert main(["run", "smoke", "--results", str(results), "--workers", "0"]) == 2
+    assert "--workers: expected a positive integer, got 0" in capsys.readouterr().err
+    assert main(["run", "smoke", "--results", str(results), "--name", "../x"]) == 2
+    assert "--name: expected letters" in capsys.readouterr().err
+    assert list(results.iterdir()) == []
+
+
+def test_list_shows_spaces_and_sweeps(results, capsys):
+    assert main(["list", "--results", str(results)]) == 0
+    out = capsys.readouterr().out
+    assert "random_dqn" in out and "grid_epsilon" in out and "none yet" in out
+
+
+@pytest.mark.parametrize("command", ["run", "plan", "report", "train", "list"])
+def test_every_command_has_help(command, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([command, "--help"])
+    assert done.value.code == 0
+    assert "usage: sweeper" in capsys.readouterr().out
