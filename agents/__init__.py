@@ -15,7 +15,7 @@ from agents.config import ConfigError, build_config
 
 # The default budget of a DQN run: long enough for seed 001's Configuration-3
 # to solve LunarLander-v3 (see README, "Budgets").
-DQN_BUDGET = Budget(max_steps=500_000)
+DQN_BUDGET = Budget(max_steps=600_000)
 
 AGENTS: dict[str, AgentSpec] = {
     spec.name: spec

@@ -9,10 +9,10 @@ sampler: random
 experiments: 20
 trials_per_experiment: 20
 seed: 1
-# 500k env steps: enough for the paper's Configuration-3 (lr 5e-4, gamma 0.99,
+# 600k env steps: enough for the paper's Configuration-3 (lr 5e-4, gamma 0.99,
 # batch 128, hidden 128) to solve; see README "Budgets".
 budget:
-  max_steps: 500000
+  max_steps: 600000
 eval_episodes: 100
 # Seed 001's fixed settings: epsilon 1.0 x0.995 per episode down to 0.01, a
 # gradient step every 4 env steps, 2 hidden layers, replay of 100k transitions.

@@ -8,7 +8,7 @@ sampler: tpe
 trials: 100
 seed: 3
 budget:
-  max_steps: 500000
+  max_steps: 600000
 eval_episodes: 100
 params:
   lr: {low: 1.0e-5, high: 5.0e-3, log: true}

@@ -27,6 +27,7 @@ import json
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -89,8 +90,8 @@ def write_dir_atomic(final: Path, fill: Callable[[Path], None]) -> None:
     try:
         staging.chmod(DIR_MODE)
         fill(staging)
-        if final.exists():  # an earlier attempt at the same trial number
-            shutil.rmtree(final)
+        if final.exists():  # never expected; kept aside rather than deleted
+            final.rename(final.with_name(f"{final.name}.replaced-{time.time_ns()}"))
         os.replace(staging, final)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)

@@ -10,6 +10,7 @@ import argparse
 import dataclasses
 import hashlib
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -22,9 +23,17 @@ from agents.config import config_to_dict
 from sweeper import artifacts
 from sweeper.driver import SweepMismatch, default_workers, run_sweep, sweep_dir
 from sweeper.locks import DriverBusy
-from sweeper.report import find_sweeps, format_table, load_sweep, render_report, resolve_sweep
+from sweeper.report import (
+    find_sweeps,
+    format_table,
+    load_sweep,
+    render_report,
+    resolve_sweep,
+    status_line,
+)
 from sweeper.seeding import derive_seed
 from sweeper.space import NAME_PATTERN, SpaceError, available_spaces, load_space
+from sweeper.study import StorageMismatch
 from sweeper.trial import TrialSpec, run_trial
 
 EXIT_BAD_INPUT = 2
@@ -39,12 +48,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.handler(args)
-    except (SpaceError, UsageError, SweepMismatch) as error:
+    except (SpaceError, UsageError, SweepMismatch, StorageMismatch) as error:
         print(f"sweeper: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except DriverBusy as error:
         print(f"sweeper: error: {error}; wait for it or stop it first", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - keep interpreter exit quiet
+        return 0
+    except KeyboardInterrupt:
+        print("\nsweeper: interrupted; run the same command again to resume", file=sys.stderr)
+        return 130
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -184,17 +199,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         sweep_dir(args.results, space.name)
     except ValueError as error:
         raise UsageError(f"--name: {error}") from None
-    board = run_sweep(
-        space,
-        args.results,
-        storage_url=args.storage,
-        workers=args.workers,
-        device=_device(args.device),
-    )
-    view = load_sweep(sweep_dir(args.results, space.name), args.storage)
+    device = _device(args.device)
+    run_sweep(space, args.results, storage_url=args.storage, workers=args.workers, device=device)
     print()
-    print(render_report(view))
-    return 0 if board is not None or space.leaderboard_top == 0 else 1
+    print(render_report(load_sweep(sweep_dir(args.results, space.name), args.storage)))
+    return 0
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -341,16 +350,10 @@ def cmd_list(args: argparse.Namespace) -> int:
     for folder in sweeps:
         try:
             view = load_sweep(folder)
-            print(f"- {view.folder.name}: {_status(view)}")
+            print(f"- {view.folder.name}: {status_line(view).split(': ', 1)[1]}")
         except Exception as error:  # a sweep on another storage, or damaged
             print(f"- {folder.name}: cannot read ({error})")
     return 0
-
-
-def _status(view) -> str:
-    from sweeper.report import status_line
-
-    return status_line(view).split(": ", 1)[1]
 
 
 if __name__ == "__main__":

@@ -23,7 +23,15 @@ from sweeper import artifacts
 from sweeper.leaderboard import leaderboard, queue_reruns
 from sweeper.locks import driver_lock, sweep_lock
 from sweeper.space import SearchSpace
-from sweeper.study import RERUNS, SEARCH, make_pruner, open_storage, redact
+from sweeper.study import (
+    RERUNS,
+    SEARCH,
+    make_pruner,
+    open_storage,
+    redact,
+    resolve_storage,
+    storage_record,
+)
 from sweeper.worker import Phase, WorkerJob, counts_towards_plan, fail_and_retry, run_worker
 
 SWEEP_RECORD = "sweep.json"
@@ -47,13 +55,18 @@ def sweep_dir(results_root: Path, name: str) -> Path:
     return target
 
 
-def prepare_sweep(space: SearchSpace, results_root: Path, storage_url: str | None) -> Path:
-    """Create the sweep's folder and record, or check that an existing one matches."""
+def prepare_sweep(
+    space: SearchSpace, results_root: Path, storage_url: str | None
+) -> tuple[Path, str | None]:
+    """Create the sweep's folder and record, or check that an existing one matches
+    (same space, same storage). Returns the folder and the storage URL to use."""
     folder = sweep_dir(results_root, space.name)
     resolved = json.loads(json.dumps(space.to_dict()))
     record_path = folder / SWEEP_RECORD
     if record_path.exists():
-        recorded = artifacts.read_json(record_path)["space"]
+        record = artifacts.read_json(record_path)
+        storage_url = resolve_storage(record["storage"], storage_url, folder)
+        recorded = record["space"]
         if recorded != resolved:
             changed = sorted(
                 k for k in set(recorded) | set(resolved) if recorded.get(k) != resolved.get(k)
@@ -62,13 +75,17 @@ def prepare_sweep(space: SearchSpace, results_root: Path, storage_url: str | Non
                 f"{folder} holds a sweep of a different space ({', '.join(changed)} changed); "
                 "use --name to start a new sweep"
             )
-        return folder
+        return folder, storage_url
     folder.mkdir(parents=True, exist_ok=True)
     artifacts.write_json_atomic(
         record_path,
-        {"space": resolved, "source_file": space.source_file, "storage": redact(storage_url)},
+        {
+            "space": resolved,
+            "source_file": space.source_file,
+            "storage": storage_record(storage_url),
+        },
     )
-    return folder
+    return folder, storage_url
 
 
 def create_studies(phases: list[Phase]) -> None:
@@ -121,7 +138,7 @@ def run_sweep(
     log: Callable[[str], None] = print,
 ) -> pd.DataFrame | None:
     """Run (or resume) a whole sweep; returns the leaderboard, if the space has one."""
-    folder = prepare_sweep(space, results_root, storage_url)
+    folder, storage_url = prepare_sweep(space, results_root, storage_url)
     workers = workers or default_workers()
     search = Phase(SEARCH, space, folder, storage_url)
     reruns = Phase(RERUNS, space, folder, storage_url)

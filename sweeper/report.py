@@ -13,7 +13,7 @@ from sweeper import artifacts
 from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
 from sweeper.leaderboard import leaderboard, search_table
 from sweeper.space import SearchSpace, parse_space
-from sweeper.study import RERUNS, SEARCH, open_storage, study_name
+from sweeper.study import RERUNS, SEARCH, open_storage, resolve_storage, study_name
 from sweeper.worker import counts_towards_plan
 
 
@@ -50,7 +50,7 @@ def load_sweep(folder: Path, storage_url: str | None = None) -> SweepView:
     record_path = folder / SWEEP_RECORD
     record = artifacts.read_json(record_path)
     space = parse_space(record["space"], source=str(record_path), default_name=folder.name)
-    storage = open_storage(storage_url, folder)
+    storage = open_storage(resolve_storage(record["storage"], storage_url, folder), folder)
 
     def trials(phase: str) -> list[FrozenTrial]:
         try:

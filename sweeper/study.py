@@ -38,6 +38,32 @@ def redact(url: str | None) -> str:
     return re.sub(r"(//[^:/@]+:)[^@]*@", r"\1***@", url)
 
 
+class StorageMismatch(ValueError):
+    """A sweep opened with a storage other than the one it lives in."""
+
+
+def storage_record(url: str | None) -> str | None:
+    """What a sweep records of its storage: None for its journal file, else the
+    URL with any password replaced by ***."""
+    return None if url is None else redact(url)
+
+
+def resolve_storage(recorded: str | None, given: str | None, where: Path) -> str | None:
+    """The storage URL to open a sweep with, given what it recorded at creation.
+
+    Without ``--storage``, a sweep on a password-free URL is reopened from the
+    record; one whose password was redacted needs the URL again."""
+    if given is None:
+        if recorded is not None and "***" in recorded:
+            raise StorageMismatch(f"{where} lives in {recorded}; pass --storage with the full URL")
+        return recorded
+    if storage_record(given) != recorded:
+        raise StorageMismatch(
+            f"{where} was created with storage {recorded or redact(None)}, not {redact(given)}"
+        )
+    return given
+
+
 def study_name(sweep: str, phase: str) -> str:
     return sweep if phase == SEARCH else f"{sweep}:{phase}"
 

@@ -6,6 +6,7 @@ so a single run and a sweep trial produce exactly the same files.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -50,7 +51,7 @@ class TrialOutcome:
     wall_time_s: float
 
     def to_dict(self) -> dict[str, Any]:
-        return self.__dict__.copy()
+        return dataclasses.asdict(self)
 
 
 def run_trial(

@@ -9,14 +9,35 @@ import pytest
 
 from sweeper.cli import main
 
-TINY = ["--steps", "600", "--eval-episodes", "3", "--set", "learning_starts=100",
-        "--set", "buffer_size=1000", "--set", "hidden_size=16"]
+TINY = [
+    "--steps",
+    "600",
+    "--eval-episodes",
+    "3",
+    "--set",
+    "learning_starts=100",
+    "--set",
+    "buffer_size=1000",
+    "--set",
+    "hidden_size=16",
+]
 
 
 def test_train_writes_trial_artifacts_and_prints_the_eval_mean(tmp_path, capsys):
     out = tmp_path / "run"
-    args = ["train", "dqn", "--set", "lr=5e-4", "--set", "batch_size=32", "--seed", "3",
-            "--out", str(out), *TINY]
+    args = [
+        "train",
+        "dqn",
+        "--set",
+        "lr=5e-4",
+        "--set",
+        "batch_size=32",
+        "--seed",
+        "3",
+        "--out",
+        str(out),
+        *TINY,
+    ]
     assert main(args) == 0
     printed = capsys.readouterr().out
     returns = np.load(out / "eval.npy")

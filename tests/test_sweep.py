@@ -215,7 +215,7 @@ def test_report_before_the_reruns_shows_search_scores(write_space, results, caps
             )
         )
     )
-    folder = prepare_sweep(space, results, None)
+    folder, _ = prepare_sweep(space, results, None)
     search = Phase(SEARCH, space, folder)
     create_studies([search, Phase(RERUNS, space, folder)])
     run_phase(search, workers=1, device="cpu")
@@ -237,3 +237,30 @@ def test_a_second_driver_on_the_same_sweep_is_refused(smoke, capsys):
     with driver_lock(smoke):
         assert main(["run", "smoke", "--results", str(smoke.parent)]) == 1
     assert "is being run by pid" in capsys.readouterr().err
+
+
+def test_rdb_storage_is_recorded_and_reused(results, tmp_path, capsys):
+    url = f"sqlite:///{tmp_path / 'sweeps.db'}"
+    args = ["run", "smoke", "--results", str(results), "--workers", "1"]
+    assert main([*args, "--storage", url]) == 0
+    folder = results / "smoke"
+    assert not (folder / "journal.log").exists()
+    assert json.loads((folder / "sweep.json").read_text())["storage"] == url
+    before = {p: p.stat().st_mtime_ns for p in folder.glob("*/*/result.json")}
+    capsys.readouterr()
+    assert main(args) == 0  # no --storage: reopened from the record, nothing re-run
+    assert "4/4 trials finished" in capsys.readouterr().out
+    assert not (folder / "journal.log").exists()
+    assert {p: p.stat().st_mtime_ns for p in folder.glob("*/*/result.json")} == before
+    assert main([*args, "--storage", f"sqlite:///{tmp_path / 'other.db'}"]) == 2
+    assert "was created with storage" in capsys.readouterr().err
+
+
+def test_storage_passwords_are_never_written(results, capsys):
+    url = "postgresql://sweeper:hunter2@db.example:5432/sweeps"
+    space = load_space("smoke")
+    folder, _ = prepare_sweep(space, results, url)
+    record = (folder / "sweep.json").read_text()
+    assert "hunter2" not in record and "postgresql://sweeper:***@db.example:5432/sweeps" in record
+    assert main(["report", "smoke", "--results", str(results)]) == 2
+    assert "pass --storage with the full URL" in capsys.readouterr().err
