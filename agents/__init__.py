@@ -25,6 +25,7 @@ AGENTS: dict[str, AgentSpec] = {
             dqn.DQNConfig,
             dqn.train,
             "Deep Q-network (seeds 001, 002, 004)",
+            train_population=dqn.train_population,
             default_budget=DQN_BUDGET,
         ),
         AgentSpec(
@@ -32,6 +33,7 @@ AGENTS: dict[str, AgentSpec] = {
             dqn.DQNConfig,
             dqn.train,
             "Double DQN (seeds 003, 004)",
+            train_population=dqn.train_population,
             defaults={"double": True},
             default_budget=DQN_BUDGET,
         ),

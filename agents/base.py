@@ -165,5 +165,8 @@ class AgentSpec:
     config_type: type
     train: TrainFn
     summary: str
+    # train_population(configs, seeds, env, budget, reporters, device, on_finish), for
+    # agents that train many runs at once (see agents.dqn); None trains them one by one.
+    train_population: Callable[..., list[RunResult]] | None = None
     defaults: Mapping[str, Any] = field(default_factory=dict)  # overrides of config defaults
     default_budget: Budget = field(default_factory=lambda: Budget(max_steps=100_000))

@@ -20,7 +20,7 @@ trajectory depends only on its own config and seed.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -156,6 +156,9 @@ def train(
     return train_population([config], [seed], env, budget, [reporter], device)[0]
 
 
+FinishCallback = Callable[[int, RunResult], None]
+
+
 def train_population(
     configs: Sequence[DQNConfig],
     seeds: Sequence[int],
@@ -163,158 +166,67 @@ def train_population(
     budget: Budget,
     reporters: Sequence[Reporter | None] | None = None,
     device: str = "cpu",
+    on_finish: FinishCallback | None = None,
 ) -> list[RunResult]:
-    """Train K agents at once. They must share the network shape and batch size."""
-    return _Population(configs, seeds, env, budget, reporters, device).run()
+    """Train K agents at once; agent k gets ``configs[k]`` and ``seeds[k]``.
+
+    Agents that share a network shape and batch size are stacked into one
+    group and updated with batched matmuls. An agent that stops (budget,
+    early stop, pruning, divergence) leaves its group at once and
+    ``on_finish(k, result)`` is called, while the others go on.
+    """
+    return _Population(configs, seeds, env, budget, reporters, device, on_finish).run()
 
 
-class _Population:
-    """State of K agents trained in lockstep; one env step of every live agent per tick."""
+class _Group:
+    """The agents of a population that share a network shape and batch size.
 
-    def __init__(self, configs, seeds, env: EnvSpec, budget: Budget, reporters, device) -> None:
-        if len(configs) != len(seeds) or not configs:
-            raise ValueError("need one seed per config and at least one config")
-        self.configs, self.budget, self.device = list(configs), budget, device
-        self.reporters = [r or NullReporter() for r in (reporters or [None] * len(configs))]
-        self.envs = [env.make() for _ in configs]
-        space, obs_space = self.envs[0].action_space, self.envs[0].observation_space
-        if not isinstance(space, gym.spaces.Discrete) or len(obs_space.shape or ()) != 1:
-            raise ValueError(
-                f"DQN needs a flat observation and discrete actions; {env.id} has "
-                f"{obs_space} and {space}"
-            )
-        self.n_actions, obs_dim = int(space.n), int(obs_space.shape[0])
-        sizes = {c.network_sizes(obs_dim, self.n_actions) for c in configs}
-        batches = {c.batch_size for c in configs}
-        if len(sizes) > 1 or len(batches) > 1:
-            raise ValueError(
-                "a population shares one network shape and batch size; "
-                f"got shapes {sorted(sizes)} and batch sizes {sorted(batches)}"
-            )
-        self.batch_size = batches.pop()
-        self.net = StackedMLP(sizes.pop())
+    ``members`` are population indices, ascending; row i of every stacked
+    tensor belongs to ``members[i]``. Finished agents are dropped (rows
+    removed), so the batched work shrinks with the group.
+    """
 
-        generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
-        self.rngs = [np.random.default_rng(int(s)) for s in seeds]
+    def __init__(self, members, configs, seeds, sizes, batch_size, device) -> None:
+        self.members = np.asarray(members, dtype=np.int64)
+        self.net, self.batch_size, self.device = StackedMLP(sizes), batch_size, device
+        generators = [torch.Generator().manual_seed(int(seeds[k])) for k in members]
         self.online = TrainableParams(self.net, self.net.init(generators, device))
         self.target = self.online.flat.clone()
-        # Shares memory with the online weights: Adam's in-place updates show through.
-        self.online_numpy = self.online.flat.numpy() if device == "cpu" else None
-        self.optimizer = StackedAdam(self.online, [c.lr for c in configs])
-        self.replay = ReplayRing([c.buffer_size for c in configs], obs_dim)
+        self.optimizer = StackedAdam(self.online, [configs[k].lr for k in members])
 
         def column(values, dtype=torch.float32):
             return torch.tensor(values, dtype=dtype, device=device).unsqueeze(1)
 
-        self.gamma = column([c.gamma for c in configs])
-        self.tau = column([c.tau for c in configs])
-        self.huber = column([c.loss == "huber" for c in configs], torch.bool)
-        self.any_huber = any(c.loss == "huber" for c in configs)
-        self.everyone = torch.ones(len(configs), dtype=torch.bool, device=device)
-        self.double = column([c.double for c in configs], torch.bool)
-        self.any_double = any(c.double for c in configs)
-        self.train_every = np.array([c.train_every for c in configs])
-        self.target_every = np.array([c.target_update_interval for c in configs])
-        self.learn_from = np.array([max(c.learning_starts, c.batch_size) for c in configs])
-        self.schedules = [c.epsilon() for c in configs]
-        self.linear = [c.epsilon_schedule == "linear" for c in configs]
-        self.epsilon = np.array([s.value(0, 0) for s in self.schedules])
+        mine = [configs[k] for k in members]
+        self.gamma = column([c.gamma for c in mine])
+        self.tau = column([c.tau for c in mine])
+        self.huber = column([c.loss == "huber" for c in mine], torch.bool)
+        self.double = column([c.double for c in mine], torch.bool)
+        self.any_huber = any(c.loss == "huber" for c in mine)
+        self.any_double = any(c.double for c in mine)
+        self._bind()
 
-        self.obs = np.stack(
-            [e.reset(seed=int(s))[0] for e, s in zip(self.envs, seeds, strict=True)]
-        ).astype(np.float32)
-        agents = len(configs)
-        self.active = np.ones(agents, dtype=bool)
-        self.steps = np.zeros(agents, dtype=np.int64)
-        self.episode_return = np.zeros(agents)
-        self.loss_sum = np.zeros(agents)
-        self.loss_count = np.zeros(agents, dtype=np.int64)
-        self.scores: list[list[float]] = [[] for _ in configs]
-        self.losses: list[list[float]] = [[] for _ in configs]
-        self.stop_reason: list[str | None] = [None] * agents
-        self.diverged = np.zeros(agents, dtype=bool)
-        self.start = time.perf_counter()
-        self.wall_time = np.zeros(agents)
+    def _bind(self) -> None:
+        # A numpy view of the online weights (CPU): Adam's in-place updates show through.
+        self.online_numpy = self.online.flat.numpy() if self.device == "cpu" else None
 
-    def run(self) -> list[RunResult]:
-        while self.active.any():
-            self.tick(np.flatnonzero(self.active))
-        return [self.result(k) for k in range(len(self.configs))]
+    def rows(self, agents: np.ndarray) -> np.ndarray:
+        return np.searchsorted(self.members, agents)
 
-    def tick(self, live: np.ndarray) -> None:
-        actions = self.choose_actions(live)
-        rewards = np.zeros(len(self.configs), dtype=np.float32)
-        terminated = np.zeros(len(self.configs), dtype=np.float32)
-        ended = np.zeros(len(self.configs), dtype=bool)
-        next_obs = self.obs.copy()
-        reset_obs = {}
-        for k in live:
-            observation, reward, term, trunc, _ = self.envs[k].step(int(actions[k]))
-            next_obs[k], rewards[k], terminated[k], ended[k] = (
-                observation,
-                reward,
-                term,
-                term or trunc,
-            )
-            if ended[k]:
-                reset_obs[k] = self.envs[k].reset()[0]
-        self.replay.add(
-            live, self.obs[live], actions[live], rewards[live], next_obs[live], terminated[live]
-        )
-        self.steps[live] += 1
-        self.episode_return[live] += rewards[live]
+    def greedy(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy actions of all members for their observations ``obs[members]``."""
+        x = obs[self.members][:, None, :]
+        if self.online_numpy is not None:
+            return self.net.forward_numpy(self.online_numpy, x).argmax(-1)[:, 0]
+        with torch.no_grad():
+            q = self.net.forward(self.online.flat, torch.from_numpy(x).to(self.device))
+            return q.argmax(-1).squeeze(1).cpu().numpy()
 
-        due = live[
-            (self.steps[live] % self.train_every[live] == 0)
-            & (self.replay.size[live] >= self.learn_from[live])
-        ]
-        if due.size:
-            self.learn(due)
-        refresh = live[self.steps[live] % self.target_every[live] == 0]
-        if refresh.size:
-            self.update_target(refresh)
-
-        for k, observation in reset_obs.items():
-            next_obs[k] = observation
-        self.obs = next_obs
-        for k in live:
-            reason = None
-            if self.diverged[k]:
-                reason = "diverged"
-            elif ended[k] or self.steps[k] == self.budget.max_steps:
-                if ended[k]:
-                    self.end_episode(k)
-                reason = self.budget.stop_reason(int(self.steps[k]), self.scores[k])
-                if reason is None and ended[k] and self.reporters[k].should_stop():
-                    reason = "pruned"
-            if reason is not None:
-                self.active[k] = False
-                self.stop_reason[k] = reason
-                self.wall_time[k] = time.perf_counter() - self.start
-
-    def choose_actions(self, live: np.ndarray) -> np.ndarray:
-        """Epsilon-greedy actions; one forward pass for the whole population."""
-        if self.device == "cpu":
-            q = self.net.forward_numpy(self.online_numpy, self.obs[:, None, :])
-            actions = q.argmax(-1)[:, 0]
-        else:
-            with torch.no_grad():
-                x = torch.from_numpy(self.obs).to(self.device).unsqueeze(1)
-                q = self.net.forward(self.online.flat, x)
-                actions = q.argmax(-1).squeeze(1).cpu().numpy()
-        for k in live:
-            if self.linear[k]:
-                self.epsilon[k] = self.schedules[k].value(len(self.scores[k]), int(self.steps[k]))
-            rng = self.rngs[k]
-            if rng.random() < self.epsilon[k]:
-                actions[k] = rng.integers(self.n_actions)
-        return actions
-
-    def learn(self, due: np.ndarray) -> None:
-        """One gradient step for each agent in ``due``."""
-        batch = self.replay.sample(due, self.batch_size, self.rngs)
-        whole = len(due) == len(self.configs)
-        rows = None if whole else torch.as_tensor(due, device=self.device)
+    def learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
+        """One gradient step for each agent in ``due``; returns their TD losses."""
+        batch = replay.sample(due, self.batch_size, rngs)
+        whole = len(due) == len(self.members)
+        rows = None if whole else torch.as_tensor(self.rows(due), device=self.device)
 
         def take(t: torch.Tensor) -> torch.Tensor:
             return t if rows is None else t[rows]
@@ -339,28 +251,178 @@ class _Population:
         per_agent = td_loss(q, target, take(self.huber) if self.any_huber else None)
         self.online.zero_grad()
         per_agent.sum().backward()
-        if whole:
-            mask = self.everyone
-        else:
-            mask = torch.zeros(len(self.configs), dtype=torch.bool, device=self.device)
+        mask = torch.ones(len(self.members), dtype=torch.bool, device=self.device)
+        if rows is not None:
+            mask = torch.zeros_like(mask)
             mask[rows] = True
         self.optimizer.step(mask)
+        return per_agent.detach().cpu().numpy()
 
-        values = per_agent.detach().cpu().numpy()
+    @torch.no_grad()
+    def update_target(self, agents: np.ndarray) -> None:
+        """Polyak step ``target <- target + tau * (online - target)`` for these agents."""
+        online = self.online.flat
+        if len(agents) == len(self.members):
+            self.target.lerp_(online, self.tau)
+            return
+        index = torch.as_tensor(self.rows(agents), device=self.device)
+        self.target[index] = torch.lerp(self.target[index], online[index], self.tau[index])
+
+    def snapshot(self, agent: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """Agent ``agent``'s online weights: a ``[1, P]`` copy and a state_dict."""
+        row = int(self.rows(np.array([agent]))[0])
+        return self.online.flat[row : row + 1].clone(), self.net.state_dict(self.online.flat, row)
+
+    def drop(self, agents: np.ndarray) -> None:
+        """Remove finished agents from every stacked tensor."""
+        keep_mask = ~np.isin(self.members, agents)
+        keep = torch.as_tensor(np.flatnonzero(keep_mask), device=self.device)
+        self.members = self.members[keep_mask]
+        if not len(self.members):
+            return
+        self.online = TrainableParams(self.net, self.online.flat[keep])
+        self.target = self.target[keep]
+        self.optimizer = self.optimizer.keep(keep, self.online)
+        for name in ("gamma", "tau", "huber", "double"):
+            setattr(self, name, getattr(self, name)[keep])
+        self._bind()
+
+
+class _Population:
+    """K agents trained in lockstep: one env step of every live agent per tick."""
+
+    def __init__(self, configs, seeds, env: EnvSpec, budget: Budget, reporters, device,
+                 on_finish: FinishCallback | None = None) -> None:  # fmt: skip
+        if len(configs) != len(seeds) or not configs:
+            raise ValueError("need one seed per config and at least one config")
+        self.configs, self.budget, self.device = list(configs), budget, device
+        self.on_finish = on_finish
+        self.reporters = [r or NullReporter() for r in (reporters or [None] * len(configs))]
+        self.envs = [env.make() for _ in configs]
+        space, obs_space = self.envs[0].action_space, self.envs[0].observation_space
+        if not isinstance(space, gym.spaces.Discrete) or len(obs_space.shape or ()) != 1:
+            raise ValueError(
+                f"DQN needs a flat observation and discrete actions; {env.id} has "
+                f"{obs_space} and {space}"
+            )
+        self.n_actions, obs_dim = int(space.n), int(obs_space.shape[0])
+
+        shapes: dict[tuple, list[int]] = {}
+        for k, c in enumerate(configs):
+            key = (c.network_sizes(obs_dim, self.n_actions), c.batch_size)
+            shapes.setdefault(key, []).append(k)
+        self.groups = [
+            _Group(members, configs, seeds, sizes, batch, device)
+            for (sizes, batch), members in shapes.items()
+        ]
+        self.group_of = np.zeros(len(configs), dtype=np.int64)
+        for g, group in enumerate(self.groups):
+            self.group_of[group.members] = g
+
+        self.rngs = [np.random.default_rng(int(s)) for s in seeds]
+        self.replay = ReplayRing([c.buffer_size for c in configs], obs_dim)
+        self.train_every = np.array([c.train_every for c in configs])
+        self.target_every = np.array([c.target_update_interval for c in configs])
+        self.learn_from = np.array([max(c.learning_starts, c.batch_size) for c in configs])
+        self.schedules = [c.epsilon() for c in configs]
+        self.linear = [c.epsilon_schedule == "linear" for c in configs]
+        self.epsilon = np.array([s.value(0, 0) for s in self.schedules])
+
+        self.obs = np.stack(
+            [e.reset(seed=int(s))[0] for e, s in zip(self.envs, seeds, strict=True)]
+        ).astype(np.float32)
+        agents = len(configs)
+        self.active = np.ones(agents, dtype=bool)
+        self.steps = np.zeros(agents, dtype=np.int64)
+        self.episode_return = np.zeros(agents)
+        self.loss_sum = np.zeros(agents)
+        self.loss_count = np.zeros(agents, dtype=np.int64)
+        self.scores: list[list[float]] = [[] for _ in configs]
+        self.losses: list[list[float]] = [[] for _ in configs]
+        self.stop_reason: list[str | None] = [None] * agents
+        self.diverged = np.zeros(agents, dtype=bool)
+        self.start = time.perf_counter()
+        self.results: list[RunResult | None] = [None] * agents
+
+    def run(self) -> list[RunResult]:
+        while self.active.any():
+            self.tick(np.flatnonzero(self.active))
+        results = [r for r in self.results if r is not None]
+        assert len(results) == len(self.configs)
+        return results
+
+    def tick(self, live: np.ndarray) -> None:
+        actions = self.choose_actions(live)
+        agents = len(self.configs)
+        rewards = np.zeros(agents, dtype=np.float32)
+        terminated = np.zeros(agents, dtype=np.float32)
+        ended = np.zeros(agents, dtype=bool)
+        next_obs = self.obs.copy()
+        reset_obs = {}
+        for k in live:
+            observation, reward, term, trunc, _ = self.envs[k].step(int(actions[k]))
+            next_obs[k] = observation
+            rewards[k], terminated[k], ended[k] = reward, term, term or trunc
+            if ended[k]:
+                reset_obs[k] = self.envs[k].reset()[0]
+        self.replay.add(
+            live, self.obs[live], actions[live], rewards[live], next_obs[live], terminated[live]
+        )
+        self.steps[live] += 1
+        self.episode_return[live] += rewards[live]
+
+        due = live[
+            (self.steps[live] % self.train_every[live] == 0)
+            & (self.replay.size[live] >= self.learn_from[live])
+        ]
+        refresh = live[self.steps[live] % self.target_every[live] == 0]
+        for g, group in enumerate(self.groups):
+            mine = due[self.group_of[due] == g]
+            if mine.size:
+                self.record_losses(mine, group.learn(mine, self.replay, self.rngs))
+            mine = refresh[self.group_of[refresh] == g]
+            if mine.size:
+                group.update_target(mine)
+
+        for k, observation in reset_obs.items():
+            next_obs[k] = observation
+        self.obs = next_obs
+        finished = []
+        for k in live:
+            reason = None
+            if self.diverged[k]:
+                reason = "diverged"
+            elif ended[k] or self.steps[k] == self.budget.max_steps:
+                if ended[k]:
+                    self.end_episode(k)
+                reason = self.budget.stop_reason(int(self.steps[k]), self.scores[k])
+                if reason is None and ended[k] and self.reporters[k].should_stop():
+                    reason = "pruned"
+            if reason is not None:
+                self.stop_reason[k] = reason
+                finished.append(k)
+        if finished:
+            self.finish(np.asarray(finished, dtype=np.int64))
+
+    def choose_actions(self, live: np.ndarray) -> np.ndarray:
+        """Epsilon-greedy actions; one batched forward pass per group."""
+        actions = np.zeros(len(self.configs), dtype=np.int64)
+        for group in self.groups:
+            if len(group.members):
+                actions[group.members] = group.greedy(self.obs)
+        for k in live:
+            if self.linear[k]:
+                self.epsilon[k] = self.schedules[k].value(len(self.scores[k]), int(self.steps[k]))
+            rng = self.rngs[k]
+            if rng.random() < self.epsilon[k]:
+                actions[k] = rng.integers(self.n_actions)
+        return actions
+
+    def record_losses(self, due: np.ndarray, values: np.ndarray) -> None:
         finite = np.isfinite(values)
         self.diverged[due[~finite]] = True
         self.loss_sum[due[finite]] += values[finite]
         self.loss_count[due[finite]] += 1
-
-    @torch.no_grad()
-    def update_target(self, rows: np.ndarray) -> None:
-        """Polyak step ``target <- target + tau * (online - target)`` for these agents."""
-        online = self.online.flat
-        if len(rows) == len(self.configs):
-            self.target.lerp_(online, self.tau)
-            return
-        index = torch.as_tensor(rows, device=self.device)
-        self.target[index] = torch.lerp(self.target[index], online[index], self.tau[index])
 
     def end_episode(self, k: int) -> None:
         scores = self.scores[k]
@@ -372,17 +434,30 @@ class _Population:
             self.epsilon[k] = self.schedules[k].value(len(scores), int(self.steps[k]))
         self.reporters[k].report(float(np.mean(scores[-100:])), len(scores))
 
-    def result(self, k: int) -> RunResult:
-        params = self.online.flat[k : k + 1]
-        return RunResult(
-            scores=np.asarray(self.scores[k], dtype=np.float64),
-            losses=np.asarray(self.losses[k], dtype=np.float64),
-            steps=int(self.steps[k]),
-            stop_reason=str(self.stop_reason[k]),
-            wall_time_s=float(self.wall_time[k]),
-            policy=GreedyQPolicy(self.net, params.clone(), self.device),
-            weights=self.net.state_dict(self.online.flat, k),
-        )
+    def finish(self, agents: np.ndarray) -> None:
+        """Take finished agents out: snapshot their results, shrink their groups."""
+        wall_time = time.perf_counter() - self.start
+        for k in agents:
+            group = self.groups[self.group_of[k]]
+            params, weights = group.snapshot(int(k))
+            self.results[k] = RunResult(
+                scores=np.asarray(self.scores[k], dtype=np.float64),
+                losses=np.asarray(self.losses[k], dtype=np.float64),
+                steps=int(self.steps[k]),
+                stop_reason=str(self.stop_reason[k]),
+                wall_time_s=wall_time,
+                policy=GreedyQPolicy(group.net, params, self.device),
+                weights=weights,
+            )
+            self.active[k] = False
+            self.envs[k].close()
+        for g, group in enumerate(self.groups):
+            leaving = agents[self.group_of[agents] == g]
+            if leaving.size:
+                group.drop(leaving)
+        if self.on_finish is not None:
+            for k in agents:
+                self.on_finish(int(k), self.results[k])
 
 
 def next_state_value(

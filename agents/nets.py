@@ -177,6 +177,16 @@ class StackedAdam:
         self.exp_avg_sq = torch.zeros_like(self.params)
         self.steps = torch.zeros_like(self.lr)
 
+    def keep(self, rows: torch.Tensor, params: TrainableParams) -> StackedAdam:
+        """This optimizer's state for the agents in ``rows`` only, now driving ``params``
+        (the same agents' parameters, already cut down)."""
+        kept = StackedAdam(params, [0.0] * len(rows), (self.beta1, self.beta2), self.eps)
+        kept.lr = self.lr[rows]
+        kept.exp_avg = self.exp_avg[rows]
+        kept.exp_avg_sq = self.exp_avg_sq[rows]
+        kept.steps = self.steps[rows]
+        return kept
+
     @torch.no_grad()
     def step(self, active: torch.Tensor) -> None:
         """Apply one Adam update to the agents where ``active`` (bool ``[K]``) is true."""

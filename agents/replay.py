@@ -1,9 +1,10 @@
 """Experience replay for a population of agents: preallocated numpy rings.
 
-Agent ``k`` owns row ``k`` of every array and its own capacity (at most the
-array width), so agents with different buffer sizes share one allocation.
-Each agent samples with its own generator: what one agent draws never depends
-on its neighbours.
+All agents' rings live in one set of flat arrays; agent ``k`` owns the
+segment ``[offset[k], offset[k] + capacity[k])``, so agents with different
+buffer sizes share one allocation without padding, and adding or sampling
+for many agents is one vectorised index operation. Each agent samples with
+its own generator: what one agent draws never depends on its neighbours.
 """
 
 from __future__ import annotations
@@ -12,6 +13,9 @@ from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+
+BYTES_PER_TRANSITION_AND_DIM = 8  # obs and next_obs, float32 each
+BYTES_PER_TRANSITION = 16  # action (int64), reward and terminated (float32)
 
 
 class Batch(NamedTuple):
@@ -24,6 +28,12 @@ class Batch(NamedTuple):
     terminated: np.ndarray  # float32 [K, B]: 1.0 where the episode truly ended
 
 
+def replay_bytes(capacities: Sequence[int], obs_dim: int) -> int:
+    """Memory the rings of these capacities take."""
+    per = obs_dim * BYTES_PER_TRANSITION_AND_DIM + BYTES_PER_TRANSITION
+    return int(sum(capacities)) * per
+
+
 class ReplayRing:
     """K ring buffers of transitions ``(s, a, r, s', terminated)``.
 
@@ -33,16 +43,22 @@ class ReplayRing:
 
     def __init__(self, capacities: Sequence[int], obs_dim: int) -> None:
         self.capacity = np.asarray(capacities, dtype=np.int64)
-        if (self.capacity <= 0).any():
+        if self.capacity.ndim != 1 or (self.capacity <= 0).any():
             raise ValueError(f"buffer capacities must be positive, got {list(capacities)}")
-        agents, width = len(self.capacity), int(self.capacity.max())
-        self.obs = np.zeros((agents, width, obs_dim), dtype=np.float32)
-        self.next_obs = np.zeros((agents, width, obs_dim), dtype=np.float32)
-        self.actions = np.zeros((agents, width), dtype=np.int64)
-        self.rewards = np.zeros((agents, width), dtype=np.float32)
-        self.terminated = np.zeros((agents, width), dtype=np.float32)
-        self.position = np.zeros(agents, dtype=np.int64)  # next slot to write
-        self.size = np.zeros(agents, dtype=np.int64)
+        self.offset = np.concatenate([[0], np.cumsum(self.capacity)[:-1]])
+        total = int(self.capacity.sum())
+        self.obs = np.zeros((total, obs_dim), dtype=np.float32)
+        self.next_obs = np.zeros((total, obs_dim), dtype=np.float32)
+        self.actions = np.zeros(total, dtype=np.int64)
+        self.rewards = np.zeros(total, dtype=np.float32)
+        self.terminated = np.zeros(total, dtype=np.float32)
+        self.position = np.zeros(len(self.capacity), dtype=np.int64)  # next slot to write
+        self.size = np.zeros(len(self.capacity), dtype=np.int64)
+
+    def segment(self, agent: int) -> slice:
+        """Where agent ``agent``'s ring lives in the flat arrays (in slot order)."""
+        start = int(self.offset[agent])
+        return slice(start, start + int(self.capacity[agent]))
 
     def add(
         self,
@@ -54,14 +70,16 @@ class ReplayRing:
         terminated: np.ndarray,
     ) -> None:
         """Store one transition for each agent index in ``agents`` (rows aligned)."""
-        slots = self.position[agents]
-        self.obs[agents, slots] = obs
-        self.next_obs[agents, slots] = next_obs
-        self.actions[agents, slots] = actions
-        self.rewards[agents, slots] = rewards
-        self.terminated[agents, slots] = terminated
-        self.position[agents] = (slots + 1) % self.capacity[agents]
-        self.size[agents] = np.minimum(self.size[agents] + 1, self.capacity[agents])
+        position = self.position[agents]
+        slots = self.offset[agents] + position
+        self.obs[slots] = obs
+        self.next_obs[slots] = next_obs
+        self.actions[slots] = actions
+        self.rewards[slots] = rewards
+        self.terminated[slots] = terminated
+        capacity = self.capacity[agents]
+        self.position[agents] = (position + 1) % capacity
+        self.size[agents] = np.minimum(self.size[agents] + 1, capacity)
 
     def sample(
         self, agents: np.ndarray, batch_size: int, rngs: Sequence[np.random.Generator]
@@ -72,14 +90,15 @@ class ReplayRing:
         """
         index = np.empty((len(agents), batch_size), dtype=np.int64)
         for row, agent in enumerate(agents):
-            if self.size[agent] == 0:
+            size = self.size[agent]
+            if size == 0:
                 raise ValueError(f"agent {agent} has an empty replay buffer")
-            index[row] = rngs[agent].integers(0, self.size[agent], size=batch_size)
-        rows = np.asarray(agents)[:, None]
+            index[row] = rngs[agent].integers(0, size, size=batch_size)
+        index += self.offset[agents][:, None]
         return Batch(
-            obs=self.obs[rows, index],
-            actions=self.actions[rows, index],
-            rewards=self.rewards[rows, index],
-            next_obs=self.next_obs[rows, index],
-            terminated=self.terminated[rows, index],
+            obs=self.obs[index],
+            actions=self.actions[index],
+            rewards=self.rewards[index],
+            next_obs=self.next_obs[index],
+            terminated=self.terminated[index],
         )

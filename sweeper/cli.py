@@ -21,7 +21,13 @@ import yaml
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
 from agents.config import config_to_dict
 from sweeper import artifacts
-from sweeper.driver import SweepMismatch, default_workers, run_sweep, sweep_dir
+from sweeper.driver import (
+    DEFAULT_POPULATION,
+    SweepMismatch,
+    default_workers,
+    run_sweep,
+    sweep_dir,
+)
 from sweeper.locks import DriverBusy
 from sweeper.report import (
     find_sweeps,
@@ -81,6 +87,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=default_workers(),
         help="worker processes (default: %(default)s)",
+    )
+    run.add_argument(
+        "--population",
+        type=int,
+        default=DEFAULT_POPULATION,
+        help="trials each worker trains side by side, with stacked networks "
+        "(default: %(default)s; 1 trains one at a time)",
     )
     run.add_argument("--name", help="sweep name (default: the space's name)")
     _results_flags(run, storage=True)
@@ -193,14 +206,22 @@ def cmd_run(args: argparse.Namespace) -> int:
                 f"--name: expected letters, digits, '_', '-' or '.', got {args.name!r}"
             )
         space = dataclasses.replace(space, name=args.name)
-    if args.workers < 1:
-        raise UsageError(f"--workers: expected a positive integer, got {args.workers}")
+    for flag, value in (("--workers", args.workers), ("--population", args.population)):
+        if value < 1:
+            raise UsageError(f"{flag}: expected a positive integer, got {value}")
     try:
         sweep_dir(args.results, space.name)
     except ValueError as error:
         raise UsageError(f"--name: {error}") from None
     device = _device(args.device)
-    run_sweep(space, args.results, storage_url=args.storage, workers=args.workers, device=device)
+    run_sweep(
+        space,
+        args.results,
+        storage_url=args.storage,
+        workers=args.workers,
+        population=args.population,
+        device=device,
+    )
     print()
     print(render_report(load_sweep(sweep_dir(args.results, space.name), args.storage)))
     return 0

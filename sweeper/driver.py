@@ -19,6 +19,7 @@ import pandas as pd
 from joblib import Parallel, delayed
 from optuna.trial import TrialState
 
+from agents import get_agent
 from sweeper import artifacts
 from sweeper.leaderboard import leaderboard, queue_reruns
 from sweeper.locks import driver_lock, sweep_lock
@@ -35,6 +36,8 @@ from sweeper.study import (
 from sweeper.worker import Phase, WorkerJob, counts_towards_plan, fail_and_retry, run_worker
 
 SWEEP_RECORD = "sweep.json"
+# Trials one worker trains side by side (agents that support populations).
+DEFAULT_POPULATION = 32
 LEADERBOARD_CSV = "leaderboard.csv"
 
 
@@ -119,12 +122,18 @@ def remaining_work(phase: Phase) -> int:
     return queued + max(0, phase.planned_new - taken)
 
 
-def run_phase(phase: Phase, workers: int, device: str) -> None:
-    """Run ``workers`` worker processes on the phase until its work is done."""
+def run_phase(phase: Phase, workers: int, device: str, population: int = 1) -> None:
+    """Run ``workers`` worker processes on the phase until its work is done; each
+    trains up to ``population`` trials at once (for agents that can)."""
     count = min(workers, remaining_work(phase))
     if count == 0:
         return
-    jobs = [WorkerJob(phase, device, worker=i) for i in range(count)]
+    if get_agent(phase.space.agent).train_population is None:
+        population = 1
+    jobs = [
+        WorkerJob(phase, device, worker=i, workers=count, population=population)
+        for i in range(count)
+    ]
     Parallel(n_jobs=count, backend="loky")(delayed(run_worker)(job) for job in jobs)
 
 
@@ -134,6 +143,7 @@ def run_sweep(
     *,
     storage_url: str | None = None,
     workers: int | None = None,
+    population: int = DEFAULT_POPULATION,
     device: str = "cpu",
     log: Callable[[str], None] = print,
 ) -> pd.DataFrame | None:
@@ -153,9 +163,10 @@ def run_sweep(
                 )
         log(
             f"sweep {space.name}: {space.trials} trials ({space.sampler} sampler, seed "
-            f"{space.seed}), {workers} worker(s), storage {redact(storage_url)}, in {folder}"
+            f"{space.seed}), {workers} worker(s) training up to {population} at once, "
+            f"storage {redact(storage_url)}, in {folder}"
         )
-        run_phase(search, workers, device)
+        run_phase(search, workers, device, population)
         if space.leaderboard_top == 0:
             return None
         rerun_study, search_study = reruns.open_study(), search.open_study()
@@ -166,7 +177,7 @@ def run_sweep(
                 f"leaderboard: re-running the top {space.leaderboard_top} configurations "
                 f"with {space.leaderboard_seeds} fresh seeds each ({queued} runs)"
             )
-        run_phase(reruns, workers, device)
+        run_phase(reruns, workers, device, population)
         board = leaderboard(search_study.get_trials(), rerun_study.get_trials(), space)
         write_leaderboard(folder, board)
         return board

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,20 +49,71 @@ class TrialOutcome:
     episodes: int
     train_last100: float
     eval_mean: float | None
-    wall_time_s: float
+    wall_time_s: float  # from the start of its population to its artifacts written
+    population: int = 1  # agents trained side by side with it (itself included)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+
+OutcomeCallback = Callable[[int, TrialOutcome], None]
+
+
+def run_trials(
+    specs: Sequence[TrialSpec],
+    out_dirs: Sequence[Path],
+    reporters: Sequence[Reporter | None] | None = None,
+    device: str = "cpu",
+    on_done: OutcomeCallback | None = None,
+) -> list[TrialOutcome]:
+    """Train, evaluate and write several trials of one agent, env and budget.
+
+    Agents that can train a population train them all at once; the others
+    one after another. ``on_done(k, outcome)`` is called as each finishes.
+    """
+    first = specs[0]
+    if any((s.agent, s.env, s.budget) != (first.agent, first.env, first.budget) for s in specs):
+        raise ValueError("trials trained together must share agent, env and budget")
+    agent = get_agent(first.agent)
+    configs = [make_config(s.agent, s.values) for s in specs]
+    reporters = list(reporters or [None] * len(specs))
+    start = time.perf_counter()
+    outcomes: list[TrialOutcome | None] = [None] * len(specs)
+
+    def finish(k: int, result: RunResult) -> None:
+        outcomes[k] = _evaluate_and_write(
+            specs[k], configs[k], result, out_dirs[k], start, len(specs)
+        )
+        if on_done is not None:
+            on_done(k, outcomes[k])
+
+    if agent.train_population is not None:
+        agent.train_population(
+            configs,
+            [s.seed for s in specs],
+            first.env,
+            first.budget,
+            reporters,
+            device=device,
+            on_finish=finish,
+        )
+    else:
+        for k, (spec, config) in enumerate(zip(specs, configs, strict=True)):
+            finish(k, agent.train(config, spec.env, spec.seed, spec.budget, reporters[k],
+                                  device=device))  # fmt: skip
+    return [o for o in outcomes if o is not None]
 
 
 def run_trial(
     spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None, device: str = "cpu"
 ) -> TrialOutcome:
     """Train and evaluate ``spec``; write its artifacts atomically into ``out_dir``."""
-    start = time.perf_counter()
-    agent = get_agent(spec.agent)
-    config = make_config(spec.agent, spec.values)
-    result = agent.train(config, spec.env, spec.seed, spec.budget, reporter, device=device)
+    return run_trials([spec], [out_dir], [reporter], device)[0]
+
+
+def _evaluate_and_write(
+    spec: TrialSpec, config: Any, result: RunResult, out_dir: Path, start: float, population: int
+) -> TrialOutcome:
     pruned = result.stop_reason in PRUNED_REASONS
     returns = (
         np.zeros(0)
@@ -79,6 +131,7 @@ def run_trial(
         train_last100=result.last100_mean,
         eval_mean=eval_mean,
         wall_time_s=time.perf_counter() - start,
+        population=population,
     )
     _write(out_dir, spec, config, result, returns, outcome)
     return outcome

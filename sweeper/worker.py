@@ -9,24 +9,29 @@ queued trial (a retry, a leaderboard re-run) is always taken first.
 
 from __future__ import annotations
 
+import functools
 import math
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import optuna
 import torch
 from optuna.trial import FrozenTrial, TrialState
 
+from agents.replay import replay_bytes
 from sweeper import seeding
 from sweeper.artifacts import trial_dir
 from sweeper.locks import sweep_lock
 from sweeper.space import SearchSpace
 from sweeper.study import RERUNS, SEARCH, make_pruner, make_sampler, open_storage, study_name
-from sweeper.trial import TrialOutcome, TrialSpec, run_trial
+from sweeper.trial import TrialOutcome, TrialSpec, run_trials
 
 REPORT_EVERY = 10  # episodes between intermediate values sent to the study
+# Replay memory one worker's population may take; a batch stops growing there.
+DEFAULT_POPULATION_MEMORY = 4 * 2**30
 
 
 @dataclass(frozen=True)
@@ -61,6 +66,18 @@ class Phase:
             return make_sampler("grid", self.space.seed, self.space.grid())
         return make_sampler(self.space.sampler, seeding.sampler_seed(self.space.seed, slot))
 
+    @functools.cached_property
+    def obs_dim(self) -> int:
+        env = self.space.env.make()
+        dim = int(np.prod(env.observation_space.shape or (1,)))
+        env.close()
+        return dim
+
+    def replay_memory(self, spec: TrialSpec) -> int:
+        """Replay memory a trial's agent will allocate (0 for agents without replay)."""
+        capacity = spec.values.get("buffer_size")
+        return 0 if capacity is None else replay_bytes([int(capacity)], self.obs_dim)
+
     def open_study(self) -> optuna.Study:
         storage = open_storage(self.storage_url, self.sweep_dir)
         return optuna.load_study(
@@ -70,18 +87,20 @@ class Phase:
             pruner=make_pruner(self.space.pruner),
         )
 
-    def trial_spec(self, trial: optuna.Trial, slot: int) -> TrialSpec:
+    def trial_spec(self, trial: optuna.Trial, slot: int | None) -> TrialSpec:
         """Ask the trial for its parameters and record its slot, seed and label.
 
-        A queued trial (a retry, a re-run) brings its own in its user attrs."""
+        A queued trial (a retry, a re-run) brings them in its user attrs
+        (re-runs have no slot: their seed and label were set when queued)."""
         space = self.space
         params = space.suggest(trial)
         attrs = trial.user_attrs
         slot = attrs.get("slot", slot)
-        seed = attrs.get("seed", seeding.trial_seed(space.seed, slot))
-        label = attrs.get("label", space.label(slot))
+        seed = attrs["seed"] if "seed" in attrs else seeding.trial_seed(space.seed, slot)
+        label = attrs["label"] if "label" in attrs else space.label(slot)
         for key, value in (("slot", slot), ("seed", seed), ("label", label), ("claimed", True)):
-            trial.set_user_attr(key, value)  # "claimed" last: the claim is complete
+            if value is not None:
+                trial.set_user_attr(key, value)  # "claimed" last: the claim is complete
         eval_seed = (
             seeding.search_eval_seed(space.seed)
             if self.kind == SEARCH
@@ -108,9 +127,18 @@ class Phase:
 
 @dataclass(frozen=True)
 class WorkerJob:
+    """What one worker process does: trials of ``phase``, up to ``population`` at once.
+
+    ``workers`` is how many workers share the phase; each claims at most its
+    fair share of what is left, so no worker idles while another holds it all.
+    """
+
     phase: Phase
     device: str = "cpu"
     worker: int = 0
+    workers: int = 1
+    population: int = 1
+    memory_limit: int = DEFAULT_POPULATION_MEMORY
 
 
 class OptunaReporter:
@@ -142,27 +170,59 @@ def counts_towards_plan(trial: FrozenTrial) -> bool:
     return True
 
 
-def claim(study: optuna.Study, phase: Phase) -> tuple[optuna.Trial, TrialSpec] | None:
-    """The next trial to run, or None when the phase has no work left.
+Claim = tuple[optuna.Trial, TrialSpec]
+
+
+def claim_batch(study: optuna.Study, phase: Phase, size: int, share_of: int = 1,
+                memory_limit: int | None = None) -> list[Claim]:  # fmt: skip
+    """Up to ``size`` trials to run together, or [] when the phase has no work left.
 
     Every planned trial owns a *slot* 0..N-1: a new trial takes the next free
     one, a retry keeps its original's. Seeds and labels ("exp 13 trial 10")
     come from the slot, not from Optuna's trial number, which retries advance.
+    Queued trials (retries, re-runs) come first; a retry is always claimed on
+    its own, so a trial that failed cannot take a population down with it.
+    ``share_of`` workers split what is left fairly; ``memory_limit`` bounds the
+    replay memory of the batch (at least one trial is always claimed).
     """
+    claims: list[Claim] = []
+    memory = 0
     with sweep_lock(phase.sweep_dir):
         trials = study.get_trials(deepcopy=False)
-        queued = any(t.state == TrialState.WAITING for t in trials)
+        waiting = [t for t in trials if t.state == TrialState.WAITING]  # asked in this order
         taken = sum(1 for t in trials if counts_towards_plan(t))
-        if not queued and taken >= phase.planned_new:
-            return None
-        study.sampler = phase.sampler(taken)
-        try:
-            trial = study.ask()  # a queued trial first, if any
-            # Parameters are drawn inside the lock: TPE's constant liar must see them.
-            spec = phase.trial_spec(trial, slot=taken)
-        finally:
-            study.sampler = quiet_sampler()
-        return trial, spec
+        left = len(waiting) + max(0, phase.planned_new - taken)
+        if left == 0:
+            return []
+        size = max(1, min(size, math.ceil(left / max(1, share_of))))
+        while len(claims) < size:
+            slot: int | None = None
+            if waiting:
+                retry = "retry_of" in waiting[0].user_attrs
+                if retry and claims:
+                    break  # the retry goes alone, next time
+                waiting.pop(0)
+            elif taken < phase.planned_new:
+                retry, slot, taken = False, taken, taken + 1
+            else:
+                break
+            claims.append(_claim_one(study, phase, slot))
+            memory += phase.replay_memory(claims[-1][1])
+            if retry or (memory_limit is not None and memory >= memory_limit):
+                break
+    return claims
+
+
+def _claim_one(study: optuna.Study, phase: Phase, slot: int | None) -> Claim:
+    """Ask for one trial (the first queued one, if any) and draw its parameters.
+    ``slot`` is None for a queued trial, which carries its own."""
+    study.sampler = phase.sampler(slot or 0)
+    try:
+        trial = study.ask()
+        # Parameters are drawn inside the lock: TPE's constant liar must see them.
+        return trial, phase.trial_spec(trial, slot=slot)
+    finally:
+        study.sampler = quiet_sampler()
 
 
 def quiet_sampler() -> optuna.samplers.BaseSampler:
@@ -212,38 +272,44 @@ def run_worker(job: WorkerJob) -> int:
     phase = job.phase
     study = phase.open_study()
     done = 0
-    while (claimed := claim(study, phase)) is not None:
-        trial, spec = claimed
-        execute(study, trial, spec, phase, job.device)
-        done += 1
+    while claims := claim_batch(study, phase, job.population, job.workers, job.memory_limit):
+        run_claims(study, claims, phase, job.device)
+        done += len(claims)
     return done
 
 
-def execute(
-    study: optuna.Study, trial: optuna.Trial, spec: TrialSpec, phase: Phase, device: str
-) -> TrialOutcome | None:
-    out_dir = trial_dir(phase.sweep_dir, phase.kind, trial.number)
+def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: str) -> None:
+    """Train claimed trials together; tell each result the moment its agent finishes."""
+    trials = [trial for trial, _ in claims]
+    specs = [spec for _, spec in claims]
+    told = [False] * len(claims)
+
+    def done(k: int, outcome: TrialOutcome) -> None:
+        trial = trials[k]
+        for key in ("stop_reason", "steps", "episodes", "train_last100", "eval_mean",
+                    "wall_time_s", "population"):  # fmt: skip
+            value: Any = getattr(outcome, key)
+            trial.set_user_attr(key, value)
+        if outcome.pruned:
+            study.tell(trial, state=TrialState.PRUNED)
+        else:
+            study.tell(trial, outcome.objective)
+        told[k] = True
+        print(progress_line(study, phase, trial.number, specs[k], outcome), flush=True)
+
+    out_dirs = [trial_dir(phase.sweep_dir, phase.kind, t.number) for t in trials]
     try:
-        outcome = run_trial(spec, out_dir, OptunaReporter(trial), device)
+        run_trials(specs, out_dirs, [OptunaReporter(t) for t in trials], device, on_done=done)
     except Exception as error:
         reason = "".join(traceback.format_exception_only(error)).strip()
         with sweep_lock(phase.sweep_dir):
-            retried = fail_and_retry(study, trial, traceback.format_exc())
-        print(
-            f"[{phase.space.name}] {spec.meta['label']} (#{trial.number}) failed: {reason}"
-            + ("; queued for one retry" if retried else ""),
-            flush=True,
-        )
-        return None
-    for key in ("stop_reason", "steps", "episodes", "train_last100", "eval_mean", "wall_time_s"):
-        value: Any = getattr(outcome, key)
-        trial.set_user_attr(key, value)
-    if outcome.pruned:
-        study.tell(trial, state=TrialState.PRUNED)
-    else:
-        study.tell(trial, outcome.objective)
-    print(progress_line(study, phase, trial.number, spec, outcome), flush=True)
-    return outcome
+            for k, trial in enumerate(trials):
+                if told[k]:
+                    continue
+                retried = fail_and_retry(study, trial, traceback.format_exc())
+                print(f"[{phase.study_name}] {specs[k].meta['label']} (#{trial.number}) "
+                      f"failed: {reason}" + ("; queued for one retry" if retried else ""),
+                      flush=True)  # fmt: skip
 
 
 def progress_line(

@@ -157,7 +157,7 @@ def test_truncation_is_stored_as_non_terminal_and_termination_as_terminal():
     population.run()
     assert population.scores[0] == [3.0, 5.0, 3.0, 5.0, 3.0, 5.0]
     size = int(population.replay.size[0])
-    terminated = population.replay.terminated[0, :size].tolist()
+    terminated = population.replay.terminated[population.replay.segment(0)][:size].tolist()
     # Only the last transition of each terminating episode is terminal; the
     # truncated ones bootstrap (stored as non-terminal).
     assert terminated == [0, 0, 1, 0, 0, 0, 0, 0] * 3

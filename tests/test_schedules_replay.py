@@ -38,8 +38,8 @@ def test_ring_wraps_around_overwriting_the_oldest():
         _add(ring, [0], float(value))
     assert ring.size[0] == 3 and ring.position[0] == 2
     # slots 0 and 1 were overwritten by transitions 3 and 4; slot 2 still holds 2
-    assert ring.rewards[0].tolist() == [3.0, 4.0, 2.0]
-    assert ring.next_obs[0, :, 0].tolist() == [4.0, 5.0, 3.0]
+    assert ring.rewards[ring.segment(0)].tolist() == [3.0, 4.0, 2.0]
+    assert ring.next_obs[ring.segment(0), 0].tolist() == [4.0, 5.0, 3.0]
 
 
 def test_agents_keep_their_own_capacity_in_one_allocation():
@@ -47,9 +47,9 @@ def test_agents_keep_their_own_capacity_in_one_allocation():
     for value in range(5):
         _add(ring, [0, 1], float(value))
     assert ring.size.tolist() == [2, 4]
-    assert ring.rewards.shape == (2, 4)
-    assert sorted(ring.rewards[0, :2].tolist()) == [3.0, 4.0]
-    assert sorted(ring.rewards[1].tolist()) == [1.0, 2.0, 3.0, 4.0]
+    assert ring.rewards.shape == (6,)  # no padding: 2 + 4 slots
+    assert sorted(ring.rewards[ring.segment(0)].tolist()) == [3.0, 4.0]
+    assert sorted(ring.rewards[ring.segment(1)].tolist()) == [1.0, 2.0, 3.0, 4.0]
 
 
 def test_sampling_draws_only_stored_transitions_with_each_agents_generator():

@@ -1,0 +1,90 @@
+"""Population training: K agents at once, each exactly as if it trained alone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from agents import Budget, EnvSpec, make_config
+from agents.dqn import train, train_population
+
+ENV = EnvSpec("LunarLander-v3")
+BUDGET = Budget(max_steps=1500)
+
+
+def tiny(**values):
+    base = {"learning_starts": 200, "buffer_size": 2000, "hidden_size": 32, "batch_size": 32}
+    return make_config("dqn", {**base, **values})
+
+
+def same_run(a, b) -> bool:
+    return (
+        np.array_equal(a.scores, b.scores)
+        and np.array_equal(a.losses, b.losses, equal_nan=True)
+        and all(torch.equal(a.weights[k], b.weights[k]) for k in a.weights)
+    )
+
+
+def test_an_agent_trains_the_same_alone_and_beside_any_neighbours():
+    agent = tiny(lr=1e-3, gamma=0.99)
+    alone = train(agent, ENV, seed=5, budget=BUDGET)
+    # B shares A's group (same shapes, other lr and gamma); C has its own group;
+    # D is a Double DQN with Huber loss in A's group.
+    beside_b = train_population([agent, tiny(lr=5e-4, gamma=0.9)], [5, 6], ENV, BUDGET)[0]
+    beside_c = train_population([tiny(hidden_size=64), agent], [7, 5], ENV, BUDGET)[1]
+    beside_d = train_population([agent, tiny(double=True, loss="huber")], [5, 8], ENV, BUDGET)[0]
+    assert same_run(alone, beside_b)
+    assert same_run(alone, beside_c)
+    assert same_run(alone, beside_d)
+    assert not np.array_equal(alone.scores, train(agent, ENV, seed=6, budget=BUDGET).scores)
+
+
+class PruneAfter:
+    """A reporter that asks for a stop after ``episodes`` episodes."""
+
+    def __init__(self, episodes: int) -> None:
+        self.episodes, self.seen = episodes, 0
+
+    def report(self, value: float, step: int) -> None:
+        self.seen = step
+
+    def should_stop(self) -> bool:
+        return self.seen >= self.episodes
+
+
+def test_an_agent_that_stops_early_leaves_and_the_rest_go_on():
+    a, b, c = tiny(lr=1e-3), tiny(lr=5e-4), tiny(lr=1e-4)
+    finished = []
+    results = train_population(
+        [a, b, c],
+        [1, 2, 3],
+        ENV,
+        BUDGET,
+        reporters=[PruneAfter(2), None, PruneAfter(4)],
+        on_finish=lambda k, r: finished.append(k),
+    )
+    assert [r.stop_reason for r in results] == ["pruned", "max_steps", "pruned"]
+    assert results[0].episodes == 2 and results[2].episodes == 4
+    assert finished == [0, 2, 1]  # each reported the moment it stopped
+    assert same_run(results[1], train(b, ENV, seed=2, budget=BUDGET))
+
+
+def test_diverging_agent_is_stopped_and_its_neighbour_is_not():
+    exploding = tiny(lr=1e4, gamma=1.0, learning_starts=64, train_every=1)
+    calm = tiny(lr=1e-3)
+    results = train_population([exploding, calm], [1, 2], ENV, Budget(max_steps=3000))
+    assert results[0].stop_reason == "diverged" and results[0].steps < 3000
+    assert results[1].stop_reason == "max_steps"
+    assert same_run(results[1], train(calm, ENV, seed=2, budget=Budget(max_steps=3000)))
+
+
+@pytest.mark.parametrize("double", [False, True])
+def test_population_results_come_back_in_agent_order(double):
+    configs = [tiny(lr=lr, double=double) for lr in (1e-3, 5e-4, 1e-4)]
+    results = train_population(configs, [1, 2, 3], ENV, Budget(max_steps=400))
+    solo = [
+        train(c, ENV, seed=s, budget=Budget(max_steps=400))
+        for c, s in zip(configs, [1, 2, 3], strict=True)
+    ]
+    assert all(same_run(r, s) for r, s in zip(results, solo, strict=True))
