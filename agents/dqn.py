@@ -251,11 +251,7 @@ class _Group:
         per_agent = td_loss(q, target, take(self.huber) if self.any_huber else None)
         self.online.zero_grad()
         per_agent.sum().backward()
-        mask = torch.ones(len(self.members), dtype=torch.bool, device=self.device)
-        if rows is not None:
-            mask = torch.zeros_like(mask)
-            mask[rows] = True
-        self.optimizer.step(mask)
+        self.optimizer.step(None if whole else np.isin(self.members, due))
         return per_agent.detach().cpu().numpy()
 
     @torch.no_grad()
@@ -282,7 +278,7 @@ class _Group:
             return
         self.online = TrainableParams(self.net, self.online.flat[keep])
         self.target = self.target[keep]
-        self.optimizer = self.optimizer.keep(keep, self.online)
+        self.optimizer = self.optimizer.keep(np.flatnonzero(keep_mask), self.online)
         for name in ("gamma", "tau", "huber", "double"):
             setattr(self, name, getattr(self, name)[keep])
         self._bind()

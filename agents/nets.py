@@ -156,9 +156,10 @@ class TrainableParams:
 class StackedAdam:
     """Adam over a ``[K, P]`` parameter tensor with a learning rate per agent.
 
-    Only agents in the ``active`` mask move (their moments and step counts
-    too), so agents that are not due for an update this step are untouched.
-    The arithmetic follows ``torch.optim.Adam`` exactly.
+    Only the agents in ``active`` move (their moments and step counts too),
+    so agents that are not due for an update are untouched. The arithmetic is
+    ``torch.optim.Adam``'s; the per-agent bias corrections are computed in
+    numpy, which keeps a step to eight tensor ops whatever K is.
     """
 
     def __init__(
@@ -170,40 +171,43 @@ class StackedAdam:
     ) -> None:
         self.params = params.flat
         self.grad = params.grad
-        self.lr = torch.tensor(lr, dtype=self.params.dtype, device=self.params.device).unsqueeze(1)
+        self.lr = np.asarray(lr, dtype=np.float64)
         self.beta1, self.beta2 = betas
         self.eps = eps
         self.exp_avg = torch.zeros_like(self.params)
         self.exp_avg_sq = torch.zeros_like(self.params)
-        self.steps = torch.zeros_like(self.lr)
+        self.steps = np.zeros(len(self.lr), dtype=np.int64)
 
-    def keep(self, rows: torch.Tensor, params: TrainableParams) -> StackedAdam:
+    def keep(self, rows: np.ndarray, params: TrainableParams) -> StackedAdam:
         """This optimizer's state for the agents in ``rows`` only, now driving ``params``
         (the same agents' parameters, already cut down)."""
-        kept = StackedAdam(params, [0.0] * len(rows), (self.beta1, self.beta2), self.eps)
-        kept.lr = self.lr[rows]
-        kept.exp_avg = self.exp_avg[rows]
-        kept.exp_avg_sq = self.exp_avg_sq[rows]
+        kept = StackedAdam(params, self.lr[rows], (self.beta1, self.beta2), self.eps)
+        index = torch.as_tensor(rows, device=self.params.device)
+        kept.exp_avg = self.exp_avg[index]
+        kept.exp_avg_sq = self.exp_avg_sq[index]
         kept.steps = self.steps[rows]
         return kept
 
+    def _column(self, values: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(values.astype(np.float32)).to(self.params.device).unsqueeze(1)
+
     @torch.no_grad()
-    def step(self, active: torch.Tensor) -> None:
-        """Apply one Adam update to the agents where ``active`` (bool ``[K]``) is true."""
+    def step(self, active: np.ndarray | None = None) -> None:
+        """One Adam update for the agents where ``active`` (bool ``[K]``) is true; all if None."""
         grad = self.grad
-        everyone = bool(active.all())
-        mask = None if everyone else active.to(self.params.dtype).unsqueeze(1)
-        if mask is None:
-            self.steps += 1.0
+        if active is None:
+            self.steps += 1
             self.exp_avg.lerp_(grad, 1 - self.beta1)
             self.exp_avg_sq.mul_(self.beta2).addcmul_(grad, grad, value=1 - self.beta2)
         else:
-            self.steps += mask
+            self.steps += active
+            mask = self._column(active)
             self.exp_avg.add_(mask * (1 - self.beta1) * (grad - self.exp_avg))
             self.exp_avg_sq.add_(mask * (1 - self.beta2) * (grad * grad - self.exp_avg_sq))
-        steps = self.steps.clamp(min=1.0)
+        steps = np.maximum(self.steps, 1)
         step_size = self.lr / (1 - self.beta1**steps)
-        if mask is not None:
-            step_size = step_size * mask
-        denom = self.exp_avg_sq.sqrt().div_((1 - self.beta2**steps).sqrt()).add_(self.eps)
-        self.params.addcdiv_(self.exp_avg * step_size, denom, value=-1.0)
+        if active is not None:
+            step_size = step_size * active
+        bias2_sqrt = np.sqrt(1 - self.beta2**steps)
+        denom = self.exp_avg_sq.sqrt().div_(self._column(bias2_sqrt)).add_(self.eps)
+        self.params.addcdiv_(self.exp_avg * self._column(step_size), denom, value=-1.0)

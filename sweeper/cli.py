@@ -91,9 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--population",
         type=int,
-        default=DEFAULT_POPULATION,
-        help="trials each worker trains side by side, with stacked networks "
-        "(default: %(default)s; 1 trains one at a time)",
+        help="trials each worker trains side by side, with stacked networks (default: "
+        + ", ".join(f"{n} for {s}" for s, n in DEFAULT_POPULATION.items())
+        + " sampling; 1 trains one at a time)",
     )
     run.add_argument("--name", help="sweep name (default: the space's name)")
     _results_flags(run, storage=True)
@@ -207,7 +207,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             )
         space = dataclasses.replace(space, name=args.name)
     for flag, value in (("--workers", args.workers), ("--population", args.population)):
-        if value < 1:
+        if value is not None and value < 1:
             raise UsageError(f"{flag}: expected a positive integer, got {value}")
     try:
         sweep_dir(args.results, space.name)

@@ -10,6 +10,7 @@ and unfinished ones are run, and the total stays as planned.
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -37,7 +38,9 @@ from sweeper.worker import Phase, WorkerJob, counts_towards_plan, fail_and_retry
 
 SWEEP_RECORD = "sweep.json"
 # Trials one worker trains side by side (agents that support populations).
-DEFAULT_POPULATION = 32
+# Random and grid draws do not depend on results, so big populations cost
+# nothing; TPE learns from finished trials, so it gets smaller ones.
+DEFAULT_POPULATION = {"random": 128, "grid": 128, "tpe": 16}
 LEADERBOARD_CSV = "leaderboard.csv"
 
 
@@ -125,14 +128,15 @@ def remaining_work(phase: Phase) -> int:
 def run_phase(phase: Phase, workers: int, device: str, population: int = 1) -> None:
     """Run ``workers`` worker processes on the phase until its work is done; each
     trains up to ``population`` trials at once (for agents that can)."""
-    count = min(workers, remaining_work(phase))
+    remaining = remaining_work(phase)
+    count = min(workers, remaining)
     if count == 0:
         return
     if get_agent(phase.space.agent).train_population is None:
         population = 1
+    quota = math.ceil(remaining / count)
     jobs = [
-        WorkerJob(phase, device, worker=i, workers=count, population=population)
-        for i in range(count)
+        WorkerJob(phase, device, worker=i, population=population, quota=quota) for i in range(count)
     ]
     Parallel(n_jobs=count, backend="loky")(delayed(run_worker)(job) for job in jobs)
 
@@ -143,13 +147,14 @@ def run_sweep(
     *,
     storage_url: str | None = None,
     workers: int | None = None,
-    population: int = DEFAULT_POPULATION,
+    population: int | None = None,
     device: str = "cpu",
     log: Callable[[str], None] = print,
 ) -> pd.DataFrame | None:
     """Run (or resume) a whole sweep; returns the leaderboard, if the space has one."""
     folder, storage_url = prepare_sweep(space, results_root, storage_url)
     workers = workers or default_workers()
+    population = population or DEFAULT_POPULATION[space.sampler]
     search = Phase(SEARCH, space, folder, storage_url)
     reruns = Phase(RERUNS, space, folder, storage_url)
     with driver_lock(folder):

@@ -129,15 +129,17 @@ class Phase:
 class WorkerJob:
     """What one worker process does: trials of ``phase``, up to ``population`` at once.
 
-    ``workers`` is how many workers share the phase; each claims at most its
-    fair share of what is left, so no worker idles while another holds it all.
+    ``quota`` is this worker's even share of the phase's work (the driver
+    splits it among its workers), so that with equal budgets every worker
+    ends at about the same time; once it is used up, the worker still takes
+    whatever is left unclaimed. None (a worker joining on its own): no quota.
     """
 
     phase: Phase
     device: str = "cpu"
     worker: int = 0
-    workers: int = 1
     population: int = 1
+    quota: int | None = None
     memory_limit: int = DEFAULT_POPULATION_MEMORY
 
 
@@ -173,7 +175,7 @@ def counts_towards_plan(trial: FrozenTrial) -> bool:
 Claim = tuple[optuna.Trial, TrialSpec]
 
 
-def claim_batch(study: optuna.Study, phase: Phase, size: int, share_of: int = 1,
+def claim_batch(study: optuna.Study, phase: Phase, size: int, quota: int | None = None,
                 memory_limit: int | None = None) -> list[Claim]:  # fmt: skip
     """Up to ``size`` trials to run together, or [] when the phase has no work left.
 
@@ -182,8 +184,9 @@ def claim_batch(study: optuna.Study, phase: Phase, size: int, share_of: int = 1,
     come from the slot, not from Optuna's trial number, which retries advance.
     Queued trials (retries, re-runs) come first; a retry is always claimed on
     its own, so a trial that failed cannot take a population down with it.
-    ``share_of`` workers split what is left fairly; ``memory_limit`` bounds the
-    replay memory of the batch (at least one trial is always claimed).
+    At most ``quota`` trials are claimed while a quota is left (see
+    ``WorkerJob``); ``memory_limit`` bounds the replay memory of the batch.
+    At least one trial is claimed while any work is left.
     """
     claims: list[Claim] = []
     memory = 0
@@ -194,7 +197,7 @@ def claim_batch(study: optuna.Study, phase: Phase, size: int, share_of: int = 1,
         left = len(waiting) + max(0, phase.planned_new - taken)
         if left == 0:
             return []
-        size = max(1, min(size, math.ceil(left / max(1, share_of))))
+        size = max(1, min(size, left, quota or left))
         while len(claims) < size:
             slot: int | None = None
             if waiting:
@@ -272,10 +275,19 @@ def run_worker(job: WorkerJob) -> int:
     phase = job.phase
     study = phase.open_study()
     done = 0
-    while claims := claim_batch(study, phase, job.population, job.workers, job.memory_limit):
+    while claims := claim_batch(
+        study, phase, job.population, quota_left(job.quota, done), job.memory_limit
+    ):
         run_claims(study, claims, phase, job.device)
         done += len(claims)
     return done
+
+
+def quota_left(quota: int | None, done: int) -> int | None:
+    """What is left of a worker's quota; None once it is used up (or without one)."""
+    if quota is None or done >= quota:
+        return None
+    return quota - done
 
 
 def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: str) -> None:

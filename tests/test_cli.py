@@ -95,6 +95,8 @@ def test_report_unknown_sweep_names_the_existing_ones(results, capsys):
 def test_bad_run_flags(results, capsys):
     assert main(["run", "smoke", "--results", str(results), "--workers", "0"]) == 2
     assert "--workers: expected a positive integer, got 0" in capsys.readouterr().err
+    assert main(["run", "smoke", "--results", str(results), "--population", "0"]) == 2
+    assert "--population: expected a positive integer, got 0" in capsys.readouterr().err
     assert main(["run", "smoke", "--results", str(results), "--name", "../x"]) == 2
     assert "--name: expected letters" in capsys.readouterr().err
     assert list(results.iterdir()) == []

@@ -101,7 +101,7 @@ def test_stacked_adam_matches_torch_adam_per_agent_learning_rate():
         y = torch.randn(2, 7, 2, generator=generator)
         stacked.zero_grad()
         ((net.forward(stacked.layers, x) - y) ** 2).mean(dim=(1, 2)).sum().backward()
-        optimizer.step(torch.ones(2, dtype=torch.bool))
+        optimizer.step()
         for k, (model, opt) in enumerate(zip(plains, torch_opts, strict=True)):
             opt.zero_grad()
             ((model(x[k]) - y[k]) ** 2).mean().backward()
@@ -118,10 +118,10 @@ def test_stacked_adam_leaves_inactive_agents_untouched():
     optimizer = StackedAdam(stacked, [0.1, 0.1])
     stacked.zero_grad()
     net.forward(stacked.layers, torch.randn(2, 4, 3)).sum().backward()
-    optimizer.step(torch.tensor([True, False]))
+    optimizer.step(np.array([True, False]))
     assert not torch.equal(stacked.flat[0], before[0])
     assert torch.equal(stacked.flat[1], before[1])
-    assert optimizer.steps.flatten().tolist() == [1.0, 0.0]
+    assert optimizer.steps.tolist() == [1, 0]
 
 
 class AlternatingEnv(gym.Env):

@@ -1,0 +1,175 @@
+"""``make bench``: env steps per second, this project against Stable-Baselines3.
+
+One command, one run, same machine: every row trains DQN on LunarLander-v3
+for the same number of env steps per agent in a fresh single-threaded
+process (one core), and reports env steps per second summed over the
+population, with its ratio to Stable-Baselines3's DQN at identical
+hyperparameters. Results also go to ``results/bench/bench.json``.
+
+    python bench/run.py [--steps 20000] [--rows sb3,k1,...] [--profile ROW]
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import datetime as dt
+import json
+import os
+import platform
+import pstats
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+# Seed 001's Configuration-3 and the settings every row shares.
+CONFIG = {"lr": 5e-4, "gamma": 0.99, "batch_size": 128, "hidden_size": 128,
+          "buffer_size": 100_000, "learning_starts": 1000, "train_every": 4,
+          "target_update_interval": 4, "tau": 1e-3}  # fmt: skip
+ROWS: dict[str, dict[str, Any]] = {
+    "sb3": {"what": "Stable-Baselines3 DQN, hidden 128, batch 128", "agents": 1},
+    "k1": {"what": "this project, K=1, hidden 128, batch 128", "agents": 1, "hidden": 128},
+    "k8-h64": {"what": "K=8, hidden 64, batch 64", "agents": 8, "hidden": 64},
+    "k32-h64": {"what": "K=32, hidden 64, batch 64", "agents": 32, "hidden": 64},
+    "k8-h128": {"what": "K=8, hidden 128, batch 128", "agents": 8, "hidden": 128},
+    "k32-h128": {"what": "K=32, hidden 128, batch 128", "agents": 32, "hidden": 128},
+    "k32-mix": {"what": "K=32, seed 001's space mix (random_dqn slots 0-31)", "agents": 32,
+                "mix": True},
+}  # fmt: skip
+
+
+def measure(row: str, steps: int) -> dict[str, Any]:
+    """Train one row's agents for ``steps`` env steps each; runs in its own process."""
+    import torch
+
+    torch.set_num_threads(1)
+    spec = ROWS[row]
+    if row == "sb3":
+        return _measure_sb3(steps)
+    from agents import Budget, EnvSpec, make_config
+    from agents.dqn import train_population
+
+    configs = [make_config("dqn", values) for values in _row_values(spec)]
+    seeds = list(range(len(configs)))
+    start = time.perf_counter()
+    train_population(configs, seeds, EnvSpec(), Budget(max_steps=steps))
+    seconds = time.perf_counter() - start
+    return {"env_steps": steps * len(configs), "seconds": seconds}
+
+
+def _row_values(spec: dict[str, Any]) -> list[dict[str, Any]]:
+    if spec.get("mix"):
+        import optuna
+
+        from sweeper.space import load_space
+        from sweeper.study import SEARCH
+        from sweeper.worker import Phase
+
+        space = load_space("random_dqn")
+        phase = Phase(SEARCH, space, ROOT / "results")
+        study = optuna.create_study(direction="maximize")
+        values = []
+        for slot in range(spec["agents"]):
+            study.sampler = phase.sampler(slot)
+            params = space.suggest(study.ask())
+            values.append({**CONFIG, **space.fixed, **params})
+        return values
+    hidden = spec["hidden"]
+    return [{**CONFIG, "hidden_size": hidden, "batch_size": hidden}] * spec["agents"]
+
+
+def _measure_sb3(steps: int) -> dict[str, Any]:
+    import gymnasium as gym
+    from stable_baselines3 import DQN
+
+    env = gym.make("LunarLander-v3")
+    model = DQN(
+        "MlpPolicy", env, learning_rate=CONFIG["lr"], gamma=CONFIG["gamma"],
+        batch_size=CONFIG["batch_size"], buffer_size=CONFIG["buffer_size"],
+        learning_starts=CONFIG["learning_starts"], train_freq=CONFIG["train_every"],
+        gradient_steps=1, target_update_interval=CONFIG["target_update_interval"],
+        tau=CONFIG["tau"], policy_kwargs={"net_arch": [128, 128]}, device="cpu", seed=0,
+        verbose=0,
+    )  # fmt: skip
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps)
+    return {"env_steps": steps, "seconds": time.perf_counter() - start}
+
+
+def run_row(row: str, steps: int) -> dict[str, Any]:
+    """``measure`` in a fresh single-threaded process."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    done = subprocess.run(
+        [sys.executable, __file__, "--measure", row, "--steps", str(steps)],
+        capture_output=True, text=True, env=env, cwd=ROOT, check=False,
+    )  # fmt: skip
+    if done.returncode != 0:
+        raise RuntimeError(f"bench row {row} failed:\n{done.stderr[-2000:]}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def profile(row: str, steps: int) -> None:
+    profiler = cProfile.Profile()
+    profiler.enable()
+    measure(row, steps)
+    profiler.disable()
+    pstats.Stats(profiler).sort_stats("tottime").print_stats(25)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=20_000, help="env steps per agent")
+    parser.add_argument("--rows", default=",".join(ROWS), help="comma-separated rows")
+    parser.add_argument("--measure", help=argparse.SUPPRESS)
+    parser.add_argument("--profile", metavar="ROW", help="cProfile one row instead")
+    parser.add_argument("--out", type=Path, default=ROOT / "results" / "bench" / "bench.json")
+    args = parser.parse_args()
+    if args.measure:
+        print(json.dumps(measure(args.measure, args.steps)))
+        return 0
+    if args.profile:
+        profile(args.profile, args.steps)
+        return 0
+    rows = [r.strip() for r in args.rows.split(",") if r.strip()]
+    unknown = [r for r in rows if r not in ROWS]
+    if unknown:
+        print(f"bench: error: --rows: unknown {unknown}; known: {', '.join(ROWS)}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    if "sb3" not in rows:
+        rows.insert(0, "sb3")  # every ratio needs the baseline of this same run
+    results = {}
+    for row in rows:
+        results[row] = run_row(row, args.steps)
+        results[row]["steps_per_s"] = results[row]["env_steps"] / results[row]["seconds"]
+        print(f"  measured {row}: {results[row]['steps_per_s']:.0f} env steps/s", flush=True)
+    baseline = results["sb3"]["steps_per_s"]
+    print(f"\nDQN on LunarLander-v3, {args.steps} env steps per agent, one core each:\n")
+    print(f"| {'row':<10} | {'what':<52} | {'env steps/s':>11} | {'x SB3':>6} |")
+    print(f"|{'-' * 12}|{'-' * 54}|{'-' * 13}|{'-' * 8}|")
+    for row, result in results.items():
+        result["ratio_to_sb3"] = result["steps_per_s"] / baseline
+        print(f"| {row:<10} | {ROWS[row]['what']:<52} | {result['steps_per_s']:>11.0f} | "
+              f"{result['ratio_to_sb3']:>6.2f} |")  # fmt: skip
+    payload = {
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} cores",
+        "python": platform.python_version(),
+        "steps_per_agent": args.steps,
+        "config": CONFIG,
+        "rows": {row: {**ROWS[row], **result} for row, result in results.items()},
+    }
+    from sweeper.artifacts import write_json_atomic
+
+    write_json_atomic(args.out, payload)
+    print(f"\nwritten to {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

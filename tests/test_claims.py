@@ -1,0 +1,95 @@
+"""Claiming trials: fair shares, retries on their own, exact totals, memory bound."""
+
+from __future__ import annotations
+
+from optuna.trial import TrialState
+
+from sweeper.driver import create_studies, prepare_sweep
+from sweeper.space import load_space
+from sweeper.study import SEARCH
+from sweeper.worker import (
+    Phase,
+    claim_batch,
+    counts_towards_plan,
+    fail_and_retry,
+    quota_left,
+)
+
+SPACE = """\
+agent: dqn
+trials: 10
+seed: 3
+budget: {max_steps: 100}
+fixed: {buffer_size: 1000}
+params:
+  lr: [0.001, 0.0001]
+"""
+
+
+def make_phase(write_space, results) -> Phase:
+    space = load_space(str(write_space(SPACE, name="claims")))
+    folder, _ = prepare_sweep(space, results, None)
+    phase = Phase(SEARCH, space, folder)
+    create_studies([phase])
+    return phase
+
+
+def finish(study, claims) -> None:
+    for trial, _ in claims:
+        study.tell(trial, 0.0)
+
+
+def test_quotas_split_the_work_and_the_total_is_exact(write_space, results):
+    phase = make_phase(write_space, results)
+    study = phase.open_study()
+    # Two workers with quota 5 each and populations of 3: 3 + 3, then 2 + 2.
+    a1 = claim_batch(study, phase, size=3, quota=quota_left(5, 0))
+    b1 = claim_batch(study, phase, size=3, quota=quota_left(5, 0))
+    finish(study, a1 + b1)
+    a2 = claim_batch(study, phase, size=3, quota=quota_left(5, len(a1)))
+    b2 = claim_batch(study, phase, size=3, quota=quota_left(5, len(b1)))
+    assert [len(c) for c in (a1, b1, a2, b2)] == [3, 3, 2, 2]
+    assert quota_left(5, 5) is None  # used up: a worker then takes what is left
+    first, second = a1 + a2, b1 + b2
+    finish(study, a2 + b2)
+    assert claim_batch(study, phase, size=32) == []
+    slots = sorted(t.user_attrs["slot"] for t in study.get_trials())
+    assert slots == list(range(10))
+    assert {spec.seed for _, spec in first + second} == {
+        t.user_attrs["seed"] for t in study.get_trials()
+    }
+
+
+def test_a_failed_trial_is_retried_alone_with_its_params_seed_and_slot(write_space, results):
+    phase = make_phase(write_space, results)
+    study = phase.open_study()
+    claims = claim_batch(study, phase, size=4)
+    failed, _ = claims[1]
+    assert fail_and_retry(study, failed, "boom")
+    finish(study, [claims[0], claims[2], claims[3]])
+    retry = claim_batch(study, phase, size=4)
+    assert len(retry) == 1
+    trial, spec = retry[0]
+    assert trial.params == failed.params
+    assert trial.user_attrs["retry_of"] == failed.number
+    for key in ("seed", "slot", "label"):
+        assert trial.user_attrs[key] == failed.user_attrs[key]
+    assert spec.seed == failed.user_attrs["seed"]
+    # A retry that fails again stays failed and keeps its slot: no third attempt.
+    assert not fail_and_retry(study, trial, "boom again")
+    rest = claim_batch(study, phase, size=32)
+    assert len(rest) == 6  # slots 4..9
+    finish(study, rest)
+    trials = study.get_trials()
+    assert sum(counts_towards_plan(t) for t in trials) == 10
+    assert sum(t.state == TrialState.COMPLETE for t in trials) == 9
+    assert claim_batch(study, phase, size=32) == []
+
+
+def test_a_batch_stops_at_its_memory_limit(write_space, results):
+    phase = make_phase(write_space, results)
+    study = phase.open_study()
+    one_ring = phase.replay_memory(claim_batch(study, phase, size=1)[0][1])
+    assert one_ring == 1000 * (8 * 8 + 16)  # buffer_size x (obs, next_obs, a, r, done)
+    assert len(claim_batch(study, phase, size=8, memory_limit=3 * one_ring)) == 3
+    assert len(claim_batch(study, phase, size=8, memory_limit=1)) == 1  # at least one
