@@ -8,7 +8,7 @@ SPACE  ?= smoke
 ARGS   ?=
 SWEEP  ?=
 
-.PHONY: install sweep plan report smoke test lint format clean
+.PHONY: install sweep plan report smoke test bench lint format clean
 
 install: $(STAMP)
 
@@ -37,6 +37,12 @@ smoke: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest $(ARGS)
+
+# Env steps/s against Stable-Baselines3's DQN, one core per row; SB3 is a
+# benchmark-only extra. Writes results/bench/bench.json. Not a test.
+bench: $(STAMP)
+	$(BIN)/pip install --quiet -e ".[bench]"
+	$(BIN)/python bench/run.py $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -193,6 +193,9 @@ class _Group:
         self.online = TrainableParams(self.net, self.net.init(generators, device))
         self.target = self.online.flat.clone()
         self.optimizer = StackedAdam(self.online, [configs[k].lr for k in members])
+        # Denormal floats (tiny Adam moments late in training) take a slow path
+        # on x86; flushing them to zero is exact enough and much faster.
+        torch.set_flush_denormal(True)
 
         def column(values, dtype=torch.float32):
             return torch.tensor(values, dtype=dtype, device=device).unsqueeze(1)
@@ -207,8 +210,9 @@ class _Group:
         self._bind()
 
     def _bind(self) -> None:
-        # A numpy view of the online weights (CPU): Adam's in-place updates show through.
+        # Views, made once: in-place updates of the weights show through them.
         self.online_numpy = self.online.flat.numpy() if self.device == "cpu" else None
+        self.target_layers = self.net.views(self.target)
 
     def rows(self, agents: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.members, agents)
@@ -231,14 +235,18 @@ class _Group:
         def take(t: torch.Tensor) -> torch.Tensor:
             return t if rows is None else t[rows]
 
+        on_cpu = self.device == "cpu"
+
         def tensor(a: np.ndarray) -> torch.Tensor:
-            return torch.from_numpy(a).to(self.device)
+            t = torch.from_numpy(a)
+            return t if on_cpu else t.to(self.device)
 
         obs, next_obs = tensor(batch.obs), tensor(batch.next_obs)
         layers = self.online.rows(rows)
         q = self.net.forward(layers, obs).gather(2, tensor(batch.actions).unsqueeze(2)).squeeze(2)
         with torch.no_grad():
-            q_next = self.net.forward(take(self.target), next_obs)
+            target_layers = self.target_layers if rows is None else take(self.target)
+            q_next = self.net.forward(target_layers, next_obs)
             best_next = next_state_value(q_next)
             if self.any_double:
                 online_next = self.net.forward(take(self.online.flat), next_obs)

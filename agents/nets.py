@@ -189,7 +189,8 @@ class StackedAdam:
         return kept
 
     def _column(self, values: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(values.astype(np.float32)).to(self.params.device).unsqueeze(1)
+        column = torch.from_numpy(values.astype(np.float32)[:, None])
+        return column if self.params.device.type == "cpu" else column.to(self.params.device)
 
     @torch.no_grad()
     def step(self, active: np.ndarray | None = None) -> None:

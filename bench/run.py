@@ -40,6 +40,8 @@ ROWS: dict[str, dict[str, Any]] = {
     "k32-h128": {"what": "K=32, hidden 128, batch 128", "agents": 32, "hidden": 128},
     "k32-mix": {"what": "K=32, seed 001's space mix (random_dqn slots 0-31)", "agents": 32,
                 "mix": True},
+    "k128-mix": {"what": "K=128, the mix at random_dqn's default population", "agents": 128,
+                 "mix": True},
 }  # fmt: skip
 
 
@@ -150,11 +152,11 @@ def main() -> int:
         print(f"  measured {row}: {results[row]['steps_per_s']:.0f} env steps/s", flush=True)
     baseline = results["sb3"]["steps_per_s"]
     print(f"\nDQN on LunarLander-v3, {args.steps} env steps per agent, one core each:\n")
-    print(f"| {'row':<10} | {'what':<52} | {'env steps/s':>11} | {'x SB3':>6} |")
-    print(f"|{'-' * 12}|{'-' * 54}|{'-' * 13}|{'-' * 8}|")
+    print(f"| {'row':<10} | {'what':<54} | {'env steps/s':>11} | {'x SB3':>6} |")
+    print(f"|{'-' * 12}|{'-' * 56}|{'-' * 13}|{'-' * 8}|")
     for row, result in results.items():
         result["ratio_to_sb3"] = result["steps_per_s"] / baseline
-        print(f"| {row:<10} | {ROWS[row]['what']:<52} | {result['steps_per_s']:>11.0f} | "
+        print(f"| {row:<10} | {ROWS[row]['what']:<54} | {result['steps_per_s']:>11.0f} | "
               f"{result['ratio_to_sb3']:>6.2f} |")  # fmt: skip
     payload = {
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
