@@ -9,13 +9,16 @@ from __future__ import annotations
 
 from typing import Any
 
-from agents import dqn
+from agents import dqn, heuristics, linear_sarsa, mcts, random_agent, tabular
 from agents.base import AgentSpec, Budget, EnvSpec, NullReporter, Reporter, RunResult
 from agents.config import ConfigError, build_config
 
 # The default budget of a DQN run: long enough for seed 001's Configuration-3
 # to solve LunarLander-v3 (see README, "Budgets").
 DQN_BUDGET = Budget(max_steps=600_000)
+
+# Agents that do not learn play a short budget of episodes, then are evaluated.
+PLAY_BUDGET = Budget(max_episodes=10)
 
 AGENTS: dict[str, AgentSpec] = {
     spec.name: spec
@@ -37,8 +40,26 @@ AGENTS: dict[str, AgentSpec] = {
             defaults={"double": True},
             default_budget=DQN_BUDGET,
         ),
+        AgentSpec("random", random_agent.RandomConfig, random_agent.train,
+                  "uniform random actions (seed 000)", default_budget=PLAY_BUDGET),
+        AgentSpec("heuristic_gym", heuristics.GymHeuristicConfig, heuristics.train_gym,
+                  "Gymnasium's hand-written controller (seed 003)", default_budget=PLAY_BUDGET),
+        AgentSpec("heuristic_value", heuristics.ValueHeuristicConfig, heuristics.train_value,
+                  "value-function heuristic (seed 004)", default_budget=PLAY_BUDGET),
+        AgentSpec("sarsa_tabular", tabular.TabularConfig, tabular.train_sarsa,
+                  "SARSA on a binned state (seed 000)",
+                  default_budget=Budget(max_episodes=20_000)),
+        AgentSpec("qlearning_tabular", tabular.TabularConfig, tabular.train_qlearning,
+                  "Q-learning on a binned state (seeds 003, 004)",
+                  default_budget=Budget(max_episodes=20_000)),
+        AgentSpec("sarsa_linear", linear_sarsa.LinearSarsaConfig, linear_sarsa.train,
+                  "semi-gradient SARSA, linear features (seed 000)",
+                  default_budget=Budget(max_episodes=10_000)),
+        AgentSpec("mcts", mcts.MCTSConfig, mcts.train,
+                  "online tree search, heuristic leaf values (seed 004)",
+                  default_budget=Budget(max_episodes=1)),
     )
-}
+}  # fmt: skip
 
 
 def get_agent(name: str) -> AgentSpec:

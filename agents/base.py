@@ -82,6 +82,19 @@ class Budget:
                 return "stop_below"
         return None
 
+    def after_step(
+        self, steps: int, scores: list[float], ended: bool, reporter: Reporter
+    ) -> str | None:
+        """Why a run stops after an env step, or None. Budgets are checked when
+        an episode ends or the step limit is hit; a reporter may stop a run
+        ("pruned") at an episode's end."""
+        if not ended and steps != self.max_steps:
+            return None
+        reason = self.stop_reason(steps, scores)
+        if reason is None and ended and reporter.should_stop():
+            return "pruned"
+        return reason
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "max_steps": self.max_steps,
@@ -115,7 +128,11 @@ class NullReporter:
 
 
 class Policy(Protocol):
-    """A greedy policy: one action per observation row."""
+    """A greedy policy: one action per observation row.
+
+    A policy that plans in the environment itself (MCTS) sets ``needs_env``
+    and provides ``act_env(env, obs) -> action``; evaluation then calls that.
+    """
 
     def act(self, observations: np.ndarray) -> np.ndarray: ...
 

@@ -393,15 +393,15 @@ class _Population:
         self.obs = next_obs
         finished = []
         for k in live:
-            reason = None
-            if self.diverged[k]:
-                reason = "diverged"
-            elif ended[k] or self.steps[k] == self.budget.max_steps:
-                if ended[k]:
-                    self.end_episode(k)
-                reason = self.budget.stop_reason(int(self.steps[k]), self.scores[k])
-                if reason is None and ended[k] and self.reporters[k].should_stop():
-                    reason = "pruned"
+            if ended[k]:
+                self.end_episode(k)
+            reason = (
+                "diverged"
+                if self.diverged[k]
+                else self.budget.after_step(
+                    int(self.steps[k]), self.scores[k], bool(ended[k]), self.reporters[k]
+                )
+            )
             if reason is not None:
                 self.stop_reason[k] = reason
                 finished.append(k)

@@ -27,8 +27,12 @@ def evaluate(policy: Policy, env: EnvSpec, episodes: int, seed: int) -> np.ndarr
     obs = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(envs)]).astype(np.float32)
     returns = np.zeros(episodes)
     live = np.arange(episodes)
+    plans = getattr(policy, "needs_env", False)  # e.g. MCTS: it reads each env's state
     while live.size:
-        actions = policy.act(obs[live])
+        if plans:
+            actions = [policy.act_env(envs[i], obs[i]) for i in live]
+        else:
+            actions = policy.act(obs[live])
         still = []
         for row, i in enumerate(live):
             observation, reward, terminated, truncated, _ = envs[i].step(int(actions[row]))

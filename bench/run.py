@@ -6,7 +6,7 @@ process (one core), and reports env steps per second summed over the
 population, with its ratio to Stable-Baselines3's DQN at identical
 hyperparameters. Results also go to ``results/bench/bench.json``.
 
-    python bench/run.py [--steps 20000] [--rows sb3,k1,...] [--profile ROW]
+    python bench/run.py [--steps 20000] [--rows sb3,k1,...] [--split ROW] [--profile ROW]
 """
 
 from __future__ import annotations
@@ -115,6 +115,43 @@ def run_row(row: str, steps: int) -> dict[str, Any]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def split(row: str, steps: int) -> dict[str, float]:
+    """Microseconds per agent env step spent in each part of a training tick,
+    by wrapping the methods that do each part with timers."""
+    import collections
+
+    import gymnasium.wrappers.common as wrappers
+
+    import agents.dqn as dqn
+    from agents.replay import ReplayRing
+
+    spent: collections.Counter[str] = collections.Counter()
+
+    def timed(owner: Any, method: str, part: str) -> None:
+        inner = getattr(owner, method)
+
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                spent[part] += time.perf_counter() - start
+
+        setattr(owner, method, wrapper)
+
+    timed(wrappers.TimeLimit, "step", "env step (Gymnasium)")
+    timed(dqn._Population, "choose_actions", "acting (forward + epsilon)")
+    timed(ReplayRing, "add", "replay add")
+    timed(ReplayRing, "sample", "replay sample")
+    timed(dqn._Group, "learn", "learning (incl. replay sample)")
+    timed(dqn._Group, "update_target", "target update")
+    timed(dqn._Population, "tick", "whole tick")
+    result = measure(row, steps)
+    per_step = {part: seconds / result["env_steps"] * 1e6 for part, seconds in spent.items()}
+    per_step["whole run"] = result["seconds"] / result["env_steps"] * 1e6
+    return per_step
+
+
 def profile(row: str, steps: int) -> None:
     profiler = cProfile.Profile()
     profiler.enable()
@@ -129,6 +166,7 @@ def main() -> int:
     parser.add_argument("--rows", default=",".join(ROWS), help="comma-separated rows")
     parser.add_argument("--measure", help=argparse.SUPPRESS)
     parser.add_argument("--profile", metavar="ROW", help="cProfile one row instead")
+    parser.add_argument("--split", metavar="ROW", help="time each part of one row instead")
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "bench" / "bench.json")
     args = parser.parse_args()
     if args.measure:
@@ -136,6 +174,15 @@ def main() -> int:
         return 0
     if args.profile:
         profile(args.profile, args.steps)
+        return 0
+    if args.split:
+        parts = split(args.split, args.steps)
+        whole = parts["whole run"]
+        print(f"\n{args.split}, {args.steps} env steps per agent: us per agent env step\n")
+        print(f"| {'part':<32} | {'us':>6} | {'share':>5} |")
+        print(f"|{'-' * 34}|{'-' * 8}|{'-' * 7}|")
+        for part, us in sorted(parts.items(), key=lambda item: -item[1]):
+            print(f"| {part:<32} | {us:>6.1f} | {us / whole:>5.0%} |")
         return 0
     rows = [r.strip() for r in args.rows.split(",") if r.strip()]
     unknown = [r for r in rows if r not in ROWS]

@@ -1,0 +1,35 @@
+"""Uniform random actions: the baseline every method must beat (seed 000: about -175)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.base import Budget, EnvSpec, Reporter, RunResult
+from agents.rollout import play
+
+
+@dataclass(frozen=True)
+class RandomConfig:
+    """The random agent has no hyperparameters."""
+
+
+class RandomPolicy:
+    """Uniform random actions from its own seeded generator."""
+
+    def __init__(self, n_actions: int, seed: int) -> None:
+        self.n_actions = n_actions
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        return self.rng.integers(0, self.n_actions, size=len(observations))
+
+
+def train(config: RandomConfig, env: EnvSpec, seed: int, budget: Budget,
+          reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
+    """Play random actions for the budget."""
+    probe = env.make()
+    n_actions = int(probe.action_space.n)
+    probe.close()
+    return play(RandomPolicy(n_actions, seed), env, seed, budget, reporter)

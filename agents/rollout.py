@@ -1,0 +1,59 @@
+"""Playing a fixed policy for a budget: the "training" of agents that do not learn.
+
+Random actions, the heuristics and MCTS do not learn, but a trial still
+records the return of every episode it plays within its budget, so their
+``scores.npy`` reads like a learner's. There are no losses.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+
+from agents.base import Budget, EnvSpec, NullReporter, Policy, Reporter, RunResult
+
+
+def play(
+    policy: Policy,
+    env: EnvSpec,
+    seed: int,
+    budget: Budget,
+    reporter: Reporter | None = None,
+    act: Callable[[gym.Env, np.ndarray], int] | None = None,
+) -> RunResult:
+    """Run ``policy`` for ``budget`` in one env seeded with ``seed``.
+
+    ``act(env, obs)`` overrides ``policy.act`` for policies that need the
+    environment itself (tree search plans on a copy of its state).
+    """
+    reporter = reporter or NullReporter()
+    start = time.perf_counter()
+    instance = env.make()
+    obs, _ = instance.reset(seed=seed)
+    scores: list[float] = []
+    steps, total = 0, 0.0
+    reason = None
+    while reason is None:
+        action = act(instance, obs) if act else int(policy.act(obs[None])[0])
+        obs, reward, terminated, truncated, _ = instance.step(action)
+        steps += 1
+        total += float(reward)
+        ended = terminated or truncated
+        if ended:
+            scores.append(total)
+            total = 0.0
+            obs, _ = instance.reset()
+            reporter.report(float(np.mean(scores[-100:])), len(scores))
+        reason = budget.after_step(steps, scores, ended, reporter)
+    instance.close()
+    return RunResult(
+        scores=np.asarray(scores, dtype=np.float64),
+        losses=None,
+        steps=steps,
+        stop_reason=reason,
+        wall_time_s=time.perf_counter() - start,
+        policy=policy,
+    )
