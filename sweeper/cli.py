@@ -344,7 +344,7 @@ def cmd_list(args: argparse.Namespace) -> int:
             rows.append(
                 {
                     "space": name,
-                    "agent": space.agent,
+                    "agent": ", ".join(space.agents),
                     "sampler": space.sampler,
                     "trials": space.trials,
                     "source": space.source,

@@ -38,9 +38,9 @@ from sweeper.worker import Phase, WorkerJob, counts_towards_plan, fail_and_retry
 
 SWEEP_RECORD = "sweep.json"
 # Trials one worker trains side by side (agents that support populations).
-# Random and grid draws do not depend on results, so big populations cost
-# nothing; TPE learns from finished trials, so it gets smaller ones.
-DEFAULT_POPULATION = {"random": 128, "grid": 128, "tpe": 16}
+# 32 is where throughput stops growing (docs/PERFORMANCE.md: the K=128 mix is
+# no faster); TPE learns from finished trials, so it gets smaller populations.
+DEFAULT_POPULATION = {"random": 32, "grid": 32, "tpe": 16}
 LEADERBOARD_CSV = "leaderboard.csv"
 
 
@@ -132,8 +132,8 @@ def run_phase(phase: Phase, workers: int, device: str, population: int = 1) -> N
     count = min(workers, remaining)
     if count == 0:
         return
-    if get_agent(phase.space.agent).train_population is None:
-        population = 1
+    if not all(get_agent(agent).train_population for agent in phase.space.agents):
+        population = 1  # agents that train one run at a time: claim one at a time
     quota = math.ceil(remaining / count)
     jobs = [
         WorkerJob(phase, device, worker=i, population=population, quota=quota) for i in range(count)

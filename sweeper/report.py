@@ -87,7 +87,7 @@ def status_line(view: SweepView) -> str:
     failed = sum(1 for t in finished if t.state == TrialState.FAIL)
     running = sum(1 for t in trials if t.state == TrialState.RUNNING)
     parts = [
-        f"sweep {space.name} ({space.agent}, {space.sampler} sampler, {space.env.id})",
+        f"sweep {space.name} ({', '.join(space.agents)}, {space.sampler} sampler, {space.env.id})",
         f"{len(finished)}/{space.trials} trials finished",
     ]
     extras = [

@@ -38,7 +38,9 @@ def rerun_seed(sweep_seed: int, source_trial: int, run: int) -> int:
     return derive_seed(sweep_seed, RERUN, source_trial, run)
 
 
-def rerun_eval_seed(sweep_seed: int) -> int:
+def rerun_eval_seed(sweep_seed: int, run: int) -> int:
     """Leaderboard re-runs are evaluated on fresh episodes, not the ones the search
-    selected on, so the leaderboard carries no selection bias from evaluation."""
-    return derive_seed(sweep_seed, RERUN_EVAL)
+    selected on, so the leaderboard carries no selection bias from evaluation.
+    Run k of every configuration meets the same episodes; runs differ, so a
+    deterministic policy (a heuristic) still shows its spread over episodes."""
+    return derive_seed(sweep_seed, RERUN_EVAL, run)

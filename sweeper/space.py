@@ -45,8 +45,9 @@ NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 TOP_KEYS = {
     "name", "description", "source", "agent", "env", "sampler", "trials", "experiments",
     "trials_per_experiment", "seed", "budget", "objective", "eval_episodes", "pruner", "fixed",
-    "params", "leaderboard",
+    "params", "leaderboard", "agents",
 }  # fmt: skip
+ARM_KEYS = {"fixed", "budget"}
 BUDGET_KEYS = {"max_steps", "max_episodes", "stop_above", "stop_below", "window"}
 RANGE_KEYS = {"low", "high", "log", "step"}
 
@@ -89,6 +90,17 @@ class Param:
 
 
 @dataclass(frozen=True)
+class Arm:
+    """One agent of a comparison space, at its own settings and budget."""
+
+    fixed: dict[str, Any]
+    budget: Budget
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"fixed": dict(self.fixed), "budget": self.budget.to_dict()}
+
+
+@dataclass(frozen=True)
 class SearchSpace:
     """A validated search space. ``trials`` is the planned number of search trials."""
 
@@ -110,20 +122,38 @@ class SearchSpace:
     trials_per_experiment: int | None = None
     description: str = ""
     source: str = ""
+    arms: dict[str, Arm] = field(default_factory=dict)  # a comparison: agent name -> arm
 
     def suggest(self, trial: optuna.Trial) -> dict[str, Any]:
         """Ask the trial for a value of every searched parameter."""
-        return {p.name: p.suggest(trial) for p in self.params}
+        return {p.name: p.suggest(trial) for p in self.searched}
 
-    def config_values(self, params: Mapping[str, Any]) -> dict[str, Any]:
-        """Fixed values overridden by a trial's searched values."""
-        return {**self.fixed, **params}
+    @property
+    def searched(self) -> tuple[Param, ...]:
+        """The searched parameters; a comparison searches over its agents."""
+        if self.arms:
+            return (Param("agent", choices=tuple(self.arms)),)
+        return self.params
+
+    def setup(self, params: Mapping[str, Any]) -> tuple[str, dict[str, Any], Budget]:
+        """(agent, config values, budget) of a trial with these searched values."""
+        if self.arms:
+            arm = self.arms[params["agent"]]
+            return params["agent"], dict(arm.fixed), arm.budget
+        return self.agent, {**self.fixed, **params}, self.budget
+
+    @property
+    def agents(self) -> tuple[str, ...]:
+        return tuple(self.arms) or (self.agent,)
 
     def grid(self) -> dict[str, list[Any]]:
-        return {p.name: list(p.choices) for p in self.params}
+        return {p.name: list(p.choices) for p in self.searched}
 
-    def label(self, number: int) -> str:
-        """How a trial is named in reports: seed 001 counted 'experiment 13, trial 10'."""
+    def label(self, number: int, params: Mapping[str, Any] | None = None) -> str:
+        """How a trial is named in reports: seed 001 counted 'experiment 13, trial 10';
+        a comparison names its agent."""
+        if self.arms and params:
+            return str(params["agent"])
         if self.trials_per_experiment:
             experiment, trial = divmod(number, self.trials_per_experiment)
             return f"exp {experiment + 1} trial {trial + 1}"
@@ -156,6 +186,9 @@ class SearchSpace:
             "params": {p.name: p.to_dict() for p in self.params},
             "leaderboard": {"top": self.leaderboard_top, "seeds": self.leaderboard_seeds},
         }
+        if self.arms:
+            del out["agent"], out["fixed"], out["params"], out["budget"]
+            out["agents"] = {name: arm.to_dict() for name, arm in self.arms.items()}
         if self.trials_per_experiment:
             out["experiments"] = self.trials // self.trials_per_experiment
             out["trials_per_experiment"] = self.trials_per_experiment
@@ -254,6 +287,8 @@ def parse_space(data: Any, *, source: str, default_name: str) -> SearchSpace:
             "expected letters, digits, '_', '-' or '.', "
             f"not starting with '.' or '-', got {name!r}",
         )
+    if "agents" in top:
+        return _parse_comparison(reader, top, name)
     agent = reader.get(top, "agent", str)
     if agent not in AGENTS:
         raise SpaceError(source, "agent", f"expected one of {', '.join(AGENTS)}, got {agent!r}")
@@ -285,6 +320,54 @@ def parse_space(data: Any, *, source: str, default_name: str) -> SearchSpace:
         leaderboard_seeds=seeds, trials_per_experiment=per_experiment,
         description=reader.get(top, "description", str, ""),
         source=reader.get(top, "source", str, ""),
+    )  # fmt: skip
+
+
+def _parse_comparison(reader: _Reader, top: dict, name: str) -> SearchSpace:
+    """A space with ``agents:`` instead of ``agent:``: one grid point per agent, each at
+    its own fixed settings and budget, all evaluated on the same episodes."""
+    source = reader.source
+    for key in ("agent", "params", "fixed"):
+        if key in top:
+            raise SpaceError(source, key, "a comparison sets these per agent, under agents")
+    sampler = reader.choice(top, "sampler", ("grid",), "grid")
+    raw = reader.mapping(top["agents"], "agents")
+    if not raw:
+        raise SpaceError(source, "agents", "expected at least one agent")
+    default_budget = top.get("budget")
+    arms = {}
+    for agent, spec in raw.items():
+        key = f"agents.{agent}"
+        if agent not in AGENTS:
+            raise SpaceError(source, key, f"unknown agent; expected one of {', '.join(AGENTS)}")
+        spec = reader.mapping(spec, key, ARM_KEYS)
+        fixed = _parse_fixed(reader, spec.get("fixed"), get_agent(agent).config_type,
+                             prefix=f"{key}.fixed")  # fmt: skip
+        try:
+            make_config(agent, fixed)
+        except ConfigError as error:
+            raise SpaceError(source, f"{key}.fixed.{error.key}", error.message) from None
+        budget_spec = spec.get("budget", default_budget)
+        budget = (_parse_budget(reader, budget_spec, prefix=f"{key}.budget")
+                  if budget_spec is not None else get_agent(agent).default_budget)  # fmt: skip
+        arms[agent] = Arm(fixed, budget)
+    trials = reader.positive(top, "trials", None)
+    if trials is not None and trials != len(arms):
+        raise SpaceError(source, "trials", f"a comparison has one trial per agent ({len(arms)})")
+    objective = reader.choice(top, "objective", OBJECTIVES, "eval")
+    board = reader.mapping(top.get("leaderboard", {}), "leaderboard", {"top", "seeds"})
+    first = next(iter(arms))
+    return SearchSpace(
+        name=name, source_file=source, agent=first, env=_parse_env(reader, top.get("env")),
+        sampler=sampler, trials=len(arms), seed=reader.get(top, "seed", int, 0),
+        budget=arms[first].budget, objective=objective,
+        eval_episodes=reader.positive(top, "eval_episodes", 100),
+        pruner=reader.choice(top, "pruner", PRUNERS, "none"),
+        leaderboard_top=reader.positive(board, "top", len(arms), key_prefix="leaderboard.",
+                                        allow_zero=True),
+        leaderboard_seeds=reader.positive(board, "seeds", 5, key_prefix="leaderboard."),
+        description=reader.get(top, "description", str, ""),
+        source=reader.get(top, "source", str, ""), arms=arms,
     )  # fmt: skip
 
 
@@ -366,21 +449,23 @@ def _parse_env(reader: _Reader, value: Any) -> EnvSpec:
     return spec
 
 
-def _parse_fixed(reader: _Reader, value: Any, config_type: type) -> dict[str, Any]:
-    fixed = reader.mapping(value, "fixed")
+def _parse_fixed(
+    reader: _Reader, value: Any, config_type: type, prefix: str = "fixed"
+) -> dict[str, Any]:
+    fixed = reader.mapping(value, prefix)
     types_ = field_types(config_type)
     out = {}
     for key, raw in fixed.items():
         if key not in types_:
             raise reader.fail(
-                f"fixed.{key}",
+                f"{prefix}.{key}",
                 f"unknown hyperparameter of {config_type.__name__}"
                 f"; known: {', '.join(sorted(types_))}",
             )
         try:
             out[key] = coerce(types_[key], raw)
         except ValueError as error:
-            raise reader.fail(f"fixed.{key}", str(error)) from None
+            raise reader.fail(f"{prefix}.{key}", str(error)) from None
     return out
 
 
@@ -508,17 +593,18 @@ def _parse_trials(
     return trials, per_experiment
 
 
-def _parse_budget(reader: _Reader, value: Any) -> Budget:
-    data = reader.mapping(value, "budget", BUDGET_KEYS)
+def _parse_budget(reader: _Reader, value: Any, prefix: str = "budget") -> Budget:
+    data = reader.mapping(value, prefix, BUDGET_KEYS)
     if not data:
-        raise reader.fail("budget", "missing; expected max_steps and/or max_episodes")
-    steps = reader.positive(data, "max_steps", None, key_prefix="budget.")
-    episodes = reader.positive(data, "max_episodes", None, key_prefix="budget.")
+        raise reader.fail(prefix, "missing; expected max_steps and/or max_episodes")
+    dot = f"{prefix}."
+    steps = reader.positive(data, "max_steps", None, key_prefix=dot)
+    episodes = reader.positive(data, "max_episodes", None, key_prefix=dot)
     if steps is None and episodes is None:
-        raise reader.fail("budget", "expected max_steps and/or max_episodes")
-    above = reader.get(data, "stop_above", float, None, prefix="budget.")
-    below = reader.get(data, "stop_below", float, None, prefix="budget.")
+        raise reader.fail(prefix, "expected max_steps and/or max_episodes")
+    above = reader.get(data, "stop_above", float, None, prefix=dot)
+    below = reader.get(data, "stop_below", float, None, prefix=dot)
     if above is not None and below is not None and below >= above:
-        raise reader.fail("budget.stop_below", f"must be below stop_above ({above}), got {below}")
-    window = reader.positive(data, "window", 100, key_prefix="budget.")
+        raise reader.fail(f"{dot}stop_below", f"must be below stop_above ({above}), got {below}")
+    window = reader.positive(data, "window", 100, key_prefix=dot)
     return Budget(steps, episodes, above, below, window)

@@ -97,20 +97,21 @@ class Phase:
         attrs = trial.user_attrs
         slot = attrs.get("slot", slot)
         seed = attrs["seed"] if "seed" in attrs else seeding.trial_seed(space.seed, slot)
-        label = attrs["label"] if "label" in attrs else space.label(slot)
+        label = attrs["label"] if "label" in attrs else space.label(slot, params)
         for key, value in (("slot", slot), ("seed", seed), ("label", label), ("claimed", True)):
             if value is not None:
                 trial.set_user_attr(key, value)  # "claimed" last: the claim is complete
         eval_seed = (
             seeding.search_eval_seed(space.seed)
             if self.kind == SEARCH
-            else seeding.rerun_eval_seed(space.seed)
+            else seeding.rerun_eval_seed(space.seed, attrs["run"])
         )
+        agent, values, budget = space.setup(params)
         return TrialSpec(
-            agent=space.agent,
-            values=space.config_values(params),
+            agent=agent,
+            values=values,
             env=space.env,
-            budget=space.budget,
+            budget=budget,
             seed=seed,
             eval_seed=eval_seed,
             eval_episodes=space.eval_episodes,
@@ -310,12 +311,27 @@ def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: s
         print(progress_line(study, phase, trial.number, specs[k], outcome), flush=True)
 
     out_dirs = [trial_dir(phase.sweep_dir, phase.kind, t.number) for t in trials]
+    # Trials train together only with the same agent and budget (a comparison mixes them).
+    groups: dict[tuple, list[int]] = {}
+    for k, spec in enumerate(specs):
+        groups.setdefault((spec.agent, repr(spec.budget)), []).append(k)
+    for members in groups.values():
+        run_group(study, phase, device, members, trials, specs, out_dirs, told, done)
+
+
+def run_group(study, phase, device, members, trials, specs, out_dirs, told, done) -> None:
+    def done_member(k: int, outcome: TrialOutcome) -> None:
+        done(members[k], outcome)
+
     try:
-        run_trials(specs, out_dirs, [OptunaReporter(t) for t in trials], device, on_done=done)
+        run_trials([specs[k] for k in members], [out_dirs[k] for k in members],
+                   [OptunaReporter(trials[k]) for k in members], device,
+                   on_done=done_member)  # fmt: skip
     except Exception as error:
         reason = "".join(traceback.format_exception_only(error)).strip()
         with sweep_lock(phase.sweep_dir):
-            for k, trial in enumerate(trials):
+            for k in members:
+                trial = trials[k]
                 if told[k]:
                     continue
                 retried = fail_and_retry(study, trial, traceback.format_exc())

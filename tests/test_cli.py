@@ -84,7 +84,7 @@ def test_bad_train_flags_are_one_line_and_exit_2(args, message, tmp_path, capsys
 
 def test_train_unknown_agent(capsys):
     assert main(["train", "ppo"]) == 2
-    assert "unknown agent 'ppo'; known agents: dqn, ddqn" in capsys.readouterr().err
+    assert "unknown agent 'ppo'; known agents: dqn, ddqn, random" in capsys.readouterr().err
 
 
 def test_report_unknown_sweep_names_the_existing_ones(results, capsys):

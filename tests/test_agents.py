@@ -1,0 +1,161 @@
+"""The seeds' other methods: every agent through a sweep, their update rules by hand."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from optuna.trial import TrialState
+
+from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
+from agents.evaluation import evaluate
+from agents.heuristics import ValueHeuristicConfig, ValueHeuristicPolicy
+from agents.linear_sarsa import Features, LinearSarsaConfig, sarsa_update
+from agents.tabular import Discretizer, TabularConfig, td_update
+from sweeper.cli import main
+from tests.test_sweep import trials_of
+
+TINY_COMPARISON = """\
+sampler: grid
+seed: 9
+eval_episodes: 2
+agents:
+  random: {budget: {max_episodes: 2}}
+  heuristic_gym: {budget: {max_episodes: 1}}
+  heuristic_value: {budget: {max_episodes: 1}}
+  mcts:
+    fixed: {simulations: 2, max_depth: 5}
+    budget: {max_steps: 20}
+  sarsa_tabular: {budget: {max_episodes: 2}}
+  qlearning_tabular: {budget: {max_episodes: 2}}
+  sarsa_linear:
+    fixed: {features: tile}
+    budget: {max_episodes: 2}
+  dqn:
+    fixed: {learning_starts: 100, buffer_size: 1000, hidden_size: 16}
+    budget: {max_steps: 300}
+  ddqn:
+    fixed: {learning_starts: 100, buffer_size: 1000, hidden_size: 16}
+    budget: {max_steps: 300}
+leaderboard: {top: 0}
+"""
+LEARNERS = {"sarsa_tabular", "qlearning_tabular", "sarsa_linear", "dqn", "ddqn"}
+
+
+def test_every_agent_runs_through_one_sweep(write_space, results, capsys):
+    path = write_space(TINY_COMPARISON, name="tiny_compare")
+    assert main(["run", str(path), "--results", str(results), "--workers", "2"]) == 0
+    trials = trials_of(results / "tiny_compare", "tiny_compare")
+    assert {t.params["agent"] for t in trials} == set(AGENTS)
+    assert all(t.state == TrialState.COMPLETE for t in trials)
+    for trial in trials:
+        folder = results / "tiny_compare" / "trials" / str(trial.number)
+        files = {p.name for p in folder.iterdir()}
+        assert {"scores.npy", "eval.npy", "config.json", "result.json"} <= files
+        learner = trial.params["agent"] in LEARNERS
+        assert ("losses.npy" in files) == learner
+        assert ("weights.pt" in files) == learner
+        assert len(np.load(folder / "eval.npy")) == 2
+        record = json.loads((folder / "config.json").read_text())
+        assert record["agent"] == trial.params["agent"] == trial.user_attrs["label"]
+    report = capsys.readouterr().out
+    assert "mcts" in report and "heuristic_value" in report
+
+
+def test_a_too_large_table_is_refused_before_allocation():
+    with pytest.raises(ConfigError, match=r"takes 256\.0 GiB, over memory_limit_gib \(2\.0\)"):
+        TabularConfig(bins_x=64, bins_y=64, bins_vx=32, bins_vy=32, bins_angle=32, bins_omega=16)
+    TabularConfig(
+        bins_x=64,
+        bins_y=64,
+        bins_vx=32,
+        bins_vy=32,
+        bins_angle=32,
+        bins_omega=16,
+        memory_limit_gib=300.0,
+    )  # an explicit, larger limit is the user's call
+
+
+def test_too_large_tables_are_bad_input_on_the_command_line(tmp_path, capsys):
+    out = tmp_path / "never"
+    args = ["train", "qlearning_tabular", "--out", str(out)]
+    for dim in ("x", "y", "vx", "vy", "angle", "omega"):
+        args += ["--set", f"bins_{dim}=40"]
+    assert main(args) == 2
+    assert "Q-table takes" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize("name", ["heuristic_gym", "heuristic_value", "random"])
+def test_fixed_policies_are_deterministic_for_a_seed(name):
+    spec, config = get_agent(name), make_config(name, {})
+    first = spec.train(config, EnvSpec(), 11, Budget(max_episodes=3))
+    second = spec.train(config, EnvSpec(), 11, Budget(max_episodes=3))
+    assert np.array_equal(first.scores, second.scores) and first.losses is None
+    assert np.array_equal(
+        evaluate(first.policy, EnvSpec(), 3, 7), evaluate(second.policy, EnvSpec(), 3, 7)
+    )
+
+
+def test_value_heuristic_follows_seed_004s_formula():
+    policy = ValueHeuristicPolicy(ValueHeuristicConfig())
+    # x=0.5, y=0.5, vx=0.1, vy=-0.3, angle=0.05, omega=0.2, legs up
+    obs = np.array([[0.5, 0.5, 0.1, -0.3, 0.05, 0.2, 0.0, 0.0]])
+    target = np.clip(0.15 * 0.5 + 0.1, -0.4, 0.4)  # 0.175
+    expected = [
+        0.15,
+        4 * (target - 0.05) - 3 * 0.2,
+        0.3 * (1 / (12 * 0.5) + 0.5),
+        -4 * (target - 0.05) + 3 * 0.2,
+    ]
+    assert np.allclose(policy.values(obs)[0], expected)
+    assert policy.act(obs)[0] == int(np.argmax(expected)) == 2  # main engine
+    obs[0, 7] = 1.0  # a leg on the ground: do nothing
+    assert policy.act(obs)[0] == 0
+
+
+def test_tabular_sarsa_and_q_learning_updates_by_hand():
+    table = np.zeros((2, 3))
+    table[1] = [1.0, 4.0, 2.0]
+    # SARSA: the next action's value (a' = 2 -> 2.0); Q-learning would use max = 4.0
+    error = td_update(
+        table, (0,), 1, reward=1.0, target_value=table[1][2], terminated=False, alpha=0.5, gamma=0.9
+    )
+    assert error == pytest.approx(1.0 + 0.9 * 2.0) and table[0, 1] == pytest.approx(0.5 * 2.8)
+    error = td_update(table, (0,), 0, 1.0, table[1].max(), False, 0.5, 0.9)
+    assert error == pytest.approx(1.0 + 0.9 * 4.0) and table[0, 0] == pytest.approx(2.3)
+    # a true terminal state does not bootstrap
+    error = td_update(table, (0,), 2, -100.0, table[1].max(), True, 0.5, 0.9)
+    assert error == -100.0 and table[0, 2] == -50.0
+
+
+def test_discretizer_bins_and_clips():
+    config = TabularConfig(bins_x=4, low_x=-1.0, high_x=1.0)
+    cells = Discretizer(config).cells(
+        np.array([[-5.0, 0, 0, 0, 0, 0, 1, 0], [0.6, 0, 0, 0, 0, 0, 0, 1]])
+    )
+    assert cells[0].tolist() == [0, 3]  # clipped low; 0.6 falls in the 4th of 4 bins
+    assert cells[6].tolist() == [1, 0] and cells[7].tolist() == [0, 1]  # leg flags
+
+
+def test_linear_sarsa_update_matches_seed_000s_equation_3():
+    weights = np.zeros((9, 4))
+    weights[:, 2] = 0.5
+    x = (np.arange(9), np.linspace(0.1, 0.9, 9))  # x(S)
+    q = float(x[1] @ weights[:, 2])  # 0.5 * sum(x) = 2.25
+    delta = sarsa_update(
+        weights, x, 2, reward=1.0, next_q=3.0, terminated=False, alpha=0.1, gamma=0.9
+    )
+    assert delta == pytest.approx(1.0 + 0.9 * 3.0 - q)
+    assert np.allclose(weights[:, 2], 0.5 + 0.1 * delta * x[1])
+    assert np.all(weights[:, [0, 1, 3]] == 0)  # only the taken action's weights move
+
+
+@pytest.mark.parametrize("kind", ["raw", "polynomial", "rbf", "tile"])
+def test_linear_features_have_the_declared_size(kind):
+    config = LinearSarsaConfig(features=kind)
+    features = Features(config, np.random.default_rng(0))
+    index, values = features(np.array([0.1, 0.9, -0.2, -0.4, 0.05, 0.0, 1.0, 0.0]))
+    assert len(index) == len(values) and index.max() < config.feature_count()
+    if kind == "tile":  # one tile per tiling, plus two leg flags and a bias
+        assert len(index) == config.tilings + 3 and len(set(index.tolist())) == len(index)
