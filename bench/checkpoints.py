@@ -1,0 +1,67 @@
+"""Greedy evaluation of DQN agents every 100k env steps, several seeds at once.
+
+Trains the seeds side by side as one population (each agent trains exactly
+as it would alone), and every ``--every`` steps evaluates each agent's greedy
+policy on the same 100 episodes. This is how the default budget of
+``random_dqn`` was chosen (README, "Budgets").
+
+    python bench/checkpoints.py --seeds 0,1,2,3 --steps 600000 \\
+        --set lr=5e-4 --set gamma=0.99 --set batch_size=128 --set hidden_size=128
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from agents import Budget, EnvSpec, make_config  # noqa: E402
+from agents.dqn import GreedyQPolicy, _Population  # noqa: E402
+from agents.evaluation import evaluate  # noqa: E402
+from sweeper.cli import parse_assignments  # noqa: E402
+
+EVAL_SEED = 10_000
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", default="0,1,2,3")
+    parser.add_argument("--steps", type=int, default=600_000)
+    parser.add_argument("--every", type=int, default=100_000)
+    parser.add_argument("--set", dest="values", action="append", default=[])
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    seeds = [int(s) for s in args.seeds.split(",")]
+    config = make_config("dqn", parse_assignments(args.values, "--set"))
+    env = EnvSpec()
+    population = _Population([config] * len(seeds), seeds, env, Budget(max_steps=args.steps),
+                             None, "cpu")  # fmt: skip
+    marks = list(range(args.every, args.steps, args.every))
+    curves: dict[int, list[str]] = {s: [] for s in seeds}
+    start = time.perf_counter()
+    while population.active.any():
+        population.tick(np.flatnonzero(population.active))
+        if marks and population.steps[0] >= marks[0]:
+            group = population.groups[0]
+            for row, seed in enumerate(seeds):
+                policy = GreedyQPolicy(group.net, group.online.flat[row : row + 1].clone())
+                score = evaluate(policy, env, 100, EVAL_SEED).mean()
+                curves[seed].append(f"{marks[0] // 1000}k:{score:.0f}")
+            marks.pop(0)
+    for k, seed in enumerate(seeds):
+        result = population.results[k]
+        final = evaluate(result.policy, env, 100, EVAL_SEED).mean()
+        print(f"seed {seed}: {' '.join(curves[seed])} {args.steps // 1000}k:{final:.0f} "
+              f"({result.episodes} episodes)")  # fmt: skip
+    print(f"{time.perf_counter() - start:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
