@@ -21,10 +21,10 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from agents import Budget, EnvSpec, make_config  # noqa: E402
-from agents.dqn import GreedyQPolicy, _Population  # noqa: E402
-from agents.evaluation import evaluate  # noqa: E402
-from sweeper.cli import parse_assignments  # noqa: E402
+from agents import Budget, EnvSpec, make_config
+from agents.dqn import GreedyQPolicy, _Population
+from agents.evaluation import evaluate
+from sweeper.cli import parse_assignments
 
 EVAL_SEED = 10_000
 
