@@ -68,9 +68,9 @@ def _row_values(spec: dict[str, Any]) -> list[dict[str, Any]]:
     if spec.get("mix"):
         import optuna
 
+        from sweeper.phases import Phase
         from sweeper.space import load_space
         from sweeper.study import SEARCH
-        from sweeper.worker import Phase
 
         space = load_space("random_dqn")
         phase = Phase(SEARCH, space, ROOT / "results")

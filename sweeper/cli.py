@@ -23,7 +23,9 @@ from agents.config import config_to_dict
 from sweeper import artifacts
 from sweeper.driver import (
     DEFAULT_POPULATION,
+    ResultsUnwritable,
     SweepMismatch,
+    SweepStopped,
     default_workers,
     run_sweep,
     sweep_dir,
@@ -54,9 +56,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.handler(args)
-    except (SpaceError, UsageError, SweepMismatch, StorageMismatch) as error:
+    except (SpaceError, UsageError, SweepMismatch, StorageMismatch, ResultsUnwritable) as error:
         print(f"sweeper: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except SweepStopped as stopped:
+        return stopped.code
     except DriverBusy as error:
         print(f"sweeper: error: {error}; wait for it or stop it first", file=sys.stderr)
         return 1

@@ -9,21 +9,28 @@ and unfinished ones are run, and the total stays as planned.
 
 from __future__ import annotations
 
+import dataclasses
 import json
-import math
+import multiprocessing
+import multiprocessing.connection
 import os
+import shutil
+import signal
+import socket
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
 import optuna
 import pandas as pd
-from joblib import Parallel, delayed
 from optuna.trial import TrialState
 
 from agents import get_agent
 from sweeper import artifacts
-from sweeper.leaderboard import leaderboard, queue_reruns
-from sweeper.locks import driver_lock, sweep_lock
+from sweeper.claims import counts_towards_plan, even_quota, recover_all, recover_worker
+from sweeper.leaderboard import leaderboard
+from sweeper.locks import driver_lock
+from sweeper.phases import Phase
 from sweeper.space import SearchSpace
 from sweeper.study import (
     RERUNS,
@@ -34,7 +41,7 @@ from sweeper.study import (
     resolve_storage,
     storage_record,
 )
-from sweeper.worker import Phase, WorkerJob, counts_towards_plan, fail_and_retry, run_worker
+from sweeper.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, work_sweep
 
 SWEEP_RECORD = "sweep.json"
 # Trials one worker trains side by side (agents that support populations).
@@ -61,12 +68,38 @@ def sweep_dir(results_root: Path, name: str) -> Path:
     return target
 
 
+class ResultsUnwritable(ValueError):
+    """The results folder cannot take the sweep's files."""
+
+
+MIN_FREE_BYTES = 200 * 2**20
+
+
+def check_writable(folder: Path) -> None:
+    """Fail before any training if ``folder`` cannot be written or is nearly full."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-test"
+        artifacts.write_file_atomic(probe, b"ok")
+        probe.unlink()
+    except OSError as error:
+        raise ResultsUnwritable(
+            f"{folder}: cannot write results there ({error.strerror or error})"
+        ) from None
+    free = shutil.disk_usage(folder).free
+    if free < MIN_FREE_BYTES:
+        raise ResultsUnwritable(
+            f"{folder}: only {free / 2**20:.0f} MiB free, {MIN_FREE_BYTES / 2**20:.0f} MiB needed"
+        )
+
+
 def prepare_sweep(
     space: SearchSpace, results_root: Path, storage_url: str | None
 ) -> tuple[Path, str | None]:
     """Create the sweep's folder and record, or check that an existing one matches
     (same space, same storage). Returns the folder and the storage URL to use."""
     folder = sweep_dir(results_root, space.name)
+    check_writable(folder)
     resolved = json.loads(json.dumps(space.to_dict()))
     record_path = folder / SWEEP_RECORD
     if record_path.exists():
@@ -95,27 +128,18 @@ def prepare_sweep(
 
 
 def create_studies(phases: list[Phase]) -> None:
+    """Create both studies (once); the search study also records the resolved
+    space, so a worker or a report can find everything in the storage alone."""
     for phase in phases:
-        optuna.create_study(
+        study = optuna.create_study(
             study_name=phase.study_name,
             storage=open_storage(phase.storage_url, phase.sweep_dir),
             direction="maximize",
             pruner=make_pruner(phase.space.pruner),
             load_if_exists=True,
         )
-
-
-def recover_orphans(phase: Phase) -> int:
-    """Trials left RUNNING by an earlier run that died: fail them and queue retries.
-
-    Only safe while this driver owns the sweep (the driver lock), i.e. for
-    the local journal storage where no other machine runs trials."""
-    study = phase.open_study()
-    with sweep_lock(phase.sweep_dir):
-        orphans = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
-        for trial in orphans:
-            fail_and_retry(study, trial, "left RUNNING by an earlier run that stopped")
-    return len(orphans)
+        if phase.kind == SEARCH and "space" not in study.user_attrs:
+            study.set_user_attr("space", json.loads(json.dumps(phase.space.to_dict())))
 
 
 def remaining_work(phase: Phase) -> int:
@@ -125,20 +149,89 @@ def remaining_work(phase: Phase) -> int:
     return queued + max(0, phase.planned_new - taken)
 
 
-def run_phase(phase: Phase, workers: int, device: str, population: int = 1) -> None:
-    """Run ``workers`` worker processes on the phase until its work is done; each
-    trains up to ``population`` trials at once (for agents that can)."""
-    remaining = remaining_work(phase)
-    count = min(workers, remaining)
-    if count == 0:
-        return
-    if not all(get_agent(agent).train_population for agent in phase.space.agents):
-        population = 1  # agents that train one run at a time: claim one at a time
-    quota = math.ceil(remaining / count)
-    jobs = [
-        WorkerJob(phase, device, worker=i, population=population, quota=quota) for i in range(count)
-    ]
-    Parallel(n_jobs=count, backend="loky")(delayed(run_worker)(job) for job in jobs)
+class SweepStopped(RuntimeError):
+    """The sweep stopped before its end: interrupted, or its results cannot be written."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+class Supervisor:
+    """Runs worker processes, replaces any that die, and turns Ctrl-C into a clean stop.
+
+    A worker that dies (SIGKILL, a crash) has its running trials settled at
+    once (failed, queued for a retry) and a new worker takes its place. The
+    first Ctrl-C asks every worker to stop at its next episode end (their
+    trials are queued again as they were); a second one kills them at once.
+    """
+
+    def __init__(self, job: WorkerJob, workers: int, log: Callable[[str], None]) -> None:
+        self.job, self.workers, self.log = job, workers, log
+        self.context = multiprocessing.get_context("spawn")
+        self.processes: dict[int, multiprocessing.process.BaseProcess] = {}
+        self.interrupts = 0
+        self.disk_error = False
+        self.replaced = 0
+
+    def start(self, job: WorkerJob) -> None:
+        process = self.context.Process(target=worker_main, args=(job,), name="sweeper-worker")
+        process.start()
+        self.processes[process.sentinel] = process
+
+    def on_interrupt(self, *_: object) -> None:
+        self.interrupts += 1
+        if self.interrupts == 1:
+            self.log("\ninterrupted: stopping workers at their next episode end "
+                     "(press Ctrl-C again to stop at once)")  # fmt: skip
+            self.signal_all(signal.SIGTERM)
+        else:
+            self.signal_all(signal.SIGKILL)
+
+    def signal_all(self, sig: int) -> None:
+        for process in self.processes.values():
+            if process.pid and process.is_alive():
+                os.kill(process.pid, sig)
+
+    def run(self, quota: int) -> int:
+        """Run until every worker has finished; returns how many had to be replaced."""
+        previous = signal.signal(signal.SIGINT, self.on_interrupt)
+        try:
+            for _ in range(self.workers):
+                self.start(dataclasses.replace(self.job, quota=quota))
+            while self.processes:
+                ready = multiprocessing.connection.wait(list(self.processes), timeout=1.0)
+                for sentinel in ready:
+                    self.reap(self.processes.pop(sentinel))
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        if self.interrupts:
+            raise SweepStopped("interrupted", 130)
+        if self.disk_error:
+            raise SweepStopped("results could not be written (disk full or not writable)", 1)
+        return self.replaced
+
+    def reap(self, process: multiprocessing.process.BaseProcess) -> None:
+        process.join()
+        code = process.exitcode
+        if code in (0, EXIT_INTERRUPTED):
+            return
+        if code == EXIT_DISK:
+            self.disk_error = True
+            self.signal_all(signal.SIGTERM)
+            return
+        worker = f"{socket.gethostname()}:{process.pid}"
+        why = f"worker {worker} died (exit code {code})"
+        settled = sum(recover_worker(p.open_study(), p, worker, why)
+                      for p in (self.job.search, self.job.reruns))  # fmt: skip
+        self.log(f"{why}; its {settled} running trial(s) are queued for a retry")
+        if not self.interrupts and not self.disk_error:
+            self.replaced += 1
+            self.start(dataclasses.replace(self.job, quota=None))
+
+
+def worker_main(job: WorkerJob) -> None:
+    sys.exit(work_sweep(job))
 
 
 def run_sweep(
@@ -155,37 +248,52 @@ def run_sweep(
     folder, storage_url = prepare_sweep(space, results_root, storage_url)
     workers = workers or default_workers()
     population = population or DEFAULT_POPULATION[space.sampler]
+    if not all(get_agent(agent).train_population for agent in space.agents):
+        population = 1  # agents that train one run at a time: claim one at a time
     search = Phase(SEARCH, space, folder, storage_url)
     reruns = Phase(RERUNS, space, folder, storage_url)
     with driver_lock(folder):
         create_studies([search, reruns])
         if storage_url is None:
-            recovered = recover_orphans(search) + recover_orphans(reruns)
+            # The journal lives in this folder and we hold its driver lock: no
+            # other process can be running trials, so RUNNING ones are orphans.
+            why = "left RUNNING by an earlier run that stopped"
+            recovered = sum(recover_all(p.open_study(), p, why) for p in (search, reruns))
             if recovered:
-                log(
-                    f"recovered {recovered} trial(s) left running by an earlier run; "
-                    "each is queued again with the same parameters and seed"
-                )
+                log(f"recovered {recovered} trial(s) left running by an earlier run; "
+                    "each is queued again with the same parameters and seed")  # fmt: skip
+        remaining = remaining_work(search)
         log(
             f"sweep {space.name}: {space.trials} trials ({space.sampler} sampler, seed "
             f"{space.seed}), {workers} worker(s) training up to {population} at once, "
             f"storage {redact(storage_url)}, in {folder}"
         )
-        run_phase(search, workers, device, population)
+        job = WorkerJob(search, reruns, device=device, population=population)
+        if (
+            remaining
+            or remaining_work(reruns)
+            or (space.leaderboard_top and not reruns.open_study().get_trials())
+        ):
+            count = max(1, min(workers, remaining or workers))
+            try:
+                Supervisor(job, count, log).run(quota=even_quota(remaining, count))
+            except SweepStopped as stopped:
+                log(stopped_message(space, search, reruns, str(stopped)))
+                raise
         if space.leaderboard_top == 0:
             return None
-        rerun_study, search_study = reruns.open_study(), search.open_study()
-        with sweep_lock(folder):
-            queued = queue_reruns(rerun_study, search_study, space)
-        if queued:
-            log(
-                f"leaderboard: re-running the top {space.leaderboard_top} configurations "
-                f"with {space.leaderboard_seeds} fresh seeds each ({queued} runs)"
-            )
-        run_phase(reruns, workers, device, population)
-        board = leaderboard(search_study.get_trials(), rerun_study.get_trials(), space)
+        board = leaderboard(search.open_study().get_trials(), reruns.open_study().get_trials(),
+                            space)  # fmt: skip
         write_leaderboard(folder, board)
         return board
+
+
+def stopped_message(space: SearchSpace, search: Phase, reruns: Phase, why: str) -> str:
+    trials = search.open_study().get_trials(deepcopy=False)
+    finished = sum(1 for t in trials if t.state.is_finished() and counts_towards_plan(t))
+    queued = sum(1 for t in trials if t.state == TrialState.WAITING)
+    return (f"{why}: {finished}/{space.trials} search trials finished, {queued} queued to run "
+            f"again. Run the same command again to resume.")  # fmt: skip
 
 
 def write_leaderboard(folder: Path, board: pd.DataFrame) -> Path:

@@ -1,14 +1,18 @@
-"""File locks that coordinate the processes of one sweep on one machine.
+"""Locks that coordinate every process working on one sweep.
 
-``sweep_lock`` serialises claiming trials and queueing retries and re-runs.
-``driver_lock`` marks a running ``sweeper run``: while it is held, trials left
-RUNNING by an earlier, dead run can be recognised as orphans. Both are
-``flock`` locks, released by the kernel when their process dies.
+``sweep_lock`` serialises claiming trials, queueing retries and queueing the
+leaderboard re-runs. With a PostgreSQL storage it is a PostgreSQL advisory
+lock, so workers on any number of machines share it; otherwise it is a
+``flock`` on a file in the sweep's folder (one machine). ``driver_lock``
+marks a running ``sweeper run`` on this machine. Both are released by the
+kernel or the server when their process dies.
 """
 
 from __future__ import annotations
 
 import fcntl
+import functools
+import hashlib
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -19,14 +23,39 @@ DRIVER_LOCK = ".driver.lock"
 
 
 @contextmanager
-def sweep_lock(sweep_dir: Path) -> Iterator[None]:
+def sweep_lock(sweep_dir: Path, storage_url: str | None = None, name: str = "") -> Iterator[None]:
     """Hold the sweep's claim lock for the duration of the block."""
+    if storage_url is not None and storage_url.startswith("postgresql"):
+        with _advisory_lock(storage_url, f"sweeper:{name}"):
+            yield
+        return
+    sweep_dir.mkdir(parents=True, exist_ok=True)
     with open(sweep_dir / CLAIM_LOCK, "a") as handle:
         fcntl.flock(handle, fcntl.LOCK_EX)
         try:
             yield
         finally:
             fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+@functools.cache
+def _engine(url: str):
+    import sqlalchemy
+
+    return sqlalchemy.create_engine(url, poolclass=sqlalchemy.pool.NullPool)
+
+
+@contextmanager
+def _advisory_lock(url: str, key: str) -> Iterator[None]:
+    import sqlalchemy
+
+    number = int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "big", signed=True)
+    with _engine(url).connect() as connection:
+        connection.execute(sqlalchemy.text("SELECT pg_advisory_lock(:k)"), {"k": number})
+        try:
+            yield
+        finally:
+            connection.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:k)"), {"k": number})
 
 
 class DriverBusy(RuntimeError):

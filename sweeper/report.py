@@ -10,11 +10,11 @@ import pandas as pd
 from optuna.trial import FrozenTrial, TrialState
 
 from sweeper import artifacts
+from sweeper.claims import counts_towards_plan
 from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
 from sweeper.leaderboard import leaderboard, search_table
 from sweeper.space import SearchSpace, parse_space
 from sweeper.study import RERUNS, SEARCH, open_storage, resolve_storage, study_name
-from sweeper.worker import counts_towards_plan
 
 
 @dataclass

@@ -4,16 +4,11 @@ from __future__ import annotations
 
 from optuna.trial import TrialState
 
+from sweeper.claims import claim_batch, counts_towards_plan, quota_left, settle
 from sweeper.driver import create_studies, prepare_sweep
+from sweeper.phases import Phase
 from sweeper.space import load_space
 from sweeper.study import SEARCH
-from sweeper.worker import (
-    Phase,
-    claim_batch,
-    counts_towards_plan,
-    fail_and_retry,
-    quota_left,
-)
 
 SPACE = """\
 agent: dqn
@@ -65,7 +60,7 @@ def test_a_failed_trial_is_retried_alone_with_its_params_seed_and_slot(write_spa
     study = phase.open_study()
     claims = claim_batch(study, phase, size=4)
     failed, _ = claims[1]
-    assert fail_and_retry(study, failed, "boom")
+    assert settle(study, failed, "boom")
     finish(study, [claims[0], claims[2], claims[3]])
     retry = claim_batch(study, phase, size=4)
     assert len(retry) == 1
@@ -76,7 +71,7 @@ def test_a_failed_trial_is_retried_alone_with_its_params_seed_and_slot(write_spa
         assert trial.user_attrs[key] == failed.user_attrs[key]
     assert spec.seed == failed.user_attrs["seed"]
     # A retry that fails again stays failed and keeps its slot: no third attempt.
-    assert not fail_and_retry(study, trial, "boom again")
+    assert not settle(study, trial, "boom again")
     rest = claim_batch(study, phase, size=32)
     assert len(rest) == 6  # slots 4..9
     finish(study, rest)

@@ -10,9 +10,9 @@ import optuna
 import pytest
 
 from sweeper.cli import main
+from sweeper.phases import Phase, quiet_sampler
 from sweeper.space import SpaceError, available_spaces, load_space
 from sweeper.study import SEARCH
-from sweeper.worker import Phase, quiet_sampler
 from tests.conftest import SWEEPER, run_env
 
 BAD_SPACES = sorted((Path(__file__).parent / "bad_spaces").glob("*.yaml"))

@@ -20,12 +20,13 @@ from agents.dqn import policy_from_weights
 from agents.evaluation import evaluate
 from sweeper.artifacts import load_weights
 from sweeper.cli import main
-from sweeper.driver import create_studies, prepare_sweep, run_phase
+from sweeper.driver import create_studies, prepare_sweep
 from sweeper.locks import driver_lock
+from sweeper.phases import Phase
 from sweeper.report import load_sweep, render_report
 from sweeper.space import load_space
 from sweeper.study import RERUNS, SEARCH, open_storage, study_name
-from sweeper.worker import Phase
+from sweeper.worker import Heartbeat, WorkerJob, work_phase
 from tests.conftest import SWEEPER, run_env
 
 TRIAL_FILES = {"scores.npy", "losses.npy", "eval.npy", "config.json", "result.json", "weights.pt"}
@@ -216,9 +217,11 @@ def test_report_before_the_reruns_shows_search_scores(write_space, results, caps
         )
     )
     folder, _ = prepare_sweep(space, results, None)
-    search = Phase(SEARCH, space, folder)
-    create_studies([search, Phase(RERUNS, space, folder)])
-    run_phase(search, workers=1, device="cpu")
+    search, reruns = Phase(SEARCH, space, folder), Phase(RERUNS, space, folder)
+    create_studies([search, reruns])
+    heartbeat = Heartbeat()
+    work_phase(search, WorkerJob(search, reruns), heartbeat, quota=None)  # the search only
+    heartbeat.stop()
     capsys.readouterr()
     report = render_report(load_sweep(folder))
     assert "No leaderboard yet" in report and "single-seed" in report.lower()

@@ -1,0 +1,206 @@
+"""Which trials a worker runs, and what happens to trials that did not finish.
+
+Every planned trial owns a *slot* 0..N-1. A worker claims under the sweep's
+lock: queued trials first (retries, re-runs, interrupted trials), and a new
+trial only while fewer than N slots are taken, so a sweep ends with exactly
+its planned number of trials, whatever crashed on the way. Seeds and labels
+("exp 13 trial 10") come from the slot, not from Optuna's trial number, which
+retries advance.
+
+A trial that does not finish is settled here:
+
+- it failed (an exception): FAIL, and queued once more with the same
+  parameters, seed and slot; a retry that fails again stays failed;
+- its worker died (SIGKILL, a lost machine): found by its stale heartbeat,
+  or at once by the local driver, and treated as a failure;
+- it was interrupted (Ctrl-C, a full disk): FAIL, and queued again without
+  spending its retry.
+
+Failed trials that handed their slot on carry ``counted: False``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+from sweeper.phases import Phase, quiet_sampler
+from sweeper.trial import TrialSpec
+
+Claim = tuple[optuna.Trial, TrialSpec]
+HEARTBEAT_S = 20.0  # how often a worker stamps the trials it runs
+GRACE_S = 120.0  # a RUNNING trial not stamped for this long belongs to a dead worker
+CARRIED = ("slot", "seed", "label", "source_trial", "rank", "run", "retry_of")
+
+
+def worker_id() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def counts_towards_plan(trial: FrozenTrial) -> bool:
+    """Whether a trial takes one of the planned slots."""
+    if trial.state == TrialState.FAIL:
+        return trial.user_attrs.get("counted", True)
+    return True
+
+
+def claim_batch(
+    study: optuna.Study,
+    phase: Phase,
+    size: int,
+    quota: int | None = None,
+    memory_limit: int | None = None,
+) -> list[Claim]:
+    """Up to ``size`` trials to run together, or [] when nothing is claimable now.
+
+    Queued trials come first; a retry is claimed on its own, so a trial that
+    failed cannot take a population down with it. At most ``quota`` trials
+    are claimed while the worker has a quota left (see ``WorkerJob``);
+    ``memory_limit`` bounds the replay memory of the batch. At least one
+    trial is claimed while any is claimable. Stale trials of dead workers are
+    settled first.
+    """
+    claims: list[Claim] = []
+    memory = 0
+    with phase.lock():
+        recover_stale(study)
+        trials = study.get_trials(deepcopy=False)
+        waiting = [t for t in trials if t.state == TrialState.WAITING]  # asked in this order
+        taken = sum(1 for t in trials if counts_towards_plan(t))
+        left = len(waiting) + max(0, phase.planned_new - taken)
+        if left == 0:
+            return []
+        size = max(1, min(size, left, quota or left))
+        while len(claims) < size:
+            slot: int | None = None
+            if waiting:
+                retry = "retry_of" in waiting[0].user_attrs
+                if retry and claims:
+                    break  # the retry goes alone, next time
+                waiting.pop(0)
+            elif taken < phase.planned_new:
+                retry, slot, taken = False, taken, taken + 1
+            else:
+                break
+            claims.append(_claim_one(study, phase, slot))
+            memory += phase.replay_memory(claims[-1][1])
+            if retry or (memory_limit is not None and memory >= memory_limit):
+                break
+    return claims
+
+
+def _claim_one(study: optuna.Study, phase: Phase, slot: int | None) -> Claim:
+    """Ask for one trial (the first queued one, if any) and draw its parameters.
+    ``slot`` is None for a queued trial, which carries its own."""
+    study.sampler = phase.sampler(slot or 0)
+    try:
+        trial = study.ask()
+        stamp(trial)
+        # Parameters are drawn inside the lock: TPE's constant liar must see them.
+        return trial, phase.trial_spec(trial, slot=slot)
+    finally:
+        study.sampler = quiet_sampler()
+
+
+def stamp(trial: optuna.Trial) -> None:
+    """Record which worker runs the trial, and that it is alive now."""
+    trial.set_user_attr("worker", worker_id())
+    trial.set_user_attr("heartbeat", time.time())
+
+
+def last_sign_of_life(trial: FrozenTrial) -> float:
+    beat = trial.user_attrs.get("heartbeat")
+    if beat is not None:
+        return float(beat)
+    return trial.datetime_start.timestamp() if trial.datetime_start else 0.0
+
+
+def recover_stale(study: optuna.Study, now: float | None = None) -> int:
+    """Settle RUNNING trials whose worker stopped stamping them. Under the lock."""
+    now = time.time() if now is None else now
+    stale = [
+        t
+        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+        if now - last_sign_of_life(t) > GRACE_S
+    ]
+    for trial in stale:
+        silent = now - last_sign_of_life(trial)
+        settle(study, trial, f"worker {trial.user_attrs.get('worker', '?')} silent for "
+               f"{silent:.0f} s (no heartbeat)")  # fmt: skip
+    return len(stale)
+
+
+def recover_worker(study: optuna.Study, phase: Phase, worker: str, reason: str) -> int:
+    """Settle every RUNNING trial of one worker that is known to be dead."""
+    with phase.lock():
+        mine = [
+            t
+            for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+            if t.user_attrs.get("worker") == worker
+        ]
+        for trial in mine:
+            settle(study, trial, reason)
+    return len(mine)
+
+
+def recover_all(study: optuna.Study, phase: Phase, reason: str) -> int:
+    """Settle every RUNNING trial: only when no other process can be running any."""
+    with phase.lock():
+        running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+        for trial in running:
+            settle(study, trial, reason)
+    return len(running)
+
+
+def settle(
+    study: optuna.Study,
+    trial: FrozenTrial | optuna.Trial,
+    reason: str,
+    *,
+    spends_retry: bool = True,
+) -> bool:
+    """Mark a trial that did not finish FAIL and queue what should run again.
+
+    ``spends_retry=False`` (interrupted, disk full) queues it again as it was.
+    Call under the sweep lock. Returns whether something was queued.
+    """
+    live = trial if isinstance(trial, optuna.Trial) else optuna.Trial(study, trial._trial_id)
+    attrs = dict(trial.user_attrs)
+    live.set_user_attr("error", reason[-2000:])
+    if not attrs.get("claimed"):
+        # Died while being claimed (a few ms): it never ran. A queued trial goes
+        # back as it was; a fresh one just frees its slot.
+        fixed = trial.system_attrs.get("fixed_params")
+        if fixed is not None:
+            study.enqueue_trial(fixed, user_attrs={k: attrs[k] for k in CARRIED if k in attrs})
+        return _fail(study, live, trial, requeued=fixed is not None)
+    carried = {k: attrs[k] for k in CARRIED if k in attrs}
+    if spends_retry:
+        if "retry_of" in attrs:
+            return _fail(study, live, trial, requeued=False, counted=True)
+        carried["retry_of"] = trial.number
+    study.enqueue_trial(trial.params, user_attrs=carried)
+    return _fail(study, live, trial, requeued=True)
+
+
+def _fail(study, live, trial, *, requeued: bool, counted: bool = False) -> bool:
+    if not counted:
+        live.set_user_attr("counted", False)
+    study.tell(trial.number, state=TrialState.FAIL)
+    return requeued
+
+
+def quota_left(quota: int | None, done: int) -> int | None:
+    """What is left of a worker's quota; None once it is used up (or without one)."""
+    if quota is None or done >= quota:
+        return None
+    return quota - done
+
+
+def even_quota(remaining: int, workers: int) -> int:
+    return math.ceil(remaining / max(1, workers))

@@ -1,0 +1,123 @@
+"""The two studies of a sweep, as the workers see them: how a trial gets its
+sampler, parameters, seed and label."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import optuna
+
+from agents.replay import replay_bytes
+from sweeper import seeding
+from sweeper.locks import sweep_lock
+from sweeper.space import SearchSpace
+from sweeper.study import RERUNS, SEARCH, make_pruner, make_sampler, open_storage, study_name
+from sweeper.trial import TrialSpec
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One study of a sweep: the search itself, or the leaderboard re-runs."""
+
+    kind: str  # SEARCH or RERUNS
+    space: SearchSpace
+    sweep_dir: Path
+    storage_url: str | None = None
+
+    @property
+    def study_name(self) -> str:
+        return study_name(self.space.name, self.kind)
+
+    def lock(self):
+        """The sweep-wide claim lock (an advisory lock on PostgreSQL, else a file lock)."""
+        return sweep_lock(self.sweep_dir, self.storage_url, self.space.name)
+
+    @property
+    def planned_new(self) -> int:
+        """Trials a worker may create; re-runs are all queued up front, so none."""
+        return self.space.trials if self.kind == SEARCH else 0
+
+    def sampler(self, slot: int) -> optuna.samplers.BaseSampler:
+        """The sampler for the trial in planned slot ``slot`` (see ``claim``).
+
+        Random and TPE samplers are seeded from (sweep seed, slot), so a
+        trial's draw does not depend on which worker asked first. The grid
+        sampler takes the sweep seed itself: it shuffles the grid once with it
+        and hands out its points in that order, so every claim must see the
+        same shuffle."""
+        if self.kind == RERUNS:
+            return quiet_sampler()  # never samples: every re-run is queued
+        if self.space.sampler == "grid":
+            return make_sampler("grid", self.space.seed, self.space.grid())
+        return make_sampler(self.space.sampler, seeding.sampler_seed(self.space.seed, slot))
+
+    @functools.cached_property
+    def obs_dim(self) -> int:
+        env = self.space.env.make()
+        dim = int(np.prod(env.observation_space.shape or (1,)))
+        env.close()
+        return dim
+
+    def replay_memory(self, spec: TrialSpec) -> int:
+        """Replay memory a trial's agent will allocate (0 for agents without replay)."""
+        capacity = spec.values.get("buffer_size")
+        return 0 if capacity is None else replay_bytes([int(capacity)], self.obs_dim)
+
+    def open_study(self) -> optuna.Study:
+        storage = open_storage(self.storage_url, self.sweep_dir)
+        return optuna.load_study(
+            study_name=self.study_name,
+            storage=storage,
+            sampler=quiet_sampler(),
+            pruner=make_pruner(self.space.pruner),
+        )
+
+    def trial_spec(self, trial: optuna.Trial, slot: int | None) -> TrialSpec:
+        """Ask the trial for its parameters and record its slot, seed and label.
+
+        A queued trial (a retry, a re-run) brings them in its user attrs
+        (re-runs have no slot: their seed and label were set when queued)."""
+        space = self.space
+        params = space.suggest(trial)
+        attrs = trial.user_attrs
+        slot = attrs.get("slot", slot)
+        seed = attrs["seed"] if "seed" in attrs else seeding.trial_seed(space.seed, slot)
+        label = attrs["label"] if "label" in attrs else space.label(slot, params)
+        for key, value in (("slot", slot), ("seed", seed), ("label", label), ("claimed", True)):
+            if value is not None:
+                trial.set_user_attr(key, value)  # "claimed" last: the claim is complete
+        eval_seed = (
+            seeding.search_eval_seed(space.seed)
+            if self.kind == SEARCH
+            else seeding.rerun_eval_seed(space.seed, attrs["run"])
+        )
+        agent, values, budget = space.setup(params)
+        return TrialSpec(
+            agent=agent,
+            values=values,
+            env=space.env,
+            budget=budget,
+            seed=seed,
+            eval_seed=eval_seed,
+            eval_episodes=space.eval_episodes,
+            objective=space.objective,
+            meta={
+                "trial": trial.number,
+                "slot": slot,
+                "label": label,
+                "params": params,
+                "phase": self.kind,
+            },
+        )
+
+
+def quiet_sampler() -> optuna.samplers.BaseSampler:
+    """The sampler a study holds between claims, when trials are told.
+
+    ``GridSampler.after_trial`` calls ``study.stop()`` once the grid is used up,
+    which raises outside ``study.optimize``; none of our samplers needs its
+    ``after_trial`` hook, so tells go through a sampler that does nothing there."""
+    return optuna.samplers.RandomSampler(seed=0)
