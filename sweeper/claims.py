@@ -71,7 +71,12 @@ def claim_batch(
         recover_stale(study)
         trials = study.get_trials(deepcopy=False)
         waiting = [t for t in trials if t.state == TrialState.WAITING]  # asked in this order
-        taken = sum(1 for t in trials if counts_towards_plan(t))
+        counted = [t for t in trials if counts_towards_plan(t)]
+        taken = len(counted)
+        # New trials take the lowest free slots: a trial that died while being
+        # claimed frees its slot, so the taken ones need not be 0..taken-1.
+        used = {t.user_attrs["slot"] for t in counted if "slot" in t.user_attrs}
+        free = [s for s in range(phase.planned_new) if s not in used]
         left = len(waiting) + max(0, phase.planned_new - taken)
         if left == 0:
             return []
@@ -83,8 +88,8 @@ def claim_batch(
                 if retry and claims:
                     break  # the retry goes alone, next time
                 waiting.pop(0)
-            elif taken < phase.planned_new:
-                retry, slot, taken = False, taken, taken + 1
+            elif taken < phase.planned_new and free:
+                retry, slot, taken = False, free.pop(0), taken + 1
             else:
                 break
             claims.append(_claim_one(study, phase, slot))
@@ -172,6 +177,11 @@ def settle(
     live = trial if isinstance(trial, optuna.Trial) else optuna.Trial(study, trial._trial_id)
     attrs = dict(trial.user_attrs)
     live.set_user_attr("error", reason[-2000:])
+    if _has_twin(study, trial.number, attrs):
+        # An earlier settle queued its copy and died before failing it: the
+        # copy is the trial now. (Queueing first, failing second, means a crash
+        # in between can only leave a twin, never lose the trial.)
+        return _fail(study, live, trial, requeued=False)
     if not attrs.get("claimed"):
         # Died while being claimed (a few ms): it never ran. A queued trial goes
         # back as it was; a fresh one just frees its slot.
@@ -186,6 +196,23 @@ def settle(
         carried["retry_of"] = trial.number
     study.enqueue_trial(trial.params, user_attrs=carried)
     return _fail(study, live, trial, requeued=True)
+
+
+def identity(attrs: dict) -> tuple | None:
+    """What makes a trial the same trial again: its slot, or a re-run's (rank, run)."""
+    if "slot" in attrs:
+        return ("slot", attrs["slot"])
+    if "rank" in attrs:
+        return ("rerun", attrs["rank"], attrs["run"])
+    return None
+
+
+def _has_twin(study: optuna.Study, number: int, attrs: dict) -> bool:
+    key = identity(attrs)
+    return key is not None and any(
+        t.number != number and counts_towards_plan(t) and identity(t.user_attrs) == key
+        for t in study.get_trials(deepcopy=False)
+    )
 
 
 def _fail(study, live, trial, *, requeued: bool, counted: bool = False) -> bool:

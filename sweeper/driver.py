@@ -33,6 +33,7 @@ from sweeper.locks import driver_lock
 from sweeper.phases import Phase
 from sweeper.space import SearchSpace
 from sweeper.study import (
+    JOURNAL_FILE,
     RERUNS,
     SEARCH,
     make_pruner,
@@ -93,6 +94,22 @@ def check_writable(folder: Path) -> None:
         )
 
 
+def repair_journal(path: Path) -> bool:
+    """Drop a partial last record, left by a write that failed (a full disk).
+
+    Optuna's journal reader tolerates a truncated last line, but not once
+    another record follows it; the writer of a partial record got an error,
+    so nothing it reported was ever acknowledged. Returns whether it cut."""
+    if not path.exists() or path.stat().st_size == 0:
+        return False
+    with open(path, "rb+") as handle:
+        data = handle.read()
+        if data.endswith(b"\n"):
+            return False
+        handle.truncate(data.rfind(b"\n") + 1)
+    return True
+
+
 def prepare_sweep(
     space: SearchSpace, results_root: Path, storage_url: str | None
 ) -> tuple[Path, str | None]:
@@ -100,6 +117,7 @@ def prepare_sweep(
     (same space, same storage). Returns the folder and the storage URL to use."""
     folder = sweep_dir(results_root, space.name)
     check_writable(folder)
+    repair_journal(folder / JOURNAL_FILE)
     resolved = json.loads(json.dumps(space.to_dict()))
     record_path = folder / SWEEP_RECORD
     if record_path.exists():
@@ -222,8 +240,14 @@ class Supervisor:
             return
         worker = f"{socket.gethostname()}:{process.pid}"
         why = f"worker {worker} died (exit code {code})"
-        settled = sum(recover_worker(p.open_study(), p, worker, why)
-                      for p in (self.job.search, self.job.reruns))  # fmt: skip
+        try:
+            settled = sum(recover_worker(p.open_study(), p, worker, why)
+                          for p in (self.job.search, self.job.reruns))  # fmt: skip
+        except OSError as error:  # the storage cannot be written now; the next run recovers
+            self.log(f"{why}; its trials stay RUNNING until the next run ({error})")
+            self.disk_error = True
+            self.signal_all(signal.SIGTERM)
+            return
         self.log(f"{why}; its {settled} running trial(s) are queued for a retry")
         if not self.interrupts and not self.disk_error:
             self.replaced += 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,7 +84,9 @@ def format_table(frame: pd.DataFrame) -> str:
 def status_line(view: SweepView) -> str:
     space, trials = view.space, view.search
     finished = [t for t in trials if t.state.is_finished() and counts_towards_plan(t)]
-    pruned = sum(1 for t in finished if t.state == TrialState.PRUNED)
+    pruned_trials = [t for t in finished if t.state == TrialState.PRUNED]
+    pruned = len(pruned_trials)
+    reasons = Counter(t.user_attrs.get("stop_reason", "pruned") for t in pruned_trials)
     failed = sum(1 for t in finished if t.state == TrialState.FAIL)
     running = sum(1 for t in trials if t.state == TrialState.RUNNING)
     parts = [
@@ -95,6 +98,8 @@ def status_line(view: SweepView) -> str:
         for n, what in ((pruned, "pruned"), (failed, "failed"), (running, "running"))
         if n
     ]
+    if pruned:
+        extras[0] += ": " + ", ".join(f"{n} {why}" for why, n in reasons.most_common())
     if extras:
         parts[-1] += f" ({', '.join(extras)})"
     return ": ".join(parts[:1]) + ": " + "; ".join(parts[1:])

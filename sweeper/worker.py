@@ -50,6 +50,10 @@ EXIT_INTERRUPTED, EXIT_DISK = 3, 4
 DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EROFS, errno.EPERM}
 
 
+def is_disk_error(error: BaseException) -> bool:
+    return isinstance(error, OSError) and error.errno in DISK_ERRORS
+
+
 class Interrupted(BaseException):
     """Raised at an agent's next episode end once the worker was asked to stop."""
 
@@ -242,18 +246,23 @@ def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: s
             _requeue_untold(study, phase, trials, told, "interrupted (Ctrl-C)")
             raise
         except Exception as error:
-            if isinstance(error, OSError) and error.errno in DISK_ERRORS:
+            if is_disk_error(error):
                 _requeue_untold(study, phase, trials, told, f"not written: {error}")
                 raise DiskError(f"cannot write results ({error})") from None
             _fail_untold(study, phase, trials, specs, members, told, error)
 
 
 def _requeue_untold(study, phase, trials, told, reason: str) -> None:
-    with phase.lock():
-        for k, trial in enumerate(trials):
-            if not told[k]:
-                settle(study, trial, reason, spends_retry=False)
-                told[k] = True
+    try:
+        with phase.lock():
+            for k, trial in enumerate(trials):
+                if not told[k]:
+                    settle(study, trial, reason, spends_retry=False)
+                    told[k] = True
+    except OSError:
+        # The storage cannot be written either (a full disk): the trials stay
+        # RUNNING and the next run recovers them.
+        pass
 
 
 def _fail_untold(study, phase, trials, specs, members, told, error: Exception) -> None:

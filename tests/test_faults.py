@@ -1,0 +1,249 @@
+"""Faults injected into real sweeps: killed workers, Ctrl-C, divergence, full disks."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+from optuna.trial import TrialState
+
+from sweeper.claims import GRACE_S, recover_stale
+from sweeper.cli import main
+from sweeper.driver import create_studies, prepare_sweep, repair_journal
+from sweeper.phases import Phase
+from sweeper.space import load_space
+from sweeper.study import RERUNS, SEARCH
+from tests.conftest import SWEEPER, run_env
+from tests.test_sweep import SLOW_SPACE, trials_of
+
+SPACE = SLOW_SPACE.replace("trials: 6", "trials: 8")
+
+
+def start(path: Path, results: Path, *extra: str) -> subprocess.Popen:
+    command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2", *extra]
+    return subprocess.Popen(command, env=run_env(), start_new_session=True, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+
+
+def wait_for(predicate, process: subprocess.Popen, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert process.poll() is None, "the sweep ended too early:\n" + process.stdout.read()
+        assert time.monotonic() < deadline, "timed out"
+        time.sleep(0.05)
+
+
+def workers_of(driver: int) -> list[int]:
+    """Worker processes of a driver (multiprocessing's spawned children)."""
+    found = []
+    for child in Path(f"/proc/{driver}/task/{driver}/children").read_text().split():
+        cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
+        if b"spawn_main" in cmdline and b"resource_tracker" not in cmdline:
+            found.append(int(child))
+    return found
+
+
+def running(folder: Path, name: str) -> int:
+    return sum(t.state == TrialState.RUNNING for t in trials_of(folder, name))
+
+
+def assert_exact(folder: Path, name: str, planned: int) -> list[optuna.trial.FrozenTrial]:
+    """The sweep ended with exactly ``planned`` trials, each slot once, none lost."""
+    trials = trials_of(folder, name)
+    complete = [t for t in trials if t.state == TrialState.COMPLETE]
+    assert len(complete) == planned
+    assert sorted(t.user_attrs["slot"] for t in complete) == list(range(planned))
+    assert not [t for t in trials if t.state in (TrialState.RUNNING, TrialState.WAITING)]
+    for trial in trials:
+        if trial.state == TrialState.FAIL:
+            assert trial.user_attrs["counted"] is False
+    for trial in complete:  # every finished trial's files are whole
+        files = {p.name for p in (folder / "trials" / str(trial.number)).iterdir()}
+        assert {"scores.npy", "eval.npy", "result.json", "weights.pt"} <= files
+    assert not list(folder.glob("**/*.tmp"))
+    return trials
+
+
+def test_a_killed_worker_is_replaced_and_its_trials_retried(write_space, results):
+    path = write_space(SPACE, name="kill_worker")
+    folder = results / "kill_worker"
+    process = start(path, results, "--population", "2")
+
+    def busy_worker() -> int | None:
+        if not (folder / "journal.log").exists():
+            return None
+        for trial in trials_of(folder, "kill_worker"):
+            if trial.state == TrialState.RUNNING and trial.user_attrs.get("claimed"):
+                pid = int(trial.user_attrs["worker"].rsplit(":", 1)[1])
+                return pid if pid in workers_of(process.pid) else None
+        return None
+
+    wait_for(lambda: busy_worker() is not None, process)
+    victim = busy_worker()
+    os.kill(victim, signal.SIGKILL)  # mid-trial
+    out, _ = process.communicate(timeout=300)
+    assert process.returncode == 0, out
+    assert "died (exit code -9)" in out and "queued for a retry" in out
+    trials = assert_exact(folder, "kill_worker", planned=8)
+    dead = [t for t in trials if t.state == TrialState.FAIL]
+    assert dead and all(t.user_attrs["worker"].endswith(f":{victim}") for t in dead)
+    retries = {t.user_attrs["retry_of"]: t for t in trials if "retry_of" in t.user_attrs}
+    started = [t for t in dead if t.user_attrs.get("claimed")]  # not those killed mid-claim
+    assert started
+    for trial in started:
+        retry = retries[trial.number]
+        assert retry.state == TrialState.COMPLETE and retry.params == trial.params
+        assert retry.user_attrs["seed"] == trial.user_attrs["seed"]
+
+
+def test_ctrl_c_stops_cleanly_and_the_same_command_resumes(write_space, results):
+    # Longer trials, so that Ctrl-C lands while some are training.
+    path = write_space(SPACE.replace("max_steps: 2500", "max_steps: 8000"), name="interrupt")
+    folder = results / "interrupt"
+    process = start(path, results, "--population", "2")
+    wait_for(lambda: len(list(folder.glob("trials/*/result.json"))) >= 1
+             and running(folder, "interrupt") >= 1, process)  # fmt: skip
+    os.killpg(process.pid, signal.SIGINT)  # what a terminal sends on Ctrl-C
+    out, _ = process.communicate(timeout=120)
+    assert process.returncode == 130, out
+    assert "interrupted" in out and "Run the same command again to resume" in out
+    trials = trials_of(folder, "interrupt")
+    assert not [t for t in trials if t.state == TrialState.RUNNING]
+    requeued = [t for t in trials if t.state == TrialState.FAIL]
+    assert requeued and all("interrupted" in t.user_attrs["error"] for t in requeued)
+    assert all("retry_of" not in t.user_attrs for t in trials)  # no retry was spent
+    done = subprocess.run([SWEEPER, "run", str(path), "--results", str(results)],
+                          env=run_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert_exact(folder, "interrupt", planned=8)
+
+
+def test_a_second_ctrl_c_stops_at_once_and_the_orphans_are_recovered(write_space, results):
+    path = write_space(SPACE, name="twice")
+    folder = results / "twice"
+    process = start(path, results, "--population", "2")
+    wait_for(lambda: (folder / "journal.log").exists() and running(folder, "twice") >= 2,
+             process)  # fmt: skip
+    os.killpg(process.pid, signal.SIGINT)
+    time.sleep(0.2)
+    os.kill(process.pid, signal.SIGINT)
+    started = time.monotonic()
+    out, _ = process.communicate(timeout=60)
+    assert process.returncode == 130 and time.monotonic() - started < 30, out
+    done = subprocess.run([SWEEPER, "run", str(path), "--results", str(results)],
+                          env=run_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert_exact(folder, "twice", planned=8)
+
+
+def test_a_diverging_trial_is_pruned_with_its_reason(write_space, results, capfd):
+    space = SLOW_SPACE.replace(
+        "params:\n  lr: [0.001, 0.0005, 0.0001]\n  batch_size: [32, 64]",
+        "params:\n  lr: [1000000.0]",
+    ).replace("trials: 6", "trials: 2")
+    space = space.replace("fixed: {", "fixed: {gamma: 1.0, train_every: 1, ")
+    path = write_space(space, name="diverge")
+    assert main(["run", str(path), "--results", str(results), "--workers", "1"]) == 0
+    trials = trials_of(results / "diverge", "diverge")
+    assert [t.state for t in trials] == [TrialState.PRUNED] * 2
+    assert all(t.user_attrs["stop_reason"] == "diverged" for t in trials)
+    out = capfd.readouterr().out  # the workers' lines come from their own processes
+    assert "pruned (diverged)" in out and "2 pruned: 2 diverged" in out
+
+
+def test_stale_trials_of_a_silent_worker_are_recovered(write_space, results):
+    space = load_space(str(write_space(SPACE, name="stale")))
+    folder, _ = prepare_sweep(space, results, None)
+    phase = Phase(SEARCH, space, folder)
+    create_studies([phase, Phase(RERUNS, space, folder)])
+    study = phase.open_study()
+    from sweeper.claims import claim_batch
+
+    ((trial, _),) = claim_batch(study, phase, size=1)
+    with phase.lock():
+        assert recover_stale(study) == 0  # just stamped
+        assert recover_stale(study, now=time.time() + GRACE_S + 1) == 1
+    (settled,) = [t for t in study.get_trials() if t.number == trial.number]
+    assert settled.state == TrialState.FAIL and "no heartbeat" in settled.user_attrs["error"]
+    (retry,) = [t for t in study.get_trials() if t.state == TrialState.WAITING]
+    assert retry.system_attrs["fixed_params"] == settled.params
+    assert retry.user_attrs["retry_of"] == trial.number
+
+
+def test_results_under_a_file_are_refused_before_training(tmp_path, capsys):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("")
+    assert main(["run", "smoke", "--results", str(blocker / "results")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write results there" in err and err.count("\n") == 1
+
+
+def test_a_partial_journal_record_is_dropped(tmp_path):
+    journal = tmp_path / "journal.log"
+    journal.write_bytes(b'{"op": 0}\n{"op": 1, "tru')
+    assert repair_journal(journal)
+    assert journal.read_bytes() == b'{"op": 0}\n'
+    assert not repair_journal(journal)
+
+
+def mount_tmpfs(where: Path, size: str, *options: str) -> None:
+    where.mkdir(parents=True)
+    flags = ",".join((f"size={size}", *options))
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", flags, "tmpfs", str(where)],
+                          capture_output=True, text=True)  # fmt: skip
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here to fake a full or read-only disk: "
+                    f"{done.stderr.strip()}")  # fmt: skip
+
+
+@pytest.fixture
+def mounts(tmp_path):
+    made: list[Path] = []
+    yield lambda name, size, *options: made.append(tmp_path / name) or mount_tmpfs(
+        tmp_path / name, size, *options) or tmp_path / name  # fmt: skip
+    for where in made:
+        subprocess.run(["umount", "-l", str(where)], capture_output=True)
+
+
+def test_a_read_only_results_folder_is_refused_before_training(mounts, capsys):
+    where = mounts("ro", "10m", "ro")
+    assert main(["run", "smoke", "--results", str(where / "results")]) == 2
+    assert "Read-only file system" in capsys.readouterr().err
+
+
+def test_a_full_disk_stops_the_sweep_without_corrupting_it(mounts, write_space):
+    where = mounts("small", "230m")
+    results = where / "results"
+    path = write_space(SPACE.replace("max_steps: 2500", "max_steps: 8000"), name="full")
+    folder = results / "full"
+    process = start(path, results, "--population", "2")
+    wait_for(lambda: len(list(folder.glob("trials/*/result.json"))) >= 1, process)
+    filler = where / "filler"
+    fd = os.open(filler, os.O_WRONLY | os.O_CREAT)  # fill the disk to the last byte, at once
+    with contextlib.suppress(OSError):  # tmpfs keeps a little back
+        os.posix_fallocate(fd, 0, shutil.disk_usage(where).free - 2**20)
+    with contextlib.suppress(OSError):
+        while True:
+            os.write(fd, b"\0" * 4096)
+    os.close(fd)
+    out, _ = process.communicate(timeout=300)
+    assert process.returncode == 1, out
+    assert "could not be written" in out
+    # Nothing half-written, and the storage still opens.
+    for result in folder.glob("trials/*/result.json"):
+        json.loads(result.read_text())
+    assert not list(folder.glob("**/*.tmp"))
+    filler.unlink()
+    done = subprocess.run([SWEEPER, "run", str(path), "--results", str(results)],
+                          env=run_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert_exact(folder, "full", planned=8)
+    shutil.rmtree(results)
