@@ -8,7 +8,7 @@ SPACE  ?= smoke
 ARGS   ?=
 SWEEP  ?=
 
-.PHONY: install sweep plan report smoke test bench lint format clean
+.PHONY: install sweep plan report smoke test test-deps bench lint format clean
 
 install: $(STAMP)
 
@@ -35,8 +35,19 @@ report: $(STAMP)
 smoke: $(STAMP)
 	$(BIN)/sweeper run smoke $(ARGS)
 
-test: $(STAMP)
+test: $(STAMP) test-deps
 	$(BIN)/python -m pytest $(ARGS)
+
+# The PostgreSQL tests start a real server: Debian's postgresql package.
+test-deps:
+	@if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    echo "installing Debian's postgresql for the PostgreSQL tests"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql >/dev/null; \
+	  else \
+	    echo "note: PostgreSQL is not installed and cannot be here; its tests will be skipped"; \
+	  fi; \
+	fi
 
 # Env steps/s against Stable-Baselines3's DQN, one core per row; SB3 is a
 # benchmark-only extra. Writes results/bench/bench.json. Not a test.

@@ -33,8 +33,11 @@ from sweeper.phases import Phase, quiet_sampler
 from sweeper.trial import TrialSpec
 
 Claim = tuple[optuna.Trial, TrialSpec]
-HEARTBEAT_S = 20.0  # how often a worker stamps the trials it runs
-GRACE_S = 120.0  # a RUNNING trial not stamped for this long belongs to a dead worker
+# How often a worker stamps the trials it runs, and how long a RUNNING trial
+# may go unstamped before it counts as its worker's death. Raise the grace on
+# machines whose clocks drift apart; the tests lower both.
+HEARTBEAT_S = float(os.environ.get("SWEEPER_HEARTBEAT_S", "20"))
+GRACE_S = float(os.environ.get("SWEEPER_GRACE_S", "120"))
 CARRIED = ("slot", "seed", "label", "source_trial", "rank", "run", "retry_of")
 
 
@@ -153,13 +156,32 @@ def recover_worker(study: optuna.Study, phase: Phase, worker: str, reason: str) 
     return len(mine)
 
 
-def recover_all(study: optuna.Study, phase: Phase, reason: str) -> int:
-    """Settle every RUNNING trial: only when no other process can be running any."""
+def recover_dead(study: optuna.Study, phase: Phase) -> int:
+    """Settle RUNNING trials whose worker is gone: a process of this machine that
+    no longer exists (at once), or any worker silent for GRACE_S."""
+    host = socket.gethostname()
+    now = time.time()
     with phase.lock():
-        running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
-        for trial in running:
-            settle(study, trial, reason)
-    return len(running)
+        dead = []
+        for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+            where, _, pid = trial.user_attrs.get("worker", "").rpartition(":")
+            if where == host and pid.isdigit() and not _alive(int(pid)):
+                dead.append((trial, f"worker {where}:{pid} is gone"))
+            elif now - last_sign_of_life(trial) > GRACE_S:
+                dead.append((trial, "no heartbeat"))
+        for trial, why in dead:
+            settle(study, trial, f"{why} (found when the sweep was run again)")
+    return len(dead)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # someone else's process: alive
+        return True
+    return True
 
 
 def settle(

@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,23 +27,27 @@ from sweeper.driver import (
     ResultsUnwritable,
     SweepMismatch,
     SweepStopped,
+    check_writable,
     default_workers,
     run_sweep,
     sweep_dir,
 )
 from sweeper.locks import DriverBusy
+from sweeper.phases import Phase
 from sweeper.report import (
     find_sweeps,
     format_table,
     load_sweep,
     render_report,
     resolve_sweep,
+    space_from_storage,
     status_line,
 )
 from sweeper.seeding import derive_seed
 from sweeper.space import NAME_PATTERN, SpaceError, available_spaces, load_space
-from sweeper.study import StorageMismatch
+from sweeper.study import RERUNS, SEARCH, StorageMismatch, redact
 from sweeper.trial import TrialSpec, run_trial
+from sweeper.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, work_sweep
 
 EXIT_BAD_INPUT = 2
 
@@ -70,6 +75,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("\nsweeper: interrupted; run the same command again to resume", file=sys.stderr)
         return 130
+    except Exception as error:
+        url = getattr(args, "storage", None)
+        if url is None or not type(error).__module__.startswith(("sqlalchemy", "optuna")):
+            raise
+        print(f"sweeper: error: --storage {redact(url)}: {storage_problem(error, url)}",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_BAD_INPUT
+
+
+def storage_problem(error: Exception, url: str) -> str:
+    """The first line of a storage error, with the URL's password masked."""
+    text = str(getattr(error, "orig", None) or error).strip().splitlines()[0]
+    password = re.match(r"^[^:]+://[^:/@]+:([^@]*)@", url)
+    if password and password.group(1):
+        text = text.replace(password.group(1), "***")
+    return text
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -165,6 +186,32 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
     train.set_defaults(handler=cmd_train)
 
+    worker = commands.add_parser(
+        "worker",
+        help="join an existing sweep from this machine",
+        description="Run trials of a sweep that `sweeper run SPACE --storage URL` created, "
+        "from any machine that reaches the storage. Artifacts go to --results here (share "
+        "it between machines to keep every trial's files in one place); scores and "
+        "parameters live in the storage.",
+    )
+    worker.add_argument("sweep", help="the sweep's name (its study in the storage)")
+    worker.add_argument(
+        "--storage",
+        required=True,
+        help="the sweep's Optuna storage URL, e.g. postgresql://user:pass@host/db",
+    )
+    worker.add_argument(
+        "--results",
+        type=Path,
+        default=Path("results"),
+        help="where this worker writes artifacts (default: %(default)s)",
+    )
+    worker.add_argument(
+        "--population", type=int, help="trials trained side by side (default: as sweeper run)"
+    )
+    worker.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
+    worker.set_defaults(handler=cmd_worker)
+
     listing = commands.add_parser(
         "list",
         help="list search spaces and existing sweeps",
@@ -247,11 +294,40 @@ def cmd_report(args: argparse.Namespace) -> int:
     if args.top is not None and args.top < 1:
         raise UsageError(f"--top: expected a positive integer, got {args.top}")
     try:
-        folder = resolve_sweep(args.results, args.sweep)
+        if args.storage and args.sweep:  # may live only in the storage
+            folder = sweep_dir(args.results, args.sweep)
+        else:
+            folder = resolve_sweep(args.results, args.sweep)
+        view = load_sweep(folder, args.storage)
     except ValueError as error:
         raise UsageError(str(error)) from None
-    print(render_report(load_sweep(folder, args.storage), top=args.top))
+    print(render_report(view, top=args.top))
     return 0
+
+
+def cmd_worker(args: argparse.Namespace) -> int:
+    if args.population is not None and args.population < 1:
+        raise UsageError(f"--population: expected a positive integer, got {args.population}")
+    if not NAME_PATTERN.match(args.sweep):
+        raise UsageError(f"sweep: expected a sweep name, got {args.sweep!r}")
+    try:
+        space = space_from_storage(args.sweep, args.storage)
+    except ValueError as error:
+        raise UsageError(f"--storage: {error}") from None
+    folder = sweep_dir(args.results, space.name)
+    check_writable(folder)
+    population = args.population or DEFAULT_POPULATION[space.sampler]
+    job = WorkerJob(
+        Phase(SEARCH, space, folder, args.storage),
+        Phase(RERUNS, space, folder, args.storage),
+        device=_device(args.device),
+        population=population,
+    )
+    print(f"worker joining sweep {space.name} on {redact(args.storage)}; artifacts in {folder}")
+    code = work_sweep(job)
+    if code == 0:
+        print(render_report(load_sweep(folder, args.storage)))
+    return {EXIT_INTERRUPTED: 130, EXIT_DISK: 1}.get(code, code)
 
 
 def parse_assignments(items: list[str], flag: str) -> dict[str, Any]:

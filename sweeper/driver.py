@@ -27,7 +27,7 @@ from optuna.trial import TrialState
 
 from agents import get_agent
 from sweeper import artifacts
-from sweeper.claims import counts_towards_plan, even_quota, recover_all, recover_worker
+from sweeper.claims import counts_towards_plan, even_quota, recover_dead, recover_worker
 from sweeper.leaderboard import leaderboard
 from sweeper.locks import driver_lock
 from sweeper.phases import Phase
@@ -278,14 +278,10 @@ def run_sweep(
     reruns = Phase(RERUNS, space, folder, storage_url)
     with driver_lock(folder):
         create_studies([search, reruns])
-        if storage_url is None:
-            # The journal lives in this folder and we hold its driver lock: no
-            # other process can be running trials, so RUNNING ones are orphans.
-            why = "left RUNNING by an earlier run that stopped"
-            recovered = sum(recover_all(p.open_study(), p, why) for p in (search, reruns))
-            if recovered:
-                log(f"recovered {recovered} trial(s) left running by an earlier run; "
-                    "each is queued again with the same parameters and seed")  # fmt: skip
+        recovered = sum(recover_dead(p.open_study(), p) for p in (search, reruns))
+        if recovered:
+            log(f"recovered {recovered} trial(s) left running by an earlier run; "
+                "each is queued again with the same parameters and seed")  # fmt: skip
         remaining = remaining_work(search)
         log(
             f"sweep {space.name}: {space.trials} trials ({space.sampler} sampler, seed "

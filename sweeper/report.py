@@ -15,7 +15,7 @@ from sweeper.claims import counts_towards_plan
 from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
 from sweeper.leaderboard import leaderboard, search_table
 from sweeper.space import SearchSpace, parse_space
-from sweeper.study import RERUNS, SEARCH, open_storage, resolve_storage, study_name
+from sweeper.study import RERUNS, SEARCH, open_storage, redact, resolve_storage, study_name
 
 
 @dataclass
@@ -48,10 +48,18 @@ def resolve_sweep(results_root: Path, name: str | None) -> Path:
 
 
 def load_sweep(folder: Path, storage_url: str | None = None) -> SweepView:
+    """A sweep from its folder's record, or, for a folder this machine does not
+    have, from the storage alone (the search study records the space)."""
     record_path = folder / SWEEP_RECORD
-    record = artifacts.read_json(record_path)
-    space = parse_space(record["space"], source=str(record_path), default_name=folder.name)
-    storage = open_storage(resolve_storage(record["storage"], storage_url, folder), folder)
+    if record_path.is_file():
+        record = artifacts.read_json(record_path)
+        space = parse_space(record["space"], source=str(record_path), default_name=folder.name)
+        storage = open_storage(resolve_storage(record["storage"], storage_url, folder), folder)
+    else:
+        if storage_url is None:
+            raise ValueError(f"no sweep at {folder}; pass --storage to read one from its storage")
+        space = space_from_storage(folder.name, storage_url)
+        storage = open_storage(storage_url, folder)
 
     def trials(phase: str) -> list[FrozenTrial]:
         try:
@@ -61,6 +69,18 @@ def load_sweep(folder: Path, storage_url: str | None = None) -> SweepView:
         return study.get_trials(deepcopy=False)
 
     return SweepView(folder, space, trials(SEARCH), trials(RERUNS))
+
+
+def space_from_storage(name: str, storage_url: str) -> SearchSpace:
+    """The resolved space a sweep recorded in its search study."""
+    source = f"{redact(storage_url)} (study {name})"
+    try:
+        study = optuna.load_study(study_name=name, storage=open_storage(storage_url, Path(".")))
+    except KeyError:
+        raise ValueError(f"{source}: no such sweep in the storage") from None
+    if "space" not in study.user_attrs:
+        raise ValueError(f"{source}: the study records no search space")
+    return parse_space(study.user_attrs["space"], source=source, default_name=name)
 
 
 SCORE_COLUMNS = ("Search", "Average", "Std", "Score", "Seconds")

@@ -1,0 +1,104 @@
+"""A real PostgreSQL server on loopback for the tests, in a temporary folder.
+
+Uses Debian's ``postgresql`` binaries (``make test`` installs the package
+where it can); the server runs as the ``postgres`` user when the tests run as
+root, since PostgreSQL refuses to run as root. Password authentication is on,
+so the tests can check that passwords never leak.
+"""
+
+from __future__ import annotations
+
+import glob
+import os
+import shutil
+import socket
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+PASSWORD = "s3cret-pw-do-not-print"
+
+
+class PostgresUnavailable(RuntimeError):
+    pass
+
+
+def _bin(name: str) -> str:
+    found = sorted(glob.glob(f"/usr/lib/postgresql/*/bin/{name}")) or (
+        [shutil.which(name)] if shutil.which(name) else []
+    )
+    if not found:
+        raise PostgresUnavailable(
+            f"PostgreSQL's {name} is not installed (Debian package postgresql; "
+            "`make test` installs it where apt-get can)"
+        )
+    return found[-1]
+
+
+def _as_owner(command: list[str]) -> list[str]:
+    if os.geteuid() != 0:
+        return command
+    if shutil.which("runuser") is None:
+        raise PostgresUnavailable("running as root without runuser to drop to postgres")
+    return ["runuser", "-u", "postgres", "--", *command]
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+class Server:
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.data = root / "data"
+        self.port = _free_port()
+        self.url = f"postgresql://sweeper:{PASSWORD}@127.0.0.1:{self.port}/sweeps"
+
+    def start(self) -> Server:
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.root.chmod(0o755)  # the postgres user must reach it
+        if os.geteuid() == 0:
+            shutil.chown(self.root, "postgres")
+        pwfile = self.root / "pw"
+        pwfile.write_text("postgres-admin\n")
+        if os.geteuid() == 0:
+            shutil.chown(pwfile, "postgres")
+        self._run([_bin("initdb"), "-D", str(self.data), "-U", "postgres", "-A", "scram-sha-256",
+                   f"--pwfile={pwfile}"])  # fmt: skip
+        self._run([_bin("pg_ctl"), "-D", str(self.data), "-l", str(self.root / "log"), "-w",
+                   "-o", f"-p {self.port} -k {self.root} -c listen_addresses=127.0.0.1",
+                   "start"])  # fmt: skip
+        admin = {**os.environ, "PGPASSWORD": "postgres-admin"}
+        psql = [_bin("psql"), "-h", "127.0.0.1", "-p", str(self.port), "-U", "postgres", "-q"]
+        subprocess.run([*psql, "-c", f"CREATE USER sweeper PASSWORD '{PASSWORD}'"],
+                       check=True, env=admin, capture_output=True)  # fmt: skip
+        subprocess.run([*psql, "-c", "CREATE DATABASE sweeps OWNER sweeper"],
+                       check=True, env=admin, capture_output=True)  # fmt: skip
+        return self
+
+    def stop(self) -> None:
+        self._run([_bin("pg_ctl"), "-D", str(self.data), "-m", "immediate", "stop"], check=False)
+        shutil.rmtree(self.root, ignore_errors=True)
+
+    def _run(self, command: list[str], check: bool = True) -> None:
+        done = subprocess.run(_as_owner(command), capture_output=True, text=True)
+        if check and done.returncode != 0:
+            raise PostgresUnavailable(f"{command[0]} failed: {done.stderr.strip()[-500:]}")
+
+
+def start_server() -> Server:
+    """A fresh server in its own folder under /tmp (pytest's are private to root)."""
+    server = Server(Path(tempfile.mkdtemp(prefix="sweeper-pg-")))
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            return server.start()
+        except PostgresUnavailable:
+            raise
+        except subprocess.CalledProcessError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)

@@ -1,0 +1,116 @@
+"""Several workers, two processes standing for two machines, share one sweep on a
+real PostgreSQL server; one is killed mid-trial."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import optuna
+import pandas as pd
+import pytest
+from optuna.trial import TrialState
+
+from sweeper.claims import counts_towards_plan
+from tests.conftest import SWEEPER, run_env
+from tests.postgres import PASSWORD, PostgresUnavailable, start_server
+from tests.test_sweep import SLOW_SPACE
+
+SPACE = (SLOW_SPACE.replace("trials: 6", "trials: 8").replace("{top: 0}", "{top: 2, seeds: 2}")
+         .replace("max_steps: 2500", "max_steps: 4000"))  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def postgres():
+    try:
+        server = start_server()
+    except PostgresUnavailable as error:
+        pytest.skip(f"no PostgreSQL server for this test: {error}")
+    yield server
+    server.stop()
+
+
+def trials(url: str, name: str) -> list[optuna.trial.FrozenTrial]:
+    try:
+        return optuna.load_study(study_name=name, storage=url).get_trials()
+    except KeyError:
+        return []
+
+
+def test_two_machines_share_a_sweep_and_survive_a_killed_worker(postgres, write_space, tmp_path):
+    url, name = postgres.url, "shared"
+    path = write_space(SPACE, name=name)
+    results = tmp_path / "results"
+    env = {**run_env(), "SWEEPER_HEARTBEAT_S": "1", "SWEEPER_GRACE_S": "15"}
+    driver = subprocess.Popen(
+        [SWEEPER, "run", str(path), "--storage", url, "--workers", "1", "--population", "2",
+         "--results", str(results)],
+        env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not trials(url, name):
+        assert driver.poll() is None and time.monotonic() < deadline
+        time.sleep(0.2)
+    other = subprocess.Popen(  # the second machine
+        [SWEEPER, "worker", name, "--storage", url, "--population", "2", "--results",
+         str(results)],
+        env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+
+    def others_running() -> list[optuna.trial.FrozenTrial]:
+        return [t for t in trials(url, name) if t.state == TrialState.RUNNING
+                and t.user_attrs.get("claimed")
+                and t.user_attrs.get("worker", "").endswith(f":{other.pid}")]  # fmt: skip
+
+    while not others_running():
+        assert other.poll() is None, other.stdout.read()
+        assert time.monotonic() < deadline
+        time.sleep(0.1)
+    os.kill(other.pid, signal.SIGKILL)  # mid-trial
+    killed_out = other.communicate()[0]
+    out, _ = driver.communicate(timeout=600)
+    assert driver.returncode == 0, out
+
+    search = trials(url, name)
+    complete = [t for t in search if t.state == TrialState.COMPLETE]
+    assert len(complete) == 8
+    assert sorted(t.user_attrs["slot"] for t in complete) == list(range(8))  # each slot once
+    dead = [t for t in search if t.state == TrialState.FAIL]
+    assert dead and all("no heartbeat" in t.user_attrs["error"] for t in dead)
+    assert all(not counts_towards_plan(t) for t in dead)
+    assert all(t.user_attrs["worker"].endswith(f":{other.pid}") for t in dead)
+    assert all(not t.user_attrs["worker"].endswith(f":{other.pid}") for t in complete)
+
+    reruns = trials(url, f"{name}:reruns")
+    done = [t for t in reruns if t.state == TrialState.COMPLETE]
+    assert sorted((t.user_attrs["rank"], t.user_attrs["run"]) for t in done) == [
+        (1, 1), (1, 2), (2, 1), (2, 2)]  # each re-run once  # fmt: skip
+    board = pd.read_csv(results / name / "leaderboard.csv")
+    assert len(board) == 2 and board["Runs"].tolist() == [2, 2]
+
+    # The report works from the storage alone, on a machine without the results.
+    elsewhere = subprocess.run(
+        [SWEEPER, "report", name, "--storage", url, "--results", str(tmp_path / "nothing")],
+        env=env, capture_output=True, text=True,
+    )  # fmt: skip
+    assert elsewhere.returncode == 0, elsewhere.stderr
+    assert "Leaderboard: top 2" in elsewhere.stdout and "8/8 trials finished" in elsewhere.stdout
+
+    # The password is never printed, logged or written into results.
+    for text in (out, killed_out, elsewhere.stdout, elsewhere.stderr):
+        assert PASSWORD not in text
+    for file in Path(results).rglob("*"):
+        if file.is_file():
+            assert PASSWORD.encode() not in file.read_bytes(), file
+
+
+def test_a_bad_storage_url_is_one_line(tmp_path, capsys):
+    from sweeper.cli import main
+
+    url = "postgresql://sweeper:hunter2@127.0.0.1:1/nowhere"
+    assert main(["worker", "nope", "--storage", url, "--results", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "hunter2" not in err and "***" in err
