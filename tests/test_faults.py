@@ -73,7 +73,8 @@ def assert_exact(folder: Path, name: str, planned: int) -> list[optuna.trial.Fro
 
 
 def test_a_killed_worker_is_replaced_and_its_trials_retried(write_space, results):
-    path = write_space(SPACE, name="kill_worker")
+    # Trials long enough that the victim is still training when the kill lands.
+    path = write_space(SPACE.replace("max_steps: 2500", "max_steps: 8000"), name="kill_worker")
     folder = results / "kill_worker"
     process = start(path, results, "--population", "2")
 
@@ -105,12 +106,13 @@ def test_a_killed_worker_is_replaced_and_its_trials_retried(write_space, results
 
 
 def test_ctrl_c_stops_cleanly_and_the_same_command_resumes(write_space, results):
-    # Longer trials, so that Ctrl-C lands while some are training.
-    path = write_space(SPACE.replace("max_steps: 2500", "max_steps: 8000"), name="interrupt")
+    # Four long trials, all training at once when Ctrl-C lands.
+    space = SPACE.replace("max_steps: 2500", "max_steps: 20000").replace("trials: 8", "trials: 4")
+    path = write_space(space, name="interrupt")
     folder = results / "interrupt"
     process = start(path, results, "--population", "2")
-    wait_for(lambda: len(list(folder.glob("trials/*/result.json"))) >= 1
-             and running(folder, "interrupt") >= 1, process)  # fmt: skip
+    wait_for(lambda: (folder / "journal.log").exists() and running(folder, "interrupt") == 4,
+             process)  # fmt: skip
     os.killpg(process.pid, signal.SIGINT)  # what a terminal sends on Ctrl-C
     out, _ = process.communicate(timeout=120)
     assert process.returncode == 130, out
@@ -118,12 +120,13 @@ def test_ctrl_c_stops_cleanly_and_the_same_command_resumes(write_space, results)
     trials = trials_of(folder, "interrupt")
     assert not [t for t in trials if t.state == TrialState.RUNNING]
     requeued = [t for t in trials if t.state == TrialState.FAIL]
-    assert requeued and all("interrupted" in t.user_attrs["error"] for t in requeued)
+    states = [(t.number, t.state.name, t.user_attrs.get("error", "")[:60]) for t in trials]
+    assert requeued and all("interrupted" in t.user_attrs["error"] for t in requeued), (out, states)
     assert all("retry_of" not in t.user_attrs for t in trials)  # no retry was spent
     done = subprocess.run([SWEEPER, "run", str(path), "--results", str(results)],
                           env=run_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
-    assert_exact(folder, "interrupt", planned=8)
+    assert_exact(folder, "interrupt", planned=4)
 
 
 def test_a_second_ctrl_c_stops_at_once_and_the_orphans_are_recovered(write_space, results):

@@ -20,7 +20,7 @@ from tests.postgres import PASSWORD, PostgresUnavailable, start_server
 from tests.test_sweep import SLOW_SPACE
 
 SPACE = (SLOW_SPACE.replace("trials: 6", "trials: 8").replace("{top: 0}", "{top: 2, seeds: 2}")
-         .replace("max_steps: 2500", "max_steps: 4000"))  # fmt: skip
+         .replace("max_steps: 2500", "max_steps: 6000"))  # fmt: skip
 
 
 @pytest.fixture(scope="module")
