@@ -12,7 +12,7 @@ A trial that does not finish is settled here:
 - it failed (an exception): FAIL, and queued once more with the same
   parameters, seed and slot; a retry that fails again stays failed;
 - its worker died (SIGKILL, a lost machine): found by its stale heartbeat,
-  or at once by the local driver, and treated as a failure;
+  or at once by the local driver; up to three attempts in all;
 - it was interrupted (Ctrl-C, a full disk): FAIL, and queued again without
   spending its retry.
 
@@ -38,7 +38,7 @@ Claim = tuple[optuna.Trial, TrialSpec]
 # machines whose clocks drift apart; the tests lower both.
 HEARTBEAT_S = float(os.environ.get("SWEEPER_HEARTBEAT_S", "20"))
 GRACE_S = float(os.environ.get("SWEEPER_GRACE_S", "120"))
-CARRIED = ("slot", "seed", "label", "source_trial", "rank", "run", "retry_of")
+CARRIED = ("slot", "seed", "label", "source_trial", "rank", "run", "retry_of", "attempt")
 
 
 def worker_id() -> str:
@@ -139,7 +139,7 @@ def recover_stale(study: optuna.Study, now: float | None = None) -> int:
     for trial in stale:
         silent = now - last_sign_of_life(trial)
         settle(study, trial, f"worker {trial.user_attrs.get('worker', '?')} silent for "
-               f"{silent:.0f} s (no heartbeat)")  # fmt: skip
+               f"{silent:.0f} s (no heartbeat)", kind="died")  # fmt: skip
     return len(stale)
 
 
@@ -152,7 +152,7 @@ def recover_worker(study: optuna.Study, phase: Phase, worker: str, reason: str) 
             if t.user_attrs.get("worker") == worker
         ]
         for trial in mine:
-            settle(study, trial, reason)
+            settle(study, trial, reason, kind="died")
     return len(mine)
 
 
@@ -170,7 +170,7 @@ def recover_dead(study: optuna.Study, phase: Phase) -> int:
             elif now - last_sign_of_life(trial) > GRACE_S:
                 dead.append((trial, "no heartbeat"))
         for trial, why in dead:
-            settle(study, trial, f"{why} (found when the sweep was run again)")
+            settle(study, trial, f"{why} (found when the sweep was run again)", kind="died")
     return len(dead)
 
 
@@ -184,17 +184,24 @@ def _alive(pid: int) -> bool:
     return True
 
 
+# Attempts a trial gets: one retry after an exception; a worker that died
+# (SIGKILL, OOM, a lost machine) is more often the machine's fault than the
+# trial's, so two more attempts there before the trial counts as failed.
+MAX_ATTEMPTS = {"failed": 2, "died": 3}
+
+
 def settle(
     study: optuna.Study,
     trial: FrozenTrial | optuna.Trial,
     reason: str,
     *,
-    spends_retry: bool = True,
+    kind: str = "failed",
 ) -> bool:
     """Mark a trial that did not finish FAIL and queue what should run again.
 
-    ``spends_retry=False`` (interrupted, disk full) queues it again as it was.
-    Call under the sweep lock. Returns whether something was queued.
+    ``kind`` is "failed" (an exception), "died" (its worker died) or
+    "interrupted" (Ctrl-C, a full disk: queued again as it was, no attempt
+    spent). Call under the sweep lock. Returns whether something was queued.
     """
     live = trial if isinstance(trial, optuna.Trial) else optuna.Trial(study, trial._trial_id)
     attrs = dict(trial.user_attrs)
@@ -212,10 +219,11 @@ def settle(
             study.enqueue_trial(fixed, user_attrs={k: attrs[k] for k in CARRIED if k in attrs})
         return _fail(study, live, trial, requeued=fixed is not None)
     carried = {k: attrs[k] for k in CARRIED if k in attrs}
-    if spends_retry:
-        if "retry_of" in attrs:
+    if kind != "interrupted":
+        attempt = attrs.get("attempt", 1)
+        if attempt >= MAX_ATTEMPTS[kind]:
             return _fail(study, live, trial, requeued=False, counted=True)
-        carried["retry_of"] = trial.number
+        carried.update(retry_of=trial.number, attempt=attempt + 1)
     study.enqueue_trial(trial.params, user_attrs=carried)
     return _fail(study, live, trial, requeued=True)
 

@@ -257,7 +257,7 @@ def _requeue_untold(study, phase, trials, told, reason: str) -> None:
         with phase.lock():
             for k, trial in enumerate(trials):
                 if not told[k]:
-                    settle(study, trial, reason, spends_retry=False)
+                    settle(study, trial, reason, kind="interrupted")
                     told[k] = True
     except OSError:
         # The storage cannot be written either (a full disk): the trials stay
