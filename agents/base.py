@@ -37,6 +37,14 @@ class EnvSpec:
         """A fresh environment. ``extra`` is for things like ``render_mode``."""
         return gym.make(self.id, **dict(self.kwargs), **extra)
 
+    def dims(self) -> tuple[int, int]:
+        """The observation size and the number of (discrete) actions."""
+        probe = self.make()
+        try:
+            return int(np.prod(probe.observation_space.shape or (1,))), int(probe.action_space.n)
+        finally:
+            probe.close()
+
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "kwargs": dict(self.kwargs)}
 
@@ -108,11 +116,12 @@ class Budget:
 class Reporter(Protocol):
     """How a run tells the outside world its progress, and learns it should stop.
 
-    Agents call ``report(mean return of the last 100 episodes, episodes finished)``
-    after every episode and stop when ``should_stop()`` turns true.
+    Agents call ``report(mean return of the last 100 episodes, episodes
+    finished, env steps taken)`` after every episode and stop when
+    ``should_stop()`` turns true.
     """
 
-    def report(self, value: float, step: int) -> None: ...
+    def report(self, value: float, episodes: int, steps: int) -> None: ...
 
     def should_stop(self) -> bool: ...
 
@@ -120,7 +129,7 @@ class Reporter(Protocol):
 class NullReporter:
     """A reporter that records nothing and never stops a run."""
 
-    def report(self, value: float, step: int) -> None:
+    def report(self, value: float, episodes: int, steps: int) -> None:
         pass
 
     def should_stop(self) -> bool:
@@ -172,6 +181,8 @@ class RunResult:
 
 
 TrainFn = Callable[..., RunResult]
+# load_policy(config, weights or None, env, seed) -> the greedy policy a trial left
+PolicyLoader = Callable[..., Policy]
 
 
 @dataclass(frozen=True)
@@ -187,3 +198,6 @@ class AgentSpec:
     train_population: Callable[..., list[RunResult]] | None = None
     defaults: Mapping[str, Any] = field(default_factory=dict)  # overrides of config defaults
     default_budget: Budget = field(default_factory=lambda: Budget(max_steps=100_000))
+    # Rebuilds a trained policy for `sweeper replay`; learners need their weights.pt.
+    load_policy: PolicyLoader | None = None
+    learns: bool = True

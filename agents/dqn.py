@@ -144,6 +144,11 @@ def policy_from_weights(
     return GreedyQPolicy(net, net.load_state_dict(state))
 
 
+def load_policy(config: DQNConfig, weights: dict[str, torch.Tensor], env: EnvSpec,
+                seed: int) -> GreedyQPolicy:  # fmt: skip
+    return policy_from_weights(config, weights, *env.dims())
+
+
 def train(
     config: DQNConfig,
     env: EnvSpec,
@@ -436,7 +441,7 @@ class _Population:
         self.episode_return[k] = self.loss_sum[k] = self.loss_count[k] = 0
         if not self.linear[k]:
             self.epsilon[k] = self.schedules[k].value(len(scores), int(self.steps[k]))
-        self.reporters[k].report(float(np.mean(scores[-100:])), len(scores))
+        self.reporters[k].report(float(np.mean(scores[-100:])), len(scores), int(self.steps[k]))
 
     def finish(self, agents: np.ndarray) -> None:
         """Take finished agents out: snapshot their results, shrink their groups."""

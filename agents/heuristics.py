@@ -98,6 +98,16 @@ class GymHeuristicPolicy:
         return np.array([gym_heuristic(self._ENV, obs) for obs in observations], dtype=np.int64)
 
 
+def load_gym(config: GymHeuristicConfig, weights: None, env: EnvSpec,
+             seed: int) -> GymHeuristicPolicy:  # fmt: skip
+    return GymHeuristicPolicy()
+
+
+def load_value(config: ValueHeuristicConfig, weights: None, env: EnvSpec,
+               seed: int) -> ValueHeuristicPolicy:  # fmt: skip
+    return ValueHeuristicPolicy(config)
+
+
 def train_gym(config: GymHeuristicConfig, env: EnvSpec, seed: int, budget: Budget,
               reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
     """Play Gymnasium's heuristic for the budget (nothing to learn)."""

@@ -149,6 +149,14 @@ class GreedyLinearPolicy:
         return np.array([self.q_values(o).argmax() for o in observations], dtype=np.int64)
 
 
+def load_policy(config: LinearSarsaConfig, weights: dict[str, torch.Tensor], env: EnvSpec,
+                seed: int) -> GreedyLinearPolicy:  # fmt: skip
+    features = Features(config, np.random.default_rng(seed))
+    if "centers" in weights:
+        features.centers = weights["centers"].numpy()
+    return GreedyLinearPolicy(weights["weights"].numpy(), features)
+
+
 def sarsa_update(weights: np.ndarray, x: tuple[np.ndarray, np.ndarray], action: int,
                  reward: float, next_q: float, terminated: bool, alpha: float,
                  gamma: float) -> float:  # fmt: skip
@@ -207,7 +215,7 @@ def train(config: LinearSarsaConfig, env: EnvSpec, seed: int, budget: Budget,
             if ended:
                 scores.append(total)
                 losses.append(squared / updates)
-                reporter.report(float(np.mean(scores[-100:])), len(scores))
+                reporter.report(float(np.mean(scores[-100:])), len(scores), steps)
                 obs, _ = instance.reset()
             reason = budget.after_step(steps, scores, ended, reporter)
     instance.close()

@@ -178,6 +178,10 @@ def heuristic_values(policy: ValueHeuristicPolicy, obs: np.ndarray) -> np.ndarra
     return policy.values(np.asarray(obs)[None])[0]
 
 
+def load_policy(config: MCTSConfig, weights: None, env: EnvSpec, seed: int) -> MCTSPolicy:
+    return MCTSPolicy(config, env)
+
+
 def train(config: MCTSConfig, env: EnvSpec, seed: int, budget: Budget,
           reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
     """Play MCTS for the budget (it plans online; nothing is learned)."""

@@ -29,7 +29,8 @@ class RandomPolicy:
 def train(config: RandomConfig, env: EnvSpec, seed: int, budget: Budget,
           reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
     """Play random actions for the budget."""
-    probe = env.make()
-    n_actions = int(probe.action_space.n)
-    probe.close()
-    return play(RandomPolicy(n_actions, seed), env, seed, budget, reporter)
+    return play(load_policy(config, None, env, seed), env, seed, budget, reporter)
+
+
+def load_policy(config: RandomConfig, weights: None, env: EnvSpec, seed: int) -> RandomPolicy:
+    return RandomPolicy(env.dims()[1], seed)

@@ -46,7 +46,7 @@ def play(
             scores.append(total)
             total = 0.0
             obs, _ = instance.reset()
-            reporter.report(float(np.mean(scores[-100:])), len(scores))
+            reporter.report(float(np.mean(scores[-100:])), len(scores), steps)
         reason = budget.after_step(steps, scores, ended, reporter)
     instance.close()
     return RunResult(

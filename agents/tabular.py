@@ -136,6 +136,11 @@ class GreedyTablePolicy:
         return self.table[self.discretizer.cells(observations)].argmax(axis=1)
 
 
+def load_policy(config: TabularConfig, weights: dict[str, torch.Tensor], env: EnvSpec,
+                seed: int) -> GreedyTablePolicy:  # fmt: skip
+    return GreedyTablePolicy(weights["q_table"].numpy(), Discretizer(config))
+
+
 def td_update(table: np.ndarray, cell: tuple, action: int, reward: float, target_value: float,
               terminated: bool, alpha: float, gamma: float) -> float:  # fmt: skip
     """One tabular TD update in place; returns the TD error.
@@ -203,7 +208,7 @@ def _train(config: TabularConfig, env: EnvSpec, seed: int, budget: Budget,
             if ended:
                 scores.append(total)
                 losses.append(squared / updates)
-                reporter.report(float(np.mean(scores[-100:])), len(scores))
+                reporter.report(float(np.mean(scores[-100:])), len(scores), steps)
                 obs, _ = instance.reset()
             reason = budget.after_step(steps, scores, ended, reporter)
     instance.close()

@@ -18,6 +18,9 @@ Layout of ``results/<sweep>/``::
         weights.pt             trained weights (a state_dict)
     reruns/<number>/           one leaderboard re-run, same files
     leaderboard.csv            the top configurations over several seeds
+    plots/                     PNGs (sweeper.plots); report.html (sweeper.html)
+    videos/                    MP4s of `sweeper replay --video`
+    live/<worker>.json         what each running worker trains now (sweeper.progress)
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ import numpy as np
 import torch
 
 TRIALS_DIR = {"search": "trials", "reruns": "reruns"}
+PLOTS_DIR = "plots"
 
 
 def _umask() -> int:

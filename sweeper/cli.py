@@ -1,4 +1,4 @@
-"""The ``sweeper`` command line: run, plan, report, train, list.
+"""The ``sweeper`` command line: run, plan, report, plot, replay, train, worker, list.
 
 Bad input (a malformed space, a bad flag) is one line on stderr naming the
 file or flag, the key and what was expected, with exit code 2.
@@ -22,6 +22,7 @@ import yaml
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
 from agents.config import config_to_dict
 from sweeper import artifacts
+from sweeper.artifacts import trial_dir
 from sweeper.driver import (
     DEFAULT_POPULATION,
     ResultsUnwritable,
@@ -32,14 +33,21 @@ from sweeper.driver import (
     run_sweep,
     sweep_dir,
 )
+from sweeper.export import FORMATS, compare, compare_title, render
 from sweeper.locks import DriverBusy
+from sweeper.page import PAGE, write_page
 from sweeper.phases import Phase
+from sweeper.plots import plot_sweep
+from sweeper.plots import summary as plot_summary
+from sweeper.replay import ReplayError, replay
 from sweeper.report import (
+    SweepView,
     find_sweeps,
     format_table,
     load_sweep,
     render_report,
     resolve_sweep,
+    result_table,
     space_from_storage,
     status_line,
 )
@@ -143,8 +151,62 @@ def build_parser() -> argparse.ArgumentParser:
     )
     report.add_argument("sweep", nargs="?", help="sweep name (default: the most recent)")
     report.add_argument("--top", type=int, help="rows to show (default: the space's top N)")
+    report.add_argument(
+        "--format",
+        default="table",
+        help=f"output format: {', '.join(FORMATS)} (default: %(default)s)",
+    )
+    report.add_argument(
+        "--compare",
+        metavar="SWEEP2",
+        help="put a second sweep beside this one, configurations matched on their parameters",
+    )
+    report.add_argument(
+        "--html",
+        action="store_true",
+        help=f"also write one self-contained page, <sweep>/{PAGE} (draws the plots first)",
+    )
     _results_flags(report, storage=True)
     report.set_defaults(handler=cmd_report)
+
+    plot = commands.add_parser(
+        "plot",
+        help="draw a sweep's plots",
+        description="Draw (or redraw) a sweep's PNGs under results/<sweep>/plots/: per-trial "
+        "learning curves, the leaderboard, the best curves overlaid, hyperparameter "
+        "effects, Optuna's history and parameter importances.",
+    )
+    plot.add_argument("sweep", nargs="?", help="sweep name (default: the most recent)")
+    _results_flags(plot, storage=True)
+    plot.set_defaults(handler=cmd_plot)
+
+    replay = commands.add_parser(
+        "replay",
+        help="replay a trained trial's greedy policy, optionally as MP4s",
+        description="Load a trial's policy (its weights.pt for learners), play greedy "
+        "episodes from its evaluation seeds and print their returns; --video films them.",
+    )
+    replay.add_argument("sweep", help="sweep name, or the folder of one trial (e.g. from train)")
+    replay.add_argument("--trial", type=int, help="trial number (required with a sweep name)")
+    replay.add_argument(
+        "--rerun", action="store_true", help="the trial is a leaderboard re-run (reruns/<N>)"
+    )
+    replay.add_argument("--episodes", type=int, default=5, help="episodes (default: %(default)s)")
+    replay.add_argument(
+        "--seed", type=int, help="seed of the first episode (default: the trial's eval seed)"
+    )
+    replay.add_argument(
+        "--video",
+        action="store_true",
+        help="write one MP4 per episode under <sweep>/videos/ (or <trial>/videos/)",
+    )
+    replay.add_argument(
+        "--results",
+        type=Path,
+        default=Path("results"),
+        help="results folder (default: %(default)s)",
+    )
+    replay.set_defaults(handler=cmd_replay)
 
     train = commands.add_parser(
         "train",
@@ -273,8 +335,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         population=args.population,
         device=device,
     )
+    view = load_sweep(sweep_dir(args.results, space.name), args.storage)
+    plots = plot_sweep(view)
     print()
-    print(render_report(load_sweep(sweep_dir(args.results, space.name), args.storage)))
+    print(render_report(view))
+    print(plot_summary(plots))
     return 0
 
 
@@ -290,18 +355,81 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return 0
 
 
+def _open_sweep(args: argparse.Namespace, name: str | None) -> SweepView:
+    try:
+        if args.storage and name:  # may live only in the storage
+            folder = sweep_dir(args.results, name)
+        else:
+            folder = resolve_sweep(args.results, name)
+        return load_sweep(folder, args.storage)
+    except ValueError as error:
+        raise UsageError(str(error)) from None
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     if args.top is not None and args.top < 1:
         raise UsageError(f"--top: expected a positive integer, got {args.top}")
+    if args.format not in FORMATS:
+        raise UsageError(f"--format: expected one of {', '.join(FORMATS)}, got {args.format!r}")
+    view = _open_sweep(args, args.sweep)
+    if args.compare is not None:
+        try:
+            other = load_sweep(resolve_sweep(args.results, args.compare), None)
+        except ValueError as error:
+            raise UsageError(f"--compare: {error}") from None
+        frame = compare(view, other)
+        print(render(frame, args.format, title=compare_title(view, other),
+                     sweeps=[view.space.name, other.space.name]))  # fmt: skip
+    elif args.format == "table":
+        print(render_report(view, top=args.top))
+    else:
+        kind, frame = result_table(view, args.top)
+        print(render(frame, args.format, title="", sweep=view.space.name, table=kind,
+                     status=status_line(view)))  # fmt: skip
+    if args.html:
+        plots = plot_sweep(view)
+        print(f"page: {write_page(view, plots)}", file=sys.stderr if args.format != "table"
+              else sys.stdout)  # fmt: skip
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    print(plot_summary(plot_sweep(_open_sweep(args, args.sweep))))
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    if args.episodes < 1:
+        raise UsageError(f"--episodes: expected a positive integer, got {args.episodes}")
+    given = Path(args.sweep)
+    if args.trial is None and (given / "config.json").is_file():
+        folder, videos = given, given / "videos"
+    else:
+        if args.trial is None:
+            raise UsageError("--trial: expected a trial number (see `sweeper report`)")
+        try:
+            sweep = resolve_sweep(args.results, args.sweep)
+        except ValueError as error:
+            raise UsageError(str(error)) from None
+        kind = RERUNS if args.rerun else SEARCH
+        folder = trial_dir(sweep, kind, args.trial)
+        if not folder.is_dir():
+            raise UsageError(f"--trial {args.trial}: {folder} does not exist (not finished, "
+                             "pruned before its files, or run on another machine)")  # fmt: skip
+        videos = sweep / "videos" / f"{'rerun' if args.rerun else 'trial'}-{args.trial}"
     try:
-        if args.storage and args.sweep:  # may live only in the storage
-            folder = sweep_dir(args.results, args.sweep)
-        else:
-            folder = resolve_sweep(args.results, args.sweep)
-        view = load_sweep(folder, args.storage)
-    except ValueError as error:
+        result = replay(folder, args.episodes, videos if args.video else None, args.seed)
+    except ReplayError as error:
         raise UsageError(str(error)) from None
-    print(render_report(view, top=args.top))
+    for i, value in enumerate(result.returns):
+        line = f"episode {i}: return {value:.2f}"
+        if args.seed is None and result.evaluated is not None and i < len(result.evaluated):
+            line += f" (its evaluation: {result.evaluated[i]:.2f})"
+        print(line)
+    mean = sum(result.returns) / len(result.returns)
+    print(f"mean over {len(result.returns)} episodes: {mean:.2f}")
+    for path in result.videos:
+        print(f"video: {path}")
     return 0
 
 

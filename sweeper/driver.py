@@ -31,6 +31,7 @@ from sweeper.claims import counts_towards_plan, even_quota, recover_dead, recove
 from sweeper.leaderboard import leaderboard
 from sweeper.locks import driver_lock
 from sweeper.phases import Phase
+from sweeper.progress import ProgressDisplay
 from sweeper.space import SearchSpace
 from sweeper.study import (
     JOURNAL_FILE,
@@ -184,8 +185,9 @@ class Supervisor:
     trials are queued again as they were); a second one kills them at once.
     """
 
-    def __init__(self, job: WorkerJob, workers: int, log: Callable[[str], None]) -> None:
-        self.job, self.workers, self.log = job, workers, log
+    def __init__(self, job: WorkerJob, workers: int, log: Callable[[str], None],
+                 tick: Callable[[], None] = lambda: None) -> None:  # fmt: skip
+        self.job, self.workers, self.log, self.tick = job, workers, log, tick
         self.context = multiprocessing.get_context("spawn")
         self.processes: dict[int, multiprocessing.process.BaseProcess] = {}
         self.interrupts = 0
@@ -221,6 +223,7 @@ class Supervisor:
                 ready = multiprocessing.connection.wait(list(self.processes), timeout=1.0)
                 for sentinel in ready:
                     self.reap(self.processes.pop(sentinel))
+                self.tick()
         finally:
             signal.signal(signal.SIGINT, previous)
         if self.interrupts:
@@ -255,6 +258,11 @@ class Supervisor:
 
 
 def worker_main(job: WorkerJob) -> None:
+    if job.log_file is not None:  # the driver's live panel owns the terminal
+        fd = os.open(job.log_file, os.O_WRONLY | os.O_APPEND | os.O_CREAT, artifacts.FILE_MODE)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        os.close(fd)
     sys.exit(work_sweep(job))
 
 
@@ -266,9 +274,12 @@ def run_sweep(
     workers: int | None = None,
     population: int | None = None,
     device: str = "cpu",
-    log: Callable[[str], None] = print,
+    interactive: bool | None = None,
 ) -> pd.DataFrame | None:
-    """Run (or resume) a whole sweep; returns the leaderboard, if the space has one."""
+    """Run (or resume) a whole sweep; returns the leaderboard, if the space has one.
+
+    ``interactive`` draws a live progress panel (default: when stdout is a
+    terminal); otherwise progress comes as plain log lines."""
     folder, storage_url = prepare_sweep(space, results_root, storage_url)
     workers = workers or default_workers()
     population = population or DEFAULT_POPULATION[space.sampler]
@@ -278,6 +289,9 @@ def run_sweep(
     reruns = Phase(RERUNS, space, folder, storage_url)
     with driver_lock(folder):
         create_studies([search, reruns])
+        phases = [(SEARCH, space.trials, search.open_study()), (RERUNS, 0, reruns.open_study())]
+        display = ProgressDisplay(folder, phases, interactive)
+        log = display.log
         recovered = sum(recover_dead(p.open_study(), p) for p in (search, reruns))
         if recovered:
             log(f"recovered {recovered} trial(s) left running by an earlier run; "
@@ -288,7 +302,9 @@ def run_sweep(
             f"{space.seed}), {workers} worker(s) training up to {population} at once, "
             f"storage {redact(storage_url)}, in {folder}"
         )
-        job = WorkerJob(search, reruns, device=device, population=population)
+        log_file = display.worker_log
+        job = WorkerJob(search, reruns, device=device, population=population,
+                        log_file=None if log_file is None else str(log_file))  # fmt: skip
         if (
             remaining
             or remaining_work(reruns)
@@ -296,7 +312,10 @@ def run_sweep(
         ):
             count = max(1, min(workers, remaining or workers))
             try:
-                Supervisor(job, count, log).run(quota=even_quota(remaining, count))
+                with display:
+                    Supervisor(job, count, log, display.tick).run(
+                        quota=even_quota(remaining, count)
+                    )
             except SweepStopped as stopped:
                 log(stopped_message(space, search, reruns, str(stopped)))
                 raise

@@ -74,6 +74,12 @@ def queue_reruns(rerun_study: optuna.Study, search_study: optuna.Study, space: S
     return queued
 
 
+def params_text(params: dict[str, Any]) -> str:
+    """``lr=0.0005, gamma=0.99``: parameters as a reader writes them."""
+    return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                     for k, v in params.items())  # fmt: skip
+
+
 def param_names(space: SearchSpace) -> list[str]:
     return [p.name for p in space.params]
 

@@ -83,7 +83,12 @@ def space_from_storage(name: str, storage_url: str) -> SearchSpace:
     return parse_space(study.user_attrs["space"], source=source, default_name=name)
 
 
-SCORE_COLUMNS = ("Search", "Average", "Std", "Score", "Seconds")
+SCORE_PREFIXES = ("Search", "Average", "Std", "Score", "Seconds", "Run ")
+
+
+def is_score_column(name: object) -> bool:
+    """Scores print with two decimals; hyperparameters as written (5e-04)."""
+    return str(name).startswith(SCORE_PREFIXES)
 
 
 def format_table(frame: pd.DataFrame) -> str:
@@ -94,7 +99,7 @@ def format_table(frame: pd.DataFrame) -> str:
     for column in frame.columns:
         if frame[column].dtype.kind != "f":
             continue
-        if column in SCORE_COLUMNS or str(column).startswith("Run "):
+        if is_score_column(column):
             formatters[column] = lambda v: "-" if pd.isna(v) else f"{v:.2f}"
         else:
             formatters[column] = lambda v: "-" if pd.isna(v) else f"{v:g}"
@@ -125,6 +130,21 @@ def status_line(view: SweepView) -> str:
     return ": ".join(parts[:1]) + ": " + "; ".join(parts[1:])
 
 
+def reruns_done(view: SweepView) -> bool:
+    """Whether the leaderboard re-runs were queued and have all finished."""
+    planned = [t for t in view.reruns if counts_towards_plan(t)]
+    return bool(planned) and all(t.state.is_finished() for t in planned)
+
+
+def result_table(view: SweepView, top: int | None = None) -> tuple[str, pd.DataFrame]:
+    """The table a report shows: ("leaderboard", rows) once the re-runs are done,
+    ("search", the best single-seed trials) before."""
+    top = top or view.space.leaderboard_top or 10
+    if reruns_done(view):
+        return "leaderboard", leaderboard(view.search, view.reruns, view.space).head(top)
+    return "search", search_table(view.search, view.space, top)
+
+
 def render_report(view: SweepView, top: int | None = None) -> str:
     """The leaderboard in the shape of seed 001's Table I, or the search scores before it."""
     space = view.space
@@ -132,8 +152,8 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     lines = [status_line(view)]
     done_reruns = [t for t in view.reruns if t.state.is_finished() and counts_towards_plan(t)]
     planned_reruns = [t for t in view.reruns if counts_towards_plan(t)]
-    if planned_reruns and len(done_reruns) == len(planned_reruns):
-        board = leaderboard(view.search, view.reruns, space).head(top)
+    if reruns_done(view):
+        board = result_table(view, top)[1]
         lines.append(
             f"\nLeaderboard: top {len(board)} configurations, each re-trained with "
             f"{space.leaderboard_seeds} fresh seeds (objective: {space.objective}; "
@@ -158,4 +178,9 @@ def render_report(view: SweepView, top: int | None = None) -> str:
                 "search finishes. Single-seed search scores so far:"
             )
         lines.append(format_table(search_table(view.search, space, top)))
+    plots = view.folder / artifacts.PLOTS_DIR
+    if plots.is_dir():
+        lines.append(f"plots: {plots}/ (redraw with `sweeper plot {space.name}`)")
+    else:
+        lines.append(f"no plots yet: `sweeper plot {space.name}` draws them")
     return "\n".join(lines)

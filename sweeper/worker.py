@@ -36,9 +36,11 @@ from sweeper.claims import (
     counts_towards_plan,
     quota_left,
     settle,
+    worker_id,
 )
 from sweeper.leaderboard import queue_reruns
 from sweeper.phases import Phase
+from sweeper.progress import LiveStatus
 from sweeper.study import SEARCH
 from sweeper.trial import TrialOutcome, TrialSpec, run_trials
 
@@ -78,6 +80,7 @@ class WorkerJob:
     population: int = 1
     quota: int | None = None
     memory_limit: int = DEFAULT_POPULATION_MEMORY
+    log_file: str | None = None  # where its output goes; None: the driver's stdout
 
 
 class StopFlag:
@@ -97,14 +100,15 @@ STOP = StopFlag()
 class OptunaReporter:
     """The agent-facing reporter of one trial: intermediate values and pruning."""
 
-    def __init__(self, trial: optuna.Trial, every: int = REPORT_EVERY) -> None:
-        self.trial = trial
+    def __init__(self, trial: optuna.Trial, live: LiveStatus, every: int = REPORT_EVERY) -> None:
+        self.trial, self.live = trial, live
         self.every = every
         self.pending = False
 
-    def report(self, value: float, step: int) -> None:
-        if step % self.every == 0 and math.isfinite(value):
-            self.trial.report(value, step)
+    def report(self, value: float, episodes: int, steps: int) -> None:
+        self.live.update(self.trial.number, value, episodes, steps)
+        if episodes % self.every == 0 and math.isfinite(value):
+            self.trial.report(value, episodes)
             self.pending = True
 
     def should_stop(self) -> bool:
@@ -154,10 +158,11 @@ def work_sweep(job: WorkerJob) -> int:
     torch.set_num_threads(1)
     STOP.install()
     heartbeat = Heartbeat()
+    live = LiveStatus(job.search.sweep_dir, worker_id())
     try:
-        work_phase(job.search, job, heartbeat, job.quota)
+        work_phase(job.search, job, heartbeat, live, job.quota)
         if job.search.space.leaderboard_top and queue_leaderboard(job.search, job.reruns):
-            work_phase(job.reruns, job, heartbeat, None)
+            work_phase(job.reruns, job, heartbeat, live, None)
     except Interrupted:
         return EXIT_INTERRUPTED
     except DiskError as error:
@@ -165,10 +170,12 @@ def work_sweep(job: WorkerJob) -> int:
         return EXIT_DISK
     finally:
         heartbeat.stop()
+        live.close()
     return 0
 
 
-def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, quota: int | None) -> int:
+def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveStatus,
+               quota: int | None) -> int:  # fmt: skip
     """Run trials of ``phase`` until none are left to claim; returns how many ran here."""
     study = phase.open_study()
     done = 0
@@ -184,10 +191,11 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, quota: int | 
             continue
         heartbeat.hold([trial for trial, _ in claims])
         try:
-            run_claims(study, claims, phase, job.device, heartbeat)
+            run_claims(study, claims, phase, job.device, heartbeat, live)
         finally:
             for trial, _ in claims:
                 heartbeat.release(trial)
+                live.drop(trial.number)
         done += len(claims)
 
 
@@ -209,12 +217,14 @@ def queue_leaderboard(search: Phase, reruns: Phase) -> bool:
 
 
 def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: str,
-               heartbeat: Heartbeat) -> None:  # fmt: skip
+               heartbeat: Heartbeat, live: LiveStatus) -> None:  # fmt: skip
     """Train claimed trials, those of one agent and budget together; tell each result
     the moment its agent finishes."""
     trials = [trial for trial, _ in claims]
     specs = [spec for _, spec in claims]
     told = [False] * len(claims)
+    for trial, spec in claims:
+        live.track(phase.kind, trial.number, spec.meta["label"], spec.budget)
 
     def done(k: int, outcome: TrialOutcome) -> None:
         trial = trials[k]
@@ -223,6 +233,7 @@ def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: s
             value: Any = getattr(outcome, key)
             trial.set_user_attr(key, value)
         heartbeat.release(trial)
+        live.drop(trial.number)
         if outcome.pruned:
             study.tell(trial, state=TrialState.PRUNED)
         else:
@@ -238,7 +249,7 @@ def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: s
             run_trials(
                 [specs[k] for k in members],
                 [trial_dir(phase.sweep_dir, phase.kind, trials[k].number) for k in members],
-                [OptunaReporter(trials[k]) for k in members],
+                [OptunaReporter(trials[k], live) for k in members],
                 device,
                 on_done=lambda j, outcome, members=members: done(members[j], outcome),
             )

@@ -46,8 +46,8 @@ class PruneAfter:
     def __init__(self, episodes: int) -> None:
         self.episodes, self.seen = episodes, 0
 
-    def report(self, value: float, step: int) -> None:
-        self.seen = step
+    def report(self, value: float, episodes: int, steps: int) -> None:
+        self.seen = episodes
 
     def should_stop(self) -> bool:
         return self.seen >= self.episodes

@@ -1,0 +1,298 @@
+"""The pictures a sweep leaves: matplotlib PNGs under ``results/<sweep>/plots/``.
+
+    trials/<n>.png      one search trial: reward per episode, its 100-episode
+                        moving average and the solved line; the TD loss below
+                        (seed 001's figures 3-20)
+    reruns/<n>.png      the same for one leaderboard re-run
+    leaderboard.png     each configuration's run scores, their mean and std
+    top_curves.png      the moving averages of the best trials, overlaid
+    param_effects.png   the objective against each hyperparameter's values
+    history.png         Optuna's optimisation history
+    importances.png     Optuna's parameter importances (fANOVA)
+
+``sweeper plot SWEEP`` makes them and ``sweeper run`` makes them at its end.
+Per-trial pictures are redrawn only when their trial is newer. To add a
+summary plot, write ``(view, path) -> str | None`` (None: drawn; a string:
+why it was skipped) and add it to ``SUMMARY_PLOTS``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; no display needed
+
+import matplotlib.pyplot as plt
+import numpy as np
+import optuna
+from optuna.trial import TrialState
+
+from sweeper import artifacts
+from sweeper.leaderboard import completed, leaderboard, params_text
+from sweeper.report import SweepView
+from sweeper.study import RERUNS, SEARCH
+
+WINDOW = 100
+DPI = 100
+
+
+@dataclass
+class PlotSet:
+    folder: Path
+    written: list[Path] = field(default_factory=list)
+    kept: int = 0  # per-trial pictures already up to date
+    skipped: dict[str, str] = field(default_factory=dict)  # plot name -> why
+
+
+def moving_average(values: np.ndarray, window: int = WINDOW) -> np.ndarray:
+    """Mean of the last ``window`` values at each point (fewer at the start).
+
+    >>> moving_average(np.array([1.0, 3.0, 5.0]), window=2).tolist()
+    [1.0, 2.0, 4.0]
+    """
+    values = np.asarray(values, dtype=np.float64)
+    sums = np.cumsum(np.insert(values, 0, 0.0))
+    ends = np.arange(1, len(values) + 1)
+    starts = np.maximum(0, ends - window)
+    return (sums[ends] - sums[starts]) / (ends - starts)
+
+
+def _save(fig: plt.Figure, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp.png")
+    fig.savefig(tmp, dpi=DPI)
+    plt.close(fig)
+    tmp.replace(path)  # atomic: a reader never sees half a picture
+
+
+def _solved_line(ax: plt.Axes, threshold: float | None) -> None:
+    if threshold is not None:
+        ax.axhline(threshold, color="tab:green", linestyle="--", linewidth=1,
+                   label=f"solved ({threshold:g})")  # fmt: skip
+
+
+def plot_trial(trial_folder: Path, path: Path, title: str, threshold: float | None) -> None:
+    """Reward per episode with its moving average, and the loss curve under it."""
+    scores = np.load(trial_folder / "scores.npy")
+    losses_file = trial_folder / "losses.npy"
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True,
+                                      gridspec_kw={"height_ratios": [3, 2]})  # fmt: skip
+    episodes = np.arange(1, len(scores) + 1)
+    top.plot(episodes, scores, color="tab:blue", alpha=0.35, linewidth=0.8, label="episode return")
+    top.plot(episodes, moving_average(scores), color="tab:blue", linewidth=2,
+             label=f"mean of last {WINDOW}")  # fmt: skip
+    _solved_line(top, threshold)
+    top.set_ylabel("return")
+    top.set_title(title, fontsize=9)
+    top.legend(loc="lower right", fontsize=8)
+    if losses_file.exists():
+        losses = np.load(losses_file)
+        finite = np.isfinite(losses) & (losses > 0)
+        bottom.plot(episodes[finite], losses[finite], color="tab:red", linewidth=0.8)
+        if finite.any():
+            bottom.set_yscale("log")
+        bottom.set_ylabel("mean TD loss")
+    else:
+        bottom.text(0.5, 0.5, "no losses: this agent does not learn", ha="center",
+                    va="center", transform=bottom.transAxes, color="gray")  # fmt: skip
+        bottom.set_yticks([])
+    bottom.set_xlabel("episode")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_trials(view: SweepView, plots: PlotSet) -> None:
+    """One picture per finished trial of both phases, redrawn only when out of date."""
+    threshold = view.space.solved_threshold
+    for kind, trials in ((SEARCH, view.search), (RERUNS, view.reruns)):
+        for trial in trials:
+            source = artifacts.trial_dir(view.folder, kind, trial.number)
+            if not (source / "result.json").exists():
+                continue  # not finished, or its files live on another machine
+            path = plots.folder / artifacts.TRIALS_DIR[kind] / f"{trial.number}.png"
+            if path.exists() and path.stat().st_mtime >= (source / "result.json").stat().st_mtime:
+                plots.kept += 1
+                continue
+            label = trial.user_attrs.get("label", f"trial {trial.number}")
+            value = "pruned" if trial.value is None else f"{trial.value:.2f}"
+            title = f"{view.space.name} {label} (#{trial.number}): {value}"
+            title += f"\n{params_text(trial.params)}"
+            plot_trial(source, path, title, threshold)
+            plots.written.append(path)
+
+
+def plot_leaderboard(view: SweepView, path: Path) -> str | None:
+    board = leaderboard(view.search, view.reruns, view.space)
+    if board.empty:
+        return "no leaderboard re-runs yet"
+    runs = [c for c in board.columns if str(c).startswith("Run ")]
+    fig, ax = plt.subplots(figsize=(max(6, 0.6 * len(board) + 2), 5))
+    rng = np.random.default_rng(0)  # jitter only, fixed so pictures are reproducible
+    for i, row in board.iterrows():
+        values = row[runs].astype(float).dropna().to_numpy()
+        ax.scatter(i + rng.uniform(-0.12, 0.12, len(values)), values, color="tab:blue",
+                   alpha=0.6, s=18, label="run" if i == 0 else None)  # fmt: skip
+        if len(values):
+            spread = row["Std"] if math.isfinite(row["Std"]) else 0.0
+            ax.errorbar(i, row["Average"], yerr=spread, fmt="D", color="black", capsize=4,
+                        label="mean ± std" if i == 0 else None)  # fmt: skip
+    _solved_line(ax, view.space.solved_threshold)
+    ax.set_xticks(range(len(board)), [f"conf {c}" for c in board["Conf."]], rotation=45,
+                  ha="right")  # fmt: skip
+    ax.set_ylabel(f"{view.space.objective} score")
+    ax.set_title(f"{view.space.name}: top {len(board)} configurations, "
+                 f"{len(runs)} seeds each", fontsize=10)  # fmt: skip
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+    return None
+
+
+def plot_top_curves(view: SweepView, path: Path) -> str | None:
+    top = view.space.leaderboard_top or 10
+    best = sorted(completed(view.search), key=lambda t: (-t.value, t.number))[:top]
+    curves = []
+    for trial in best:
+        scores_file = artifacts.trial_dir(view.folder, SEARCH, trial.number) / "scores.npy"
+        if scores_file.exists():
+            curves.append((trial, np.load(scores_file)))
+    if not curves:
+        return "no finished trial has its scores here"
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    colors = plt.cm.viridis(np.linspace(0, 0.9, len(curves)))
+    for color, (trial, scores) in zip(colors, curves, strict=True):
+        label = trial.user_attrs.get("label", f"trial {trial.number}")
+        ax.plot(np.arange(1, len(scores) + 1), moving_average(scores), color=color,
+                linewidth=1.4, label=f"{label}: {trial.value:.1f}")  # fmt: skip
+    _solved_line(ax, view.space.solved_threshold)
+    ax.set_xlabel("episode")
+    ax.set_ylabel(f"mean return of the last {WINDOW} episodes")
+    ax.set_title(f"{view.space.name}: the {len(curves)} best trials", fontsize=10)
+    ax.legend(fontsize=7, ncol=2 if len(curves) > 8 else 1)
+    fig.tight_layout()
+    _save(fig, path)
+    return None
+
+
+def plot_param_effects(view: SweepView, path: Path) -> str | None:
+    """The objective against each parameter: one panel per parameter.
+
+    Few distinct values (categorical, grids): a box per value with every
+    trial as a dot; continuous: a scatter, on a log axis for log-scale ranges.
+    """
+    trials = completed(view.search)
+    names = sorted({name for t in trials for name in t.params})
+    if not trials or not names:
+        return "no finished trials with searched parameters"
+    log_scale = {p.name for p in view.space.params if p.log}
+    columns = min(3, len(names))
+    rows = math.ceil(len(names) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.4 * rows), squeeze=False)
+    rng = np.random.default_rng(0)
+    for ax, name in zip(axes.flat, names, strict=False):
+        pairs = [(t.params[name], t.value) for t in trials if name in t.params]
+        distinct = sorted({v for v, _ in pairs}, key=lambda v: (isinstance(v, str), v))
+        numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in distinct)
+        if numeric and len(distinct) > 8:
+            ax.scatter([v for v, _ in pairs], [s for _, s in pairs], s=14, alpha=0.6)
+            if name in log_scale:
+                ax.set_xscale("log")
+        else:
+            groups = [[s for v, s in pairs if v == value] for value in distinct]
+            ax.boxplot(groups, showfliers=False)
+            for i, group in enumerate(groups, start=1):
+                ax.scatter(i + rng.uniform(-0.15, 0.15, len(group)), group, s=10, alpha=0.5,
+                           color="tab:blue")  # fmt: skip
+            ticks = [f"{v:g}" if isinstance(v, float) else str(v) for v in distinct]
+            ax.set_xticks(range(1, len(distinct) + 1), ticks)
+        _solved_line(ax, view.space.solved_threshold)
+        ax.set_title(name, fontsize=10)
+        ax.set_ylabel("objective", fontsize=8)
+    for ax in list(axes.flat)[len(names) :]:
+        ax.set_visible(False)
+    fig.suptitle(f"{view.space.name}: objective by hyperparameter ({len(trials)} trials)",
+                 fontsize=11)  # fmt: skip
+    fig.tight_layout()
+    _save(fig, path)
+    return None
+
+
+def _optuna_study(view: SweepView) -> optuna.Study:
+    """An in-memory copy of the finished search trials, for Optuna's own plots."""
+    study = optuna.create_study(direction="maximize")
+    study.add_trials([t for t in view.search if t.state == TrialState.COMPLETE])
+    return study
+
+
+def _optuna_plot(draw: Callable[[optuna.Study], plt.Axes], view: SweepView,
+                 path: Path) -> str | None:  # fmt: skip
+    if len(completed(view.search)) < 2:
+        return "fewer than 2 finished trials"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Optuna marks its matplotlib plots experimental
+        try:
+            ax = draw(_optuna_study(view))
+        except (ValueError, RuntimeError) as error:  # e.g. no parameter varies
+            plt.close("all")
+            return f"Optuna could not draw it ({error})"
+    fig = ax.figure
+    fig.set_size_inches(8, 5)
+    fig.tight_layout()
+    _save(fig, path)
+    return None
+
+
+def plot_history(view: SweepView, path: Path) -> str | None:
+    from optuna.visualization.matplotlib import plot_optimization_history
+
+    return _optuna_plot(plot_optimization_history, view, path)
+
+
+def plot_importances(view: SweepView, path: Path) -> str | None:
+    from optuna.visualization.matplotlib import plot_param_importances
+
+    if not any(len({t.params.get(n) for t in completed(view.search)}) > 1
+               for n in {n for t in view.search for n in t.params}):  # fmt: skip
+        return "no searched parameter takes more than one value"
+    return _optuna_plot(plot_param_importances, view, path)
+
+
+SUMMARY_PLOTS: dict[str, Callable[[SweepView, Path], str | None]] = {
+    "leaderboard.png": plot_leaderboard,
+    "top_curves.png": plot_top_curves,
+    "param_effects.png": plot_param_effects,
+    "history.png": plot_history,
+    "importances.png": plot_importances,
+}
+
+
+def plot_sweep(view: SweepView) -> PlotSet:
+    """Draw every picture of a sweep into ``<sweep>/plots/``."""
+    plots = PlotSet(view.folder / artifacts.PLOTS_DIR)
+    plot_trials(view, plots)
+    for name, draw in SUMMARY_PLOTS.items():
+        path = plots.folder / name
+        why = draw(view, path)
+        if why is None:
+            plots.written.append(path)
+        else:
+            plots.skipped[name] = why
+            path.unlink(missing_ok=True)  # an old picture would no longer be true
+    return plots
+
+
+def summary(plots: PlotSet) -> str:
+    """What was drawn, in a line or two for the terminal."""
+    per_trial = sum(1 for p in plots.written if p.parent != plots.folder)
+    overview = [p.name for p in plots.written if p.parent == plots.folder]
+    text = f"plots in {plots.folder}/: {', '.join(overview) or 'no summary plots'}"
+    text += f"; {per_trial + plots.kept} per-trial pictures ({per_trial} new)"
+    if plots.skipped:
+        text += "\n  not drawn: " + "; ".join(f"{k} ({v})" for k, v in plots.skipped.items())
+    return text

@@ -1,0 +1,289 @@
+"""Live progress of a running sweep.
+
+Each worker keeps ``<sweep>/live/<worker>.json`` up to date (atomically, at
+most every ``LIVE_EVERY_S``): the trials it trains, their episodes, steps
+and last-100 mean. The driver reads those files and the studies and shows
+where the sweep stands: a live panel when its output is a terminal, plain
+log lines every ``SWEEPER_PROGRESS_S`` seconds otherwise (CI, ``nohup``).
+Workers on other machines show up too when they share the results folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from optuna.trial import FrozenTrial, TrialState
+
+from agents import Budget
+from sweeper import artifacts
+from sweeper.claims import counts_towards_plan
+from sweeper.leaderboard import params_text
+
+LIVE_DIR = "live"
+WORKER_LOG = "workers.log"
+LIVE_EVERY_S = 2.0
+STALE_S = 120.0  # a live file not rewritten for this long belongs to a dead worker
+PLAIN_EVERY_S = float(os.environ.get("SWEEPER_PROGRESS_S", "60"))
+
+
+def live_path(folder: Path, worker: str) -> Path:
+    return folder / LIVE_DIR / (worker.replace(":", "-").replace("/", "-") + ".json")
+
+
+class LiveStatus:
+    """A worker's own progress file: what it trains now."""
+
+    def __init__(self, folder: Path, worker: str, every: float = LIVE_EVERY_S) -> None:
+        self.path = live_path(folder, worker)
+        self.worker, self.every = worker, every
+        self.phase = ""
+        self.trials: dict[int, dict[str, Any]] = {}
+        self.written = 0.0
+
+    def track(self, phase: str, number: int, label: str, budget: Budget) -> None:
+        self.phase = phase
+        self.trials[number] = {
+            "number": number,
+            "label": label,
+            "episodes": 0,
+            "steps": 0,
+            "last100": None,
+            "max_steps": budget.max_steps,
+            "max_episodes": budget.max_episodes,
+        }
+        self.write(force=True)
+
+    def update(self, number: int, last100: float, episodes: int, steps: int) -> None:
+        entry = self.trials.get(number)
+        if entry is not None:
+            entry.update(last100=last100 if math.isfinite(last100) else None,
+                         episodes=episodes, steps=steps)  # fmt: skip
+            self.write()
+
+    def drop(self, number: int) -> None:
+        self.trials.pop(number, None)
+        self.write(force=True)
+
+    def write(self, force: bool = False) -> None:
+        now = time.time()
+        if not force and now - self.written < self.every:
+            return
+        self.written = now
+        record = {"worker": self.worker, "phase": self.phase, "updated": now,
+                  "trials": list(self.trials.values())}  # fmt: skip
+        # Only a display: a full disk is reported by the writes of the results.
+        with contextlib.suppress(OSError):
+            artifacts.write_json_atomic(self.path, record)
+
+    def close(self) -> None:
+        self.path.unlink(missing_ok=True)
+
+
+def read_live(folder: Path, now: float | None = None) -> list[dict[str, Any]]:
+    """The live records of workers that wrote theirs recently, by worker name."""
+    now = time.time() if now is None else now
+    records = []
+    for path in sorted((folder / LIVE_DIR).glob("*.json")):
+        try:
+            record = artifacts.read_json(path)
+        except (OSError, ValueError):
+            continue  # replaced or removed while we looked
+        if now - record.get("updated", 0) <= STALE_S:
+            records.append(record)
+    return records
+
+
+def fraction_done(entry: dict[str, Any]) -> float:
+    """How far through its budget a trial is, 0..1 (whichever limit is nearer)."""
+    parts = [
+        entry[done] / entry[limit]
+        for done, limit in (("steps", "max_steps"), ("episodes", "max_episodes"))
+        if entry.get(limit)
+    ]
+    return min(1.0, max(parts, default=0.0))
+
+
+def worker_line(record: dict[str, Any]) -> str:
+    """One line per worker: its trials, their episodes, last-100 means, progress."""
+    trials = record["trials"]
+    name = f"worker {record['worker']}"
+    if not trials:
+        return f"{name}: waiting for a trial"
+    done = sum(fraction_done(t) for t in trials) / len(trials)
+    means = [(t["last100"], t) for t in trials if t["last100"] is not None]
+    episodes = [t["episodes"] for t in trials]
+    if len(trials) == 1:
+        t = trials[0]
+        mean = f"{t['last100']:.1f}" if t["last100"] is not None else "-"
+        return (f"{name}: {t['label']} (#{t['number']}), episode {t['episodes']}, "
+                f"last-100 mean {mean}, {done:.0%} of budget")  # fmt: skip
+    numbers = sorted(t["number"] for t in trials)
+    line = (f"{name}: {len(trials)} {record['phase']} trials (#{numbers[0]}-#{numbers[-1]}), "
+            f"episodes {min(episodes)}-{max(episodes)}")  # fmt: skip
+    if means:
+        best, best_trial = max(means, key=lambda m: m[0])
+        average = sum(m for m, _ in means) / len(means)
+        line += (f", last-100 mean {average:.1f} on average, best {best:.1f} "
+                 f"(#{best_trial['number']})")  # fmt: skip
+    return line + f", {done:.0%} of budget"
+
+
+@dataclass
+class Standing:
+    """Where one phase of a sweep stands."""
+
+    phase: str
+    planned: int
+    finished: int
+    running: int
+    pruned: int
+    failed: int
+    best: FrozenTrial | None
+    done_units: float  # finished trials plus the budget fraction of running ones
+
+
+def standing(phase: str, planned: int, trials: list[FrozenTrial],
+             live: list[dict[str, Any]]) -> Standing:  # fmt: skip
+    counted = [t for t in trials if counts_towards_plan(t)]
+    finished = [t for t in counted if t.state.is_finished()]
+    complete = [t for t in finished if t.state == TrialState.COMPLETE and t.value is not None]
+    running = [e for r in live if r.get("phase") == phase for e in r["trials"]]
+    return Standing(
+        phase=phase,
+        planned=planned or len(counted),
+        finished=len(finished),
+        running=sum(1 for t in trials if t.state == TrialState.RUNNING),
+        pruned=sum(1 for t in finished if t.state == TrialState.PRUNED),
+        failed=sum(1 for t in finished if t.state == TrialState.FAIL),
+        best=max(complete, key=lambda t: t.value, default=None),
+        done_units=len(finished) + sum(fraction_done(e) for e in running),
+    )
+
+
+def format_duration(seconds: float) -> str:
+    seconds = int(seconds)
+    if seconds >= 3600:
+        return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+    if seconds >= 60:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds}s"
+
+
+def summary_line(s: Standing, eta_s: float | None) -> str:
+    parts = [f"{s.phase}: {s.finished}/{s.planned} finished", f"{s.running} running"]
+    parts += [f"{n} {what}" for n, what in ((s.pruned, "pruned"), (s.failed, "failed")) if n]
+    if s.best is not None:
+        params = params_text(s.best.params)
+        label = s.best.user_attrs.get("label", f"trial {s.best.number}")
+        parts.append(f"best search score {s.best.value:.2f} ({label}: {params})")
+    if s.finished < s.planned:
+        parts.append(f"ETA {format_duration(eta_s)}" if eta_s is not None else "ETA -")
+    return " | ".join(parts)
+
+
+class EtaClock:
+    """Time left from the rate of budget used since the display started."""
+
+    def __init__(self) -> None:
+        self.start: tuple[float, float, str] | None = None
+
+    def eta(self, s: Standing, now: float) -> float | None:
+        if self.start is None or self.start[2] != s.phase:
+            self.start = (now, s.done_units, s.phase)
+            return None
+        elapsed, progress = now - self.start[0], s.done_units - self.start[1]
+        if elapsed < 5 or progress <= 0:
+            return None
+        return (s.planned - s.done_units) * elapsed / progress
+
+
+class ProgressDisplay:
+    """Draws a running sweep's progress: a live panel on a terminal, log lines otherwise.
+
+    ``phases`` are (name, planned trials, study) for the search and re-runs;
+    ``tick()`` is called about once a second by the driver.
+    """
+
+    def __init__(self, folder: Path, phases: list[tuple[str, int, Any]],
+                 interactive: bool | None = None) -> None:  # fmt: skip
+        self.folder, self.phases = folder, phases
+        self.interactive = sys.stdout.isatty() if interactive is None else interactive
+        self.every = 2.0 if self.interactive else PLAIN_EVERY_S
+        self.clock = EtaClock()
+        self.shown = time.monotonic()
+        self.live = None
+        self.console = None
+
+    @property
+    def worker_log(self) -> Path | None:
+        """Where workers write their output: a file while the panel owns the terminal."""
+        return self.folder / WORKER_LOG if self.interactive else None
+
+    def __enter__(self) -> ProgressDisplay:
+        if self.interactive:
+            from rich.console import Console
+            from rich.live import Live
+
+            self.console = Console()
+            self.live = Live(self.render(), console=self.console, refresh_per_second=1)
+            self.live.__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.live is not None:
+            self.live.update(self.render())
+            self.live.__exit__(None, None, None)
+            self.live = None
+
+    def log(self, message: str) -> None:
+        if self.console is not None:
+            self.console.print(message, markup=False, highlight=False)
+        else:
+            print(message, flush=True)
+
+    def lines(self) -> list[str]:
+        live = read_live(self.folder)
+        now = time.time()
+        current = None
+        for name, planned, study in self.phases:
+            s = standing(name, planned, study.get_trials(deepcopy=False), live)
+            if planned or s.planned:
+                current = s
+                if s.finished < s.planned:
+                    break
+        if current is None:
+            return ["starting"]
+        if current.phase != self.phases[0][0]:  # the re-runs: the search's best stays the news
+            search = self.phases[0]
+            current.best = standing(search[0], search[1], search[2].get_trials(deepcopy=False),
+                                    []).best  # fmt: skip
+        lines = [summary_line(current, self.clock.eta(current, now))]
+        lines += [worker_line(r) for r in live]
+        return lines
+
+    def render(self):
+        from rich.text import Text
+
+        lines = self.lines()
+        if self.worker_log is not None:
+            lines.append(f"worker output: {self.worker_log}")
+        return Text("\n".join(lines))
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        if now - self.shown < self.every:
+            return
+        self.shown = now
+        if self.live is not None:
+            self.live.update(self.render())
+        else:
+            lines = self.lines()
+            print(f"[progress] {lines[0]}", *(f"  {line}" for line in lines[1:]), sep="\n",
+                  flush=True)  # fmt: skip
