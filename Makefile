@@ -38,14 +38,17 @@ smoke: $(STAMP)
 test: $(STAMP) test-deps
 	$(BIN)/python -m pytest $(ARGS)
 
-# The PostgreSQL tests start a real server: Debian's postgresql package.
+# The PostgreSQL tests start a real server and the HTML page is checked in a
+# real browser: Debian's postgresql and chromium packages.
+TEST_PACKAGES = $(if $(wildcard /usr/lib/postgresql/*/bin/initdb),,postgresql) \
+                $(if $(wildcard /usr/bin/chromium),,chromium)
 test-deps:
-	@if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then \
+	@if [ -n "$(strip $(TEST_PACKAGES))" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	    echo "installing Debian's postgresql for the PostgreSQL tests"; \
-	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql >/dev/null; \
+	    echo "installing Debian's $(strip $(TEST_PACKAGES)) for the tests"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(TEST_PACKAGES) >/dev/null; \
 	  else \
-	    echo "note: PostgreSQL is not installed and cannot be here; its tests will be skipped"; \
+	    echo "note: $(strip $(TEST_PACKAGES)) not installed and cannot be here; their tests will be skipped"; \
 	  fi; \
 	fi
 

@@ -7,12 +7,16 @@ writers). ``--storage URL`` takes any Optuna RDB URL, e.g. PostgreSQL.
 
 from __future__ import annotations
 
+import contextlib
+import json
+import os
 import re
 from pathlib import Path
+from typing import Any
 
 import optuna
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage
-from optuna.storages.journal import JournalFileBackend
+from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 
 JOURNAL_FILE = "journal.log"
 SEARCH, RERUNS = "search", "reruns"
@@ -20,10 +24,46 @@ SEARCH, RERUNS = "search", "reruns"
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 
 
+class UndoableJournalFile(JournalFileBackend):
+    """Optuna's journal file, except that an append that fails is taken back.
+
+    On a full disk a write can land half a record. Optuna's reader skips a
+    partial *last* line, but once any other process appends after it (a
+    temporary file deleted frees a few blocks) every reader fails on it. So
+    a failed append truncates the file back to where it began, under the
+    journal's own lock, and the error goes on to the caller as before.
+    """
+
+    def __init__(self, path: str) -> None:
+        self.path, self.lock = path, JournalFileSymlinkLock(path)
+        super().__init__(path, lock_obj=self.lock)
+
+    def append_logs(self, logs: list[dict[str, Any]]) -> None:
+        data = "".join(json.dumps(log, separators=(",", ":")) + "\n" for log in logs).encode()
+        self.lock.acquire()
+        try:
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+            try:
+                start = os.lseek(fd, 0, os.SEEK_END)
+                try:
+                    rest = memoryview(data)
+                    while rest:  # unbuffered: a short write is seen, not left to close()
+                        rest = rest[os.write(fd, rest) :]
+                    os.fsync(fd)
+                except OSError:
+                    with contextlib.suppress(OSError):
+                        os.ftruncate(fd, start)
+                    raise
+            finally:
+                os.close(fd)
+        finally:
+            self.lock.release()
+
+
 def open_storage(url: str | None, sweep_dir: Path) -> BaseStorage:
     """The sweep's storage: its journal file by default, or the RDB at ``url``."""
     if url is None:
-        return JournalStorage(JournalFileBackend(str(sweep_dir / JOURNAL_FILE)))
+        return JournalStorage(UndoableJournalFile(str(sweep_dir / JOURNAL_FILE)))
     return RDBStorage(url)
 
 

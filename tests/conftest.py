@@ -33,6 +33,17 @@ def write_space(tmp_path: Path):
     return write
 
 
+@pytest.fixture(scope="session")
+def smoke(tmp_path_factory) -> Path:
+    """The shipped smoke sweep, run once with 2 workers (its output is progress lines:
+    pytest's stdout is no terminal)."""
+    from sweeper.cli import main
+
+    results = tmp_path_factory.mktemp("smoke") / "results"
+    assert main(["run", "smoke", "--results", str(results), "--workers", "2"]) == 0
+    return results / "smoke"
+
+
 def run_env() -> dict[str, str]:
     """Environment for sweeper subprocesses: one thread per process."""
     return {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONUNBUFFERED": "1"}

@@ -14,6 +14,7 @@ from agents.heuristics import ValueHeuristicConfig, ValueHeuristicPolicy
 from agents.linear_sarsa import Features, LinearSarsaConfig, sarsa_update
 from agents.tabular import Discretizer, TabularConfig, td_update
 from sweeper.cli import main
+from sweeper.replay import replay
 from tests.test_sweep import trials_of
 
 TINY_COMPARISON = """\
@@ -59,6 +60,11 @@ def test_every_agent_runs_through_one_sweep(write_space, results, capsys):
         assert len(np.load(folder / "eval.npy")) == 2
         record = json.loads((folder / "config.json").read_text())
         assert record["agent"] == trial.params["agent"] == trial.user_attrs["label"]
+        # Its learning-curve picture, with or without losses, and its policy replays.
+        assert (results / "tiny_compare" / "plots" / "trials" / f"{trial.number}.png").exists()
+        replayed = replay(folder, episodes=1)
+        if trial.params["agent"] != "random":  # deterministic: the evaluation's first episode
+            assert replayed.returns[0] == pytest.approx(replayed.evaluated[0])
     report = capsys.readouterr().out
     assert "mcts" in report and "heuristic_value" in report
 

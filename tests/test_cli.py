@@ -108,7 +108,9 @@ def test_list_shows_spaces_and_sweeps(results, capsys):
     assert "random_dqn" in out and "grid_epsilon" in out and "none yet" in out
 
 
-@pytest.mark.parametrize("command", ["run", "plan", "report", "train", "list"])
+@pytest.mark.parametrize(
+    "command", ["run", "plan", "report", "plot", "replay", "train", "worker", "list"]
+)
 def test_every_command_has_help(command, capsys):
     with pytest.raises(SystemExit) as done:
         main([command, "--help"])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import shutil
@@ -20,7 +21,7 @@ from sweeper.cli import main
 from sweeper.driver import create_studies, prepare_sweep, repair_journal
 from sweeper.phases import Phase
 from sweeper.space import load_space
-from sweeper.study import RERUNS, SEARCH
+from sweeper.study import JOURNAL_FILE, RERUNS, SEARCH, open_storage
 from tests.conftest import SWEEPER, run_env
 from tests.test_sweep import SLOW_SPACE, trials_of
 
@@ -250,3 +251,25 @@ def test_a_full_disk_stops_the_sweep_without_corrupting_it(mounts, write_space):
     assert done.returncode == 0, done.stdout + done.stderr
     assert_exact(folder, "full", planned=8)
     shutil.rmtree(results)
+
+
+def test_a_journal_append_that_fails_half_way_is_taken_back(tmp_path, monkeypatch):
+    storage = open_storage(None, tmp_path)
+    study = optuna.create_study(study_name="s", storage=storage)
+    study.enqueue_trial({"x": 1})
+    before = (tmp_path / JOURNAL_FILE).read_bytes()
+    real_write = os.write
+
+    def half_then_full(fd, data):  # the disk fills in the middle of a record
+        real_write(fd, bytes(data[: len(data) // 2]))
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "write", half_then_full)
+    with pytest.raises(OSError, match="No space"):
+        study.enqueue_trial({"x": 2})
+    monkeypatch.setattr(os, "write", real_write)
+    assert (tmp_path / JOURNAL_FILE).read_bytes() == before  # no half record left
+    study.enqueue_trial({"x": 3})  # a later append lands on a clean line
+    reread = optuna.load_study(study_name="s", storage=open_storage(None, tmp_path))
+    queued = [t.system_attrs["fixed_params"] for t in reread.get_trials()]
+    assert queued == [{"x": 1}, {"x": 3}]

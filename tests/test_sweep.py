@@ -39,14 +39,6 @@ def trials_of(folder: Path, name: str, phase: str = SEARCH) -> list[optuna.trial
     return study.get_trials()
 
 
-@pytest.fixture(scope="module")
-def smoke(tmp_path_factory) -> Path:
-    """The shipped smoke sweep, run once with 2 workers."""
-    results = tmp_path_factory.mktemp("smoke") / "results"
-    assert main(["run", "smoke", "--results", str(results), "--workers", "2"]) == 0
-    return results / "smoke"
-
-
 def test_smoke_sweep_writes_every_artifact(smoke):
     space = load_space("smoke")
     search = trials_of(smoke, "smoke")

@@ -1,0 +1,121 @@
+"""Every seed method once, with the seed document's settings, next to its published figure.
+
+Runs one ``sweeper train`` per row (one process, one core at a time), reads
+the trial's ``result.json`` and ``eval.npy`` back and writes
+``results/bench/reproduce.json`` and a Markdown table on stdout, which
+``docs/REPRODUCTION.md`` quotes. Each row's command is printed as run, so it
+can be repeated by hand. Slow rows (MCTS at 40 ms an action, DDQN over 2000
+episodes) dominate: about an hour in all on this machine.
+
+    python bench/reproduce.py [--only NAME,NAME] [--mcts-episodes 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+SWEEPER = str(Path(sys.executable).parent / "sweeper")
+OUT = ROOT / "results" / "reproduce"
+
+# name, the seed's figure, the arguments of `sweeper train`
+ROWS: list[tuple[str, str, list[str]]] = [
+    ("random", "seed 000: -175.4 over 100 episodes, -182.2 over 10000",
+     ["random", "--eval-episodes", "1000"]),
+    ("heuristic_gym", "seed 003: average 117, 95% of landings solved",
+     ["heuristic_gym", "--eval-episodes", "1000"]),
+    ("heuristic_value", "seed 004: 231.56 (SEM 1.69) over 1000 episodes",
+     ["heuristic_value", "--eval-episodes", "1000"]),
+    ("heuristic_value_wind", "seed 004: 153.89 (SEM 3.67) over 1000 episodes, wind",
+     ["heuristic_value", "--eval-episodes", "1000", "--env-set", "enable_wind=true"]),
+    ("sarsa_tabular", "seed 000: a rising training curve over 20k episodes (no figure given)",
+     ["sarsa_tabular", "--set", "alpha=0.2", "--set", "gamma=0.95", "--episodes", "20000"]),
+    ("qlearning_tabular", "seed 004: fails (unbounded dictionaries, 40 GB)",
+     ["qlearning_tabular", "--set", "alpha=0.2", "--set", "gamma=0.95", "--episodes", "20000"]),
+    ("sarsa_linear", "seed 000: -126.87 mean of the last 100 of 10000 training episodes",
+     ["sarsa_linear", "--set", "alpha=0.1", "--set", "gamma=0.9", "--episodes", "10000"]),
+    ("mcts", "seed 004: 64.2 over 1000 episodes (c 600, depth 100, 40 ms an action)",
+     ["mcts", "--set", "c=600", "--set", "max_depth=100", "--set", "per_action=ms",
+      "--set", "time_ms=40", "--episodes", "1"]),
+    ("dqn", "seed 001: Configuration-3 averages 238.46 over 5 seeds",
+     ["dqn", "--set", "lr=5e-4", "--set", "gamma=0.99", "--set", "batch_size=128",
+      "--set", "hidden_size=128"]),
+    ("ddqn", "seed 004: best DDQN 261 without wind (1e5, 256, 0.999, 1e-4, tau 0.001)",
+     ["ddqn", "--set", "buffer_size=100000", "--set", "batch_size=256", "--set", "gamma=0.999",
+      "--set", "lr=1e-4", "--set", "tau=0.001", "--set", "target_update_interval=4",
+      "--set", "hidden_size=64", "--episodes", "2000"]),
+]  # fmt: skip
+
+
+def measure(name: str, args: list[str]) -> dict:
+    out = OUT / name
+    command = [SWEEPER, "train", *args, "--out", str(out)]
+    print("$", shlex.join(["sweeper", "train", *args]), flush=True)
+    done = subprocess.run(command, capture_output=True, text=True,
+                          env={**os.environ, "OMP_NUM_THREADS": "1"})  # fmt: skip
+    if done.returncode != 0:
+        raise SystemExit(f"{name}: sweeper train failed ({done.returncode}): {done.stderr}")
+    result = json.loads((out / "result.json").read_text())
+    returns = np.load(out / "eval.npy")
+    scores = np.load(out / "scores.npy")
+    return {
+        "name": name,
+        "command": shlex.join(["sweeper", "train", *args]),
+        "eval_mean": float(returns.mean()),
+        "eval_std": float(returns.std(ddof=1)) if len(returns) > 1 else math.nan,
+        "eval_sem": float(returns.std(ddof=1) / math.sqrt(len(returns))) if len(returns) > 1
+        else math.nan,
+        "eval_episodes": len(returns),
+        "solved_share": float((returns >= 200).mean()),
+        "train_steps": result["steps"],
+        "train_episodes": result["episodes"],
+        "train_last100": float(scores[-100:].mean()) if len(scores) else math.nan,
+        "wall_time_s": round(result["wall_time_s"], 1),  # training and evaluation
+    }  # fmt: skip
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", help="comma-separated row names")
+    parser.add_argument("--mcts-episodes", type=int, default=20,
+                        help="evaluation episodes of the MCTS row (40 ms an action)")  # fmt: skip
+    args = parser.parse_args()
+    wanted = set(args.only.split(",")) if args.only else None
+    target = ROOT / "results" / "bench" / "reproduce.json"
+    rows = json.loads(target.read_text())["rows"] if target.exists() else {}
+    for name, figure, train_args in ROWS:
+        if wanted and name not in wanted:
+            continue
+        if name == "mcts":
+            train_args = [*train_args, "--eval-episodes", str(args.mcts_episodes)]
+        rows[name] = {**measure(name, train_args), "seed_figure": figure}
+        target.parent.mkdir(parents=True, exist_ok=True)
+        payload = {"date": time.strftime("%Y-%m-%d"), "rows": rows}
+        target.write_text(json.dumps(payload, indent=2) + "\n")  # after every row: resumable
+        r = rows[name]
+        print(f"  {name}: {r['eval_mean']:.2f} (SEM {r['eval_sem']:.2f}) over "
+              f"{r['eval_episodes']} episodes, {r['wall_time_s']:.0f} s", flush=True)  # fmt: skip
+    print("\n| method | seed figure | measured: greedy mean (SEM), episodes | training | wall |")
+    print("| --- | --- | --- | --- | --- |")
+    for name, _, _ in ROWS:
+        if name in rows:
+            r = rows[name]
+            print(f"| `{name}` | {r['seed_figure']} | {r['eval_mean']:.2f} ({r['eval_sem']:.2f}), "
+                  f"{r['eval_episodes']} | {r['train_steps']} steps, {r['train_episodes']} "
+                  f"episodes, last 100: {r['train_last100']:.2f} | {r['wall_time_s']:.0f} s |")  # fmt: skip
+    print(f"\nwritten to {target}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

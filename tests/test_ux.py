@@ -1,0 +1,230 @@
+"""What a user sees: progress lines, plots, replay videos, report formats, the HTML page."""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import imageio.v2 as imageio
+import matplotlib.image
+import numpy as np
+import pandas as pd
+import pytest
+
+from sweeper.cli import main
+from sweeper.page import PAGE
+from sweeper.plots import SUMMARY_PLOTS, moving_average
+from sweeper.progress import LiveStatus, ProgressDisplay, read_live, worker_line
+from sweeper.report import load_sweep
+from sweeper.study import SEARCH
+from tests.conftest import ROOT, SWEEPER, run_env
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def check_png(path: Path) -> None:
+    assert path.read_bytes()[:8] == PNG_MAGIC, path
+    height, width = matplotlib.image.imread(path).shape[:2]
+    assert 300 <= width <= 3000 and 200 <= height <= 3000, (path, width, height)
+
+
+def test_a_smoke_sweep_draws_every_plot(smoke):
+    plots = smoke / "plots"
+    for name in SUMMARY_PLOTS:
+        check_png(plots / name)
+    view = load_sweep(smoke)
+    for kind, trials in (("trials", view.search), ("reruns", view.reruns)):
+        assert len(trials) == 4
+        for trial in trials:
+            check_png(plots / kind / f"{trial.number}.png")
+
+
+def test_plot_redraws_only_what_is_out_of_date(smoke, capsys):
+    assert main(["plot", "smoke", "--results", str(smoke.parent)]) == 0
+    out = capsys.readouterr().out
+    assert "8 per-trial pictures (0 new)" in out
+    assert "leaderboard.png" in out and "importances.png" in out
+
+
+def test_moving_average_is_the_mean_of_the_last_100():
+    values = np.arange(250, dtype=float)
+    average = moving_average(values)
+    assert average[0] == 0 and average[9] == pytest.approx(4.5)
+    assert average[249] == pytest.approx(values[150:].mean())
+
+
+def test_replay_with_video_writes_mp4s_of_the_evaluated_episodes(smoke, capsys):
+    assert main(["replay", "smoke", "--trial", "0", "--episodes", "2", "--video",
+                 "--results", str(smoke.parent)]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    evaluated = np.load(smoke / "trials" / "0" / "eval.npy")
+    for i in range(2):  # the same seeds as its evaluation: the same returns
+        assert f"episode {i}: return {evaluated[i]:.2f} (its evaluation: {evaluated[i]:.2f})" in out
+    videos = sorted((smoke / "videos" / "trial-0").glob("*.mp4"))
+    assert len(videos) == 2 and all(f"video: {v}" in out for v in videos)
+    reader = imageio.get_reader(str(videos[0]), "ffmpeg")
+    frames = [frame for frame in reader]  # not list(): the reader reports an infinite length
+    reader.close()
+    assert len(frames) > 10 and frames[0].shape == (400, 600, 3)
+    assert frames[0].std() > 0  # a picture, not a blank
+    assert not list((smoke / "videos").glob("**/.recording-*"))  # nothing half-made left
+
+
+def test_replay_of_a_learner_without_weights_is_a_clear_error(smoke, tmp_path, capsys):
+    trial = tmp_path / "trial"
+    shutil.copytree(smoke / "trials" / "1", trial)
+    (trial / "weights.pt").unlink()
+    assert main(["replay", str(trial)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no weights.pt" in err and str(trial) in err
+
+
+def test_replay_needs_a_trial_number_for_a_sweep(smoke, capsys):
+    assert main(["replay", "smoke", "--results", str(smoke.parent)]) == 2
+    assert "--trial" in capsys.readouterr().err
+
+
+def report(smoke: Path, capsys, *args: str) -> str:
+    assert main(["report", "smoke", "--results", str(smoke.parent), *args]) == 0
+    return capsys.readouterr().out
+
+
+def parse_markdown(text: str) -> pd.DataFrame:
+    rows = [[c.strip() for c in line.strip("|").split(" | ")] for line in text.splitlines()]
+    return pd.DataFrame(rows[2:], columns=rows[0])
+
+
+def test_every_report_format_holds_the_same_rows(smoke, capsys):
+    board = pd.read_csv(smoke / "leaderboard.csv")
+    from_csv = pd.read_csv(io.StringIO(report(smoke, capsys, "--format", "csv")))
+    pd.testing.assert_frame_equal(from_csv, board)
+    payload = json.loads(report(smoke, capsys, "--format", "json"))
+    assert payload["table"] == "leaderboard" and payload["sweep"] == "smoke"
+    from_json = pd.DataFrame(payload["rows"], columns=payload["columns"])
+    pd.testing.assert_frame_equal(from_json, board, check_dtype=False)
+    from_markdown = parse_markdown(report(smoke, capsys, "--format", "markdown"))
+    assert list(from_markdown.columns) == list(board.columns)
+    assert len(from_markdown) == len(board)
+    for column in board.columns:  # two decimals for scores, parameters as written
+        expected = board[column]
+        if expected.dtype.kind == "f":
+            got = from_markdown[column].replace("-", "nan").astype(float)
+            np.testing.assert_allclose(got, expected, atol=0.005)
+        else:
+            assert from_markdown[column].tolist() == expected.astype(str).tolist()
+    table = report(smoke, capsys)
+    assert all(f"{v:.2f}" in table for v in board["Average"])
+    assert "plots:" in table
+
+
+def test_a_bad_format_is_one_line(smoke, capsys):
+    assert main(["report", "smoke", "--results", str(smoke.parent), "--format", "xml"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--format" in err and "markdown" in err
+
+
+def test_compare_puts_two_sweeps_side_by_side(smoke, tmp_path, capsys):
+    results = tmp_path / "results"
+    shutil.copytree(smoke, results / "smoke")
+    assert main(["run", "smoke", "--name", "smoke_again", "--results", str(results)]) == 0
+    capsys.readouterr()
+    assert main(["report", "smoke", "--compare", "smoke_again", "--results", str(results),
+                 "--format", "csv"]) == 0  # fmt: skip
+    frame = pd.read_csv(io.StringIO(capsys.readouterr().out))
+    board = pd.read_csv(smoke / "leaderboard.csv")
+    assert len(frame) == len(board)  # the same sweep again: the same configurations
+    # Same seeds, same machine: the re-run sweep scores every configuration identically.
+    np.testing.assert_allclose(frame["Score smoke"], frame["Score smoke_again"])
+    assert (frame["Score smoke_again - smoke"] == 0).all()
+    assert sorted(frame["Score smoke"]) == sorted(board["Average"])
+
+
+def chromium() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def test_the_html_page_opens_in_a_real_browser(smoke, capsys):
+    browser = chromium()
+    if browser is None:
+        pytest.skip("Chromium is not installed (`make test` installs Debian's chromium as root)")
+    out = report(smoke, capsys, "--html")
+    page = smoke / PAGE
+    assert f"page: {page}" in out
+    text = page.read_text()
+    assert "http://" not in text and "https://" not in text  # self-contained: opens offline
+    dom = subprocess.run(
+        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+         "--no-first-run", "--disable-background-networking", "--disable-component-update",
+         "--disable-sync", f"--user-data-dir={smoke.parent / 'chromium-profile'}",
+         "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
+        capture_output=True, text=True, timeout=120, check=True,
+    ).stdout  # fmt: skip
+    board = pd.read_csv(smoke / "leaderboard.csv")
+    body = dom[dom.index("<body") : dom.index(">", dom.index("<body"))]
+    images = len(SUMMARY_PLOTS)
+    # The browser decoded every embedded picture...
+    assert f'data-images-loaded="{images}"' in body and f'data-images="{images}"' in body
+    # ...and shows one leaderboard row per configuration and one row per search trial.
+    leaderboard = dom[dom.index('<table id="leaderboard"') : dom.index("</table>")]
+    assert leaderboard.count('<tr class="row') == len(board)
+    for value in board["Average"]:
+        assert f"{value:.2f}" in leaderboard
+    assert dom.count('<tr class="trial">') == 4
+    assert dom.count('href="plots/trials/') == 4
+
+
+def test_live_status_files_and_worker_lines(tmp_path):
+    from agents import Budget
+
+    status = LiveStatus(tmp_path, "host:123", every=0.0)
+    status.track(SEARCH, 5, "experiment 1, trial 6", Budget(max_steps=1000))
+    status.track(SEARCH, 6, "experiment 1, trial 7", Budget(max_steps=1000))
+    status.update(5, -120.0, 10, 500)
+    status.update(6, 35.5, 12, 250)
+    (record,) = read_live(tmp_path)
+    line = worker_line(record)
+    assert "2 search trials (#5-#6)" in line and "episodes 10-12" in line
+    assert "best 35.5 (#6)" in line and "38% of budget" in line
+    status.drop(5)
+    line = worker_line(read_live(tmp_path)[0])
+    assert "experiment 1, trial 7 (#6), episode 12, last-100 mean 35.5, 25% of budget" in line
+    status.close()
+    assert read_live(tmp_path) == []
+
+
+def test_the_live_panel_renders_on_a_terminal(smoke):
+    from rich.console import Console
+
+    view = load_sweep(smoke)
+    studies = [("search", 4, FakeStudy(view.search)), ("reruns", 0, FakeStudy(view.reruns))]
+    display = ProgressDisplay(smoke, studies, interactive=True)
+    console = Console(file=io.StringIO(), force_terminal=True, width=200)
+    console.print(display.render())
+    text = console.file.getvalue()
+    assert "reruns: 4/4 finished" in text and "best search score" in text
+
+
+class FakeStudy:
+    def __init__(self, trials):
+        self.trials = trials
+
+    def get_trials(self, deepcopy=False):
+        return self.trials
+
+
+def test_plain_progress_lines_when_output_is_not_a_terminal(write_space, tmp_path):
+    space = (ROOT / "search_spaces" / "smoke.yaml").read_text().replace("top: 2", "top: 0")
+    path = write_space(space, name="quiet")
+    done = subprocess.run(
+        [SWEEPER, "run", str(path), "--results", str(tmp_path / "results")],
+        capture_output=True, text=True, timeout=300,
+        env={**run_env(), "SWEEPER_PROGRESS_S": "0.5"},
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    progress = [line for line in done.stdout.splitlines() if line.startswith("[progress]")]
+    assert progress and all("search:" in line and "/4 finished" in line for line in progress)
+    assert any(line.startswith("  worker ") for line in done.stdout.splitlines())
+    assert "\x1b[" not in done.stdout  # no terminal control codes in a log
