@@ -34,10 +34,11 @@ from sweeper.driver import (
     sweep_dir,
 )
 from sweeper.export import FORMATS, compare, compare_title, render
+from sweeper.leaderboard import params_text
 from sweeper.locks import DriverBusy
 from sweeper.page import PAGE, write_page
 from sweeper.phases import Phase
-from sweeper.plots import plot_sweep
+from sweeper.plots import plot_sweep, plot_trial
 from sweeper.plots import summary as plot_summary
 from sweeper.replay import ReplayError, replay
 from sweeper.report import (
@@ -521,6 +522,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         f"last-100 training mean {result['train_last100']:.2f}, "
         f"{result['wall_time_s']:.0f} s"
     )
+    curves = out / "curves.png"
+    if not curves.exists():
+        plot_trial(out, curves, f"{args.agent}, seed {args.seed}: {_budget_text(budget)}\n"
+                   + params_text(values), threshold=200.0)  # fmt: skip
+    print(f"learning curves: {curves}")
     if result["eval_mean"] is None:
         print(f"stopped: {result['stop_reason']}; no evaluation")
         return 1

@@ -23,6 +23,7 @@ from sweeper.cli import main
 from sweeper.driver import create_studies, prepare_sweep
 from sweeper.locks import driver_lock
 from sweeper.phases import Phase
+from sweeper.progress import LiveStatus
 from sweeper.report import load_sweep, render_report
 from sweeper.space import load_space
 from sweeper.study import RERUNS, SEARCH, open_storage, study_name
@@ -212,7 +213,8 @@ def test_report_before_the_reruns_shows_search_scores(write_space, results, caps
     search, reruns = Phase(SEARCH, space, folder), Phase(RERUNS, space, folder)
     create_studies([search, reruns])
     heartbeat = Heartbeat()
-    work_phase(search, WorkerJob(search, reruns), heartbeat, quota=None)  # the search only
+    live = LiveStatus(folder, "test")
+    work_phase(search, WorkerJob(search, reruns), heartbeat, live, quota=None)  # the search only
     heartbeat.stop()
     capsys.readouterr()
     report = render_report(load_sweep(folder))
