@@ -12,7 +12,7 @@ A trial that does not finish is settled here:
 - it failed (an exception): FAIL, and queued once more with the same
   parameters, seed and slot; a retry that fails again stays failed;
 - its worker died (SIGKILL, a lost machine): found by its stale heartbeat,
-  or at once by the local driver; up to three attempts in all;
+  or at once by the local driver; up to ten attempts in all (MAX_ATTEMPTS);
 - it was interrupted (Ctrl-C, a full disk): FAIL, and queued again without
   spending its retry.
 
@@ -184,10 +184,12 @@ def _alive(pid: int) -> bool:
     return True
 
 
-# Attempts a trial gets: one retry after an exception; a worker that died
-# (SIGKILL, OOM, a lost machine) is more often the machine's fault than the
-# trial's, so two more attempts there before the trial counts as failed.
-MAX_ATTEMPTS = {"failed": 2, "died": 3}
+# Attempts a trial gets. An exception is the trial's own doing: one retry.
+# A dead worker (SIGKILL, a lost machine, the OOM killer) is far more often
+# the machine's fault, and every trial of its population dies with it, so
+# a death counts for little: the cap only stops a trial that kills every
+# worker it runs in. Retries run alone, so each such attempt is short.
+MAX_ATTEMPTS = {"failed": 2, "died": 10}
 
 
 def settle(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from optuna.trial import TrialState
 
-from sweeper.claims import claim_batch, counts_towards_plan, quota_left, settle
+from sweeper.claims import MAX_ATTEMPTS, claim_batch, counts_towards_plan, quota_left, settle
 from sweeper.driver import create_studies, prepare_sweep
 from sweeper.phases import Phase
 from sweeper.space import load_space
@@ -88,3 +88,27 @@ def test_a_batch_stops_at_its_memory_limit(write_space, results):
     assert one_ring == 1000 * (8 * 8 + 16)  # buffer_size x (obs, next_obs, a, r, done)
     assert len(claim_batch(study, phase, size=8, memory_limit=3 * one_ring)) == 3
     assert len(claim_batch(study, phase, size=8, memory_limit=1)) == 1  # at least one
+
+
+def test_attempts_depend_on_how_a_trial_ended(write_space, results):
+    phase = make_phase(write_space, results)
+    study = phase.open_study()
+
+    def attempts_until_given_up(kind: str) -> int:
+        (claim,) = claim_batch(study, phase, size=1)
+        trial, attempts = claim[0], 1
+        while settle(study, trial, kind, kind=kind):
+            (claim,) = claim_batch(study, phase, size=1)
+            assert claim[0].user_attrs["slot"] == trial.user_attrs["slot"]
+            trial, attempts = claim[0], attempts + 1
+            assert attempts < 50, "never gives up"
+        return attempts
+
+    assert attempts_until_given_up("failed") == MAX_ATTEMPTS["failed"] == 2
+    assert attempts_until_given_up("died") == MAX_ATTEMPTS["died"] == 10
+    # An interrupted trial never spends an attempt: it comes back as it was.
+    (claim,) = claim_batch(study, phase, size=1)
+    for _ in range(MAX_ATTEMPTS["died"] + 1):
+        assert settle(study, claim[0], "Ctrl-C", kind="interrupted")
+        (claim,) = claim_batch(study, phase, size=1)
+    assert "attempt" not in claim[0].user_attrs
