@@ -5,7 +5,7 @@ worker process every few seconds (and the driver itself once, then runs the
 same command again to resume), and then counts: trials finished, slots lost,
 slots finished twice. Also feeds every malformed space of
 ``tests/bad_spaces/`` to ``sweeper plan`` and counts the clean refusals.
-Writes ``results/bench/stress.json``; ``docs/RELIABILITY.md`` quotes it.
+Writes ``results/bench/stress-seed<S>.json``; ``docs/RELIABILITY.md`` quotes it.
 
     python bench/stress.py [--trials 200] [--seed 0]
 """
@@ -135,6 +135,7 @@ def main() -> int:
         "trials_lost": sum(1 for s in range(args.trials) if s not in slots),
         "duplicates": sum(n - 1 for n in slots.values() if n > 1),
         "failed_attempts": sum(1 for t in trials if t.state == TrialState.FAIL),
+        "most_attempts_of_one_trial": max(t.user_attrs.get("attempt", 1) for t in trials),
         "worker_kills": worker_kills,
         "driver_kills": driver_kills,
         "sweeper_runs": runs,
@@ -142,7 +143,7 @@ def main() -> int:
         "bad_inputs_tried": files,
         "bad_inputs_refused_cleanly": refused,
     }
-    out = ROOT / "results" / "bench" / "stress.json"
+    out = ROOT / "results" / "bench" / f"stress-seed{args.seed}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=2) + "\n")
     print(json.dumps(report, indent=2))

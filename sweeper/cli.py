@@ -388,9 +388,9 @@ def cmd_report(args: argparse.Namespace) -> int:
         print(render(frame, args.format, title="", sweep=view.space.name, table=kind,
                      status=status_line(view)))  # fmt: skip
     if args.html:
-        plots = plot_sweep(view)
-        print(f"page: {write_page(view, plots)}", file=sys.stderr if args.format != "table"
-              else sys.stdout)  # fmt: skip
+        page = write_page(view, plot_sweep(view))
+        # csv, json and markdown keep stdout to their rows
+        print(f"page: {page}", file=sys.stdout if args.format == "table" else sys.stderr)
     return 0
 
 
