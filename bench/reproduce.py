@@ -110,9 +110,11 @@ def main() -> int:
     for name, _, _ in ROWS:
         if name in rows:
             r = rows[name]
-            print(f"| `{name}` | {r['seed_figure']} | {r['eval_mean']:.2f} ({r['eval_sem']:.2f}), "
-                  f"{r['eval_episodes']} | {r['train_steps']} steps, {r['train_episodes']} "
-                  f"episodes, last 100: {r['train_last100']:.2f} | {r['wall_time_s']:.0f} s |")  # fmt: skip
+            measured = f"{r['eval_mean']:.2f} ({r['eval_sem']:.2f}), {r['eval_episodes']}"
+            training = (f"{r['train_steps']} steps, {r['train_episodes']} episodes, "
+                        f"last 100: {r['train_last100']:.2f}")  # fmt: skip
+            print(f"| `{name}` | {r['seed_figure']} | {measured} | {training} "
+                  f"| {r['wall_time_s']:.0f} s |")  # fmt: skip
     print(f"\nwritten to {target}")
     return 0
 

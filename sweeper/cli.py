@@ -201,12 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write one MP4 per episode under <sweep>/videos/ (or <trial>/videos/)",
     )
-    replay.add_argument(
-        "--results",
-        type=Path,
-        default=Path("results"),
-        help="results folder (default: %(default)s)",
-    )
+    _results_flags(replay, storage=False)
     replay.set_defaults(handler=cmd_replay)
 
     train = commands.add_parser(
