@@ -25,6 +25,7 @@ import math
 import os
 import socket
 import time
+from pathlib import Path
 
 import optuna
 from optuna.trial import FrozenTrial, TrialState
@@ -175,13 +176,20 @@ def recover_dead(study: optuna.Study, phase: Phase) -> int:
 
 
 def _alive(pid: int) -> bool:
+    """Whether process ``pid`` of this machine still runs. A zombie does not:
+    a killed worker whose parent died too stays one for as long as nobody
+    reaps it (in a container whose first process is no init, for good)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # someone else's process: alive
         return True
-    return True
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True  # no /proc here: trust kill()
+    return stat.rsplit(")", 1)[-1].split()[0] not in ("Z", "X")
 
 
 # Attempts a trial gets. An exception is the trial's own doing: one retry.

@@ -168,6 +168,14 @@ def remaining_work(phase: Phase) -> int:
     return queued + max(0, phase.planned_new - taken)
 
 
+def running_elsewhere(*phases: Phase) -> bool:
+    """Whether trials of these phases are still RUNNING (on another machine, or
+    left by a worker whose heartbeat has not yet gone stale)."""
+    return any(
+        p.open_study().get_trials(deepcopy=False, states=(TrialState.RUNNING,)) for p in phases
+    )
+
+
 class SweepStopped(RuntimeError):
     """The sweep stopped before its end: interrupted, or its results cannot be written."""
 
@@ -308,6 +316,7 @@ def run_sweep(
         if (
             remaining
             or remaining_work(reruns)
+            or running_elsewhere(search, reruns)  # they may fail and come back: wait and help
             or (space.leaderboard_top and not reruns.open_study().get_trials())
         ):
             count = max(1, min(workers, remaining or workers))

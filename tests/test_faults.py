@@ -273,3 +273,17 @@ def test_a_journal_append_that_fails_half_way_is_taken_back(tmp_path, monkeypatc
     reread = optuna.load_study(study_name="s", storage=open_storage(None, tmp_path))
     queued = [t.system_attrs["fixed_params"] for t in reread.get_trials()]
     assert queued == [{"x": 1}, {"x": 3}]
+
+
+def test_a_zombie_worker_counts_as_dead():
+    from sweeper.claims import _alive
+
+    child = subprocess.Popen(["sleep", "0"])  # exits at once; unreaped, it is a zombie
+    deadline = time.monotonic() + 10
+    while Path(f"/proc/{child.pid}/stat").read_text().rsplit(")", 1)[-1].split()[0] != "Z":
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    assert not _alive(child.pid)
+    child.wait()
+    assert not _alive(child.pid)
+    assert _alive(os.getpid())
