@@ -31,7 +31,7 @@ from sweeper.claims import counts_towards_plan, even_quota, recover_dead, recove
 from sweeper.leaderboard import leaderboard
 from sweeper.locks import driver_lock
 from sweeper.phases import Phase
-from sweeper.progress import ProgressDisplay
+from sweeper.progress import ProgressDisplay, live_path
 from sweeper.space import SearchSpace
 from sweeper.study import (
     JOURNAL_FILE,
@@ -251,6 +251,7 @@ class Supervisor:
             return
         worker = f"{socket.gethostname()}:{process.pid}"
         why = f"worker {worker} died (exit code {code})"
+        live_path(self.job.search.sweep_dir, worker).unlink(missing_ok=True)  # not shown any more
         try:
             settled = sum(recover_worker(p.open_study(), p, worker, why)
                           for p in (self.job.search, self.job.reruns))  # fmt: skip

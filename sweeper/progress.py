@@ -227,6 +227,7 @@ class ProgressDisplay:
         return self.folder / WORKER_LOG if self.interactive else None
 
     def __enter__(self) -> ProgressDisplay:
+        self.lines()  # starts the ETA clock at the run's start
         if self.interactive:
             from rich.console import Console
             from rich.live import Live
