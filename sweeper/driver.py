@@ -221,12 +221,12 @@ class Supervisor:
             if process.pid and process.is_alive():
                 os.kill(process.pid, sig)
 
-    def run(self, quota: int) -> int:
+    def run(self, quota: int, rerun_quota: int) -> int:
         """Run until every worker has finished; returns how many had to be replaced."""
         previous = signal.signal(signal.SIGINT, self.on_interrupt)
         try:
             for _ in range(self.workers):
-                self.start(dataclasses.replace(self.job, quota=quota))
+                self.start(dataclasses.replace(self.job, quota=quota, rerun_quota=rerun_quota))
             while self.processes:
                 ready = multiprocessing.connection.wait(list(self.processes), timeout=1.0)
                 for sentinel in ready:
@@ -263,7 +263,7 @@ class Supervisor:
         self.log(f"{why}; its {settled} running trial(s) are queued for a retry")
         if not self.interrupts and not self.disk_error:
             self.replaced += 1
-            self.start(dataclasses.replace(self.job, quota=None))
+            self.start(dataclasses.replace(self.job, quota=None, rerun_quota=None))
 
 
 def worker_main(job: WorkerJob) -> None:
@@ -324,7 +324,8 @@ def run_sweep(
             try:
                 with display:
                     Supervisor(job, count, log, display.tick).run(
-                        quota=even_quota(remaining, count)
+                        quota=even_quota(remaining, count),
+                        rerun_quota=even_quota(space.reruns, count),
                     )
             except SweepStopped as stopped:
                 log(stopped_message(space, search, reruns, str(stopped)))

@@ -68,10 +68,11 @@ class DiskError(Exception):
 class WorkerJob:
     """What one worker does: the sweep's phases, up to ``population`` trials at once.
 
-    ``quota`` is this worker's even share of the search (the driver splits it
-    among its workers), so that with equal budgets all end at about the same
-    time; once it is used up, the worker still takes whatever is left.
-    None (a worker joining on its own): no quota.
+    ``quota`` and ``rerun_quota`` are this worker's even shares of the search
+    and of the leaderboard re-runs (the driver splits them among its
+    workers), so that with equal budgets all end at about the same time; once
+    one is used up, the worker still takes whatever is left. None (a worker
+    joining on its own): no quota.
     """
 
     search: Phase
@@ -79,6 +80,7 @@ class WorkerJob:
     device: str = "cpu"
     population: int = 1
     quota: int | None = None
+    rerun_quota: int | None = None
     memory_limit: int = DEFAULT_POPULATION_MEMORY
     log_file: str | None = None  # where its output goes; None: the driver's stdout
 
@@ -162,7 +164,7 @@ def work_sweep(job: WorkerJob) -> int:
     try:
         work_phase(job.search, job, heartbeat, live, job.quota)
         if job.search.space.leaderboard_top and queue_leaderboard(job.search, job.reruns):
-            work_phase(job.reruns, job, heartbeat, live, None)
+            work_phase(job.reruns, job, heartbeat, live, job.rerun_quota)
     except Interrupted:
         return EXIT_INTERRUPTED
     except DiskError as error:

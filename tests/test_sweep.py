@@ -73,6 +73,8 @@ def test_smoke_sweep_leaderboard_reruns_the_top_configs(smoke):
     reruns = trials_of(smoke, "smoke", RERUNS)
     assert len(reruns) == space.reruns == 4
     assert all(t.state == TrialState.COMPLETE for t in reruns)
+    # The two workers share the re-runs: neither trains more than its half at once.
+    assert max(t.user_attrs["population"] for t in reruns) == 2
     search = {t.number: t for t in trials_of(smoke, "smoke")}
     for run in reruns:
         source = search[run.user_attrs["source_trial"]]
