@@ -5,7 +5,7 @@ the trial's ``result.json`` and ``eval.npy`` back and writes
 ``results/bench/reproduce.json`` and a Markdown table on stdout, which
 ``docs/REPRODUCTION.md`` quotes. Each row's command is printed as run, so it
 can be repeated by hand. Slow rows (MCTS at 40 ms an action, DDQN over 2000
-episodes) dominate: about an hour in all on this machine.
+episodes) dominate: 31 minutes in all on this machine (2026-12-13).
 
     python bench/reproduce.py [--only NAME,NAME] [--mcts-episodes 20]
 """
