@@ -128,6 +128,8 @@ def plot_trials(view: SweepView, plots: PlotSet) -> None:
 
 
 def plot_leaderboard(view: SweepView, path: Path) -> str | None:
+    if not view.space.leaderboard_top:
+        return "this space has no leaderboard phase"
     board = leaderboard(view.search, view.reruns, view.space)
     if board.empty:
         return "no leaderboard re-runs yet"
