@@ -43,7 +43,7 @@ from sweeper.study import (
     resolve_storage,
     storage_record,
 )
-from sweeper.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, work_sweep
+from sweeper.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, unfinished, work_sweep
 
 SWEEP_RECORD = "sweep.json"
 # Trials one worker trains side by side (agents that support populations).
@@ -166,14 +166,6 @@ def remaining_work(phase: Phase) -> int:
     queued = sum(1 for t in trials if t.state == TrialState.WAITING)
     taken = sum(1 for t in trials if counts_towards_plan(t))
     return queued + max(0, phase.planned_new - taken)
-
-
-def running_elsewhere(*phases: Phase) -> bool:
-    """Whether trials of these phases are still RUNNING (on another machine, or
-    left by a worker whose heartbeat has not yet gone stale)."""
-    return any(
-        p.open_study().get_trials(deepcopy=False, states=(TrialState.RUNNING,)) for p in phases
-    )
 
 
 class SweepStopped(RuntimeError):
@@ -317,7 +309,8 @@ def run_sweep(
         if (
             remaining
             or remaining_work(reruns)
-            or running_elsewhere(search, reruns)  # they may fail and come back: wait and help
+            # trials still running elsewhere may fail and come back: wait and help
+            or any(unfinished(p.open_study(), p) for p in (search, reruns))
             or (space.leaderboard_top and not reruns.open_study().get_trials())
         ):
             count = max(1, min(workers, remaining or workers))

@@ -259,8 +259,9 @@ def plot_history(view: SweepView, path: Path) -> str | None:
 def plot_importances(view: SweepView, path: Path) -> str | None:
     from optuna.visualization.matplotlib import plot_param_importances
 
-    if not any(len({t.params.get(n) for t in completed(view.search)}) > 1
-               for n in {n for t in view.search for n in t.params}):  # fmt: skip
+    finished = completed(view.search)
+    if not any(len({t.params.get(n) for t in finished}) > 1
+               for n in {n for t in finished for n in t.params}):  # fmt: skip
         return "no searched parameter takes more than one value"
     return _optuna_plot(plot_param_importances, view, path)
 

@@ -15,6 +15,7 @@ import math
 import os
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -58,7 +59,6 @@ class LiveStatus:
             "max_steps": budget.max_steps,
             "max_episodes": budget.max_episodes,
         }
-        self.write(force=True)
 
     def update(self, number: int, last100: float, episodes: int, steps: int) -> None:
         entry = self.trials.get(number)
@@ -68,8 +68,8 @@ class LiveStatus:
             self.write()
 
     def drop(self, number: int) -> None:
-        self.trials.pop(number, None)
-        self.write(force=True)
+        if self.trials.pop(number, None) is not None:
+            self.write(force=True)
 
     def write(self, force: bool = False) -> None:
         now = time.time()
@@ -144,6 +144,7 @@ class Standing:
     finished: int
     running: int
     pruned: int
+    pruned_reasons: Counter[str]  # stop reason -> pruned trials
     failed: int
     best: FrozenTrial | None
     done_units: float  # finished trials plus the budget fraction of running ones
@@ -154,13 +155,15 @@ def standing(phase: str, planned: int, trials: list[FrozenTrial],
     counted = [t for t in trials if counts_towards_plan(t)]
     finished = [t for t in counted if t.state.is_finished()]
     complete = [t for t in finished if t.state == TrialState.COMPLETE and t.value is not None]
+    pruned = [t for t in finished if t.state == TrialState.PRUNED]
     running = [e for r in live if r.get("phase") == phase for e in r["trials"]]
     return Standing(
         phase=phase,
         planned=planned or len(counted),
         finished=len(finished),
         running=sum(1 for t in trials if t.state == TrialState.RUNNING),
-        pruned=sum(1 for t in finished if t.state == TrialState.PRUNED),
+        pruned=len(pruned),
+        pruned_reasons=Counter(t.user_attrs.get("stop_reason", "pruned") for t in pruned),
         failed=sum(1 for t in finished if t.state == TrialState.FAIL),
         best=max(complete, key=lambda t: t.value, default=None),
         done_units=len(finished) + sum(fraction_done(e) for e in running),
@@ -252,19 +255,17 @@ class ProgressDisplay:
     def lines(self) -> list[str]:
         live = read_live(self.folder)
         now = time.time()
-        current = None
+        current = search = None
         for name, planned, study in self.phases:
             s = standing(name, planned, study.get_trials(deepcopy=False), live)
+            search = search or s
             if planned or s.planned:
                 current = s
                 if s.finished < s.planned:
                     break
         if current is None:
             return ["starting"]
-        if current.phase != self.phases[0][0]:  # the re-runs: the search's best stays the news
-            search = self.phases[0]
-            current.best = standing(search[0], search[1], search[2].get_trials(deepcopy=False),
-                                    []).best  # fmt: skip
+        current.best = search.best  # in the re-runs too: the search's best stays the news
         lines = [summary_line(current, self.clock.eta(current, now))]
         lines += [worker_line(r) for r in live]
         return lines

@@ -2,18 +2,18 @@
 
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
 import optuna
 import pandas as pd
-from optuna.trial import FrozenTrial, TrialState
+from optuna.trial import FrozenTrial
 
 from sweeper import artifacts
 from sweeper.claims import counts_towards_plan
 from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
 from sweeper.leaderboard import leaderboard, search_table
+from sweeper.progress import standing
 from sweeper.space import SearchSpace, parse_space
 from sweeper.study import RERUNS, SEARCH, open_storage, redact, resolve_storage, study_name
 
@@ -107,24 +107,19 @@ def format_table(frame: pd.DataFrame) -> str:
 
 
 def status_line(view: SweepView) -> str:
-    space, trials = view.space, view.search
-    finished = [t for t in trials if t.state.is_finished() and counts_towards_plan(t)]
-    pruned_trials = [t for t in finished if t.state == TrialState.PRUNED]
-    pruned = len(pruned_trials)
-    reasons = Counter(t.user_attrs.get("stop_reason", "pruned") for t in pruned_trials)
-    failed = sum(1 for t in finished if t.state == TrialState.FAIL)
-    running = sum(1 for t in trials if t.state == TrialState.RUNNING)
+    space = view.space
+    s = standing(SEARCH, space.trials, view.search, live=[])
     parts = [
         f"sweep {space.name} ({', '.join(space.agents)}, {space.sampler} sampler, {space.env.id})",
-        f"{len(finished)}/{space.trials} trials finished",
+        f"{s.finished}/{space.trials} trials finished",
     ]
     extras = [
         f"{n} {what}"
-        for n, what in ((pruned, "pruned"), (failed, "failed"), (running, "running"))
+        for n, what in ((s.pruned, "pruned"), (s.failed, "failed"), (s.running, "running"))
         if n
     ]
-    if pruned:
-        extras[0] += ": " + ", ".join(f"{n} {why}" for why, n in reasons.most_common())
+    if s.pruned:
+        extras[0] += ": " + ", ".join(f"{n} {why}" for why, n in s.pruned_reasons.most_common())
     if extras:
         parts[-1] += f" ({', '.join(extras)})"
     return ": ".join(parts[:1]) + ": " + "; ".join(parts[1:])

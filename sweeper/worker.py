@@ -227,6 +227,7 @@ def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: s
     told = [False] * len(claims)
     for trial, spec in claims:
         live.track(phase.kind, trial.number, spec.meta["label"], spec.budget)
+    live.write(force=True)
 
     def done(k: int, outcome: TrialOutcome) -> None:
         trial = trials[k]
