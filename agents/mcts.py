@@ -186,4 +186,4 @@ def train(config: MCTSConfig, env: EnvSpec, seed: int, budget: Budget,
           reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
     """Play MCTS for the budget (it plans online; nothing is learned)."""
     policy = MCTSPolicy(config, env)
-    return play(policy, env, seed, budget, reporter, act=policy.act_env)
+    return play(policy, env, seed, budget, reporter)

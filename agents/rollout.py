@@ -8,12 +8,19 @@ records the return of every episode it plays within its budget, so their
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
 
 from agents.base import Budget, EnvSpec, NullReporter, Policy, Reporter, RunResult
+
+
+def act_one(policy: Policy, env: gym.Env, obs: np.ndarray) -> int:
+    """The action ``policy`` takes at ``obs`` in ``env``: a policy that plans
+    in the environment itself (``needs_env``, e.g. MCTS) reads ``env``'s state."""
+    if getattr(policy, "needs_env", False):
+        return policy.act_env(env, obs)
+    return int(policy.act(np.asarray(obs, dtype=np.float32)[None])[0])
 
 
 def play(
@@ -22,13 +29,8 @@ def play(
     seed: int,
     budget: Budget,
     reporter: Reporter | None = None,
-    act: Callable[[gym.Env, np.ndarray], int] | None = None,
 ) -> RunResult:
-    """Run ``policy`` for ``budget`` in one env seeded with ``seed``.
-
-    ``act(env, obs)`` overrides ``policy.act`` for policies that need the
-    environment itself (tree search plans on a copy of its state).
-    """
+    """Run ``policy`` for ``budget`` in one env seeded with ``seed``."""
     reporter = reporter or NullReporter()
     start = time.perf_counter()
     instance = env.make()
@@ -37,7 +39,7 @@ def play(
     steps, total = 0, 0.0
     reason = None
     while reason is None:
-        action = act(instance, obs) if act else int(policy.act(obs[None])[0])
+        action = act_one(policy, instance, obs)
         obs, reward, terminated, truncated, _ = instance.step(action)
         steps += 1
         total += float(reward)

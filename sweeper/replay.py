@@ -20,6 +20,7 @@ import numpy as np
 
 from agents import EnvSpec, get_agent, make_config
 from agents.base import Policy
+from agents.rollout import act_one
 from sweeper import artifacts
 
 
@@ -68,17 +69,13 @@ def replay(folder: Path, episodes: int, video_dir: Path | None = None,
                                        str(staging / "mp4"),
                                        episode_trigger=lambda _: True, name_prefix="episode",
                                        disable_logger=True)  # fmt: skip
-    plans = getattr(policy, "needs_env", False)
     returns = []
     try:
         for i in range(episodes):
             obs, _ = env.reset(seed=first + i)
             total, ended = 0.0, False
             while not ended:
-                if plans:
-                    action = policy.act_env(env, obs)
-                else:
-                    action = int(policy.act(np.asarray(obs, dtype=np.float32)[None])[0])
+                action = act_one(policy, env, obs)
                 obs, reward, terminated, truncated, _ = env.step(action)
                 total += float(reward)
                 ended = terminated or truncated
