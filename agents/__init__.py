@@ -1,7 +1,7 @@
 """The learners. Each agent is one module; this registry names them.
 
 To add an agent: write ``agents/<name>.py`` with a frozen config dataclass and
-``train(config, env, seed, budget, reporter, device) -> RunResult`` (see
+``train(config, env, seed, budget, reporter) -> RunResult`` (see
 ``agents.base``), then add one ``AgentSpec`` line below.
 """
 

@@ -2,7 +2,7 @@
 
 An agent is one module with a frozen config dataclass and a ``train`` function::
 
-    train(config, env, seed, budget, reporter, device="cpu") -> RunResult
+    train(config, env, seed, budget, reporter) -> RunResult
 
 A run is data in, data out: it never writes files and never imports optuna.
 The sweeper decides where results go; pruning reaches the agent only through
@@ -19,6 +19,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 
 DEFAULT_ENV_ID = "LunarLander-v3"
 
@@ -146,6 +147,14 @@ class Policy(Protocol):
     def act(self, observations: np.ndarray) -> np.ndarray: ...
 
 
+def use_one_core() -> None:
+    """One thread for torch and one for numpy's BLAS, in this process: a worker is
+    one core's worth of work, and BLAS pools of two threads in two workers on two
+    cores slow each other down (a [4, 128, 128] matmul took twice as long)."""
+    torch.set_num_threads(1)
+    threadpool_limits(1)
+
+
 # Why a run ended. "pruned" and "diverged" end a trial as PRUNED in the study.
 STOP_REASONS = (
     "max_steps",
@@ -193,7 +202,7 @@ class AgentSpec:
     config_type: type
     train: TrainFn
     summary: str
-    # train_population(configs, seeds, env, budget, reporters, device, on_finish), for
+    # train_population(configs, seeds, env, budget, reporters, on_finish), for
     # agents that train many runs at once (see agents.dqn); None trains them one by one.
     train_population: Callable[..., list[RunResult]] | None = None
     defaults: Mapping[str, Any] = field(default_factory=dict)  # overrides of config defaults

@@ -30,7 +30,7 @@ import torch
 
 from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult
 from agents.config import ConfigError, check_range
-from agents.nets import StackedAdam, StackedMLP, TrainableParams
+from agents.nets import StackedAdam, StackedMLP
 from agents.replay import ReplayRing
 from agents.schedules import EpsilonSchedule
 
@@ -119,18 +119,15 @@ class DQNConfig:
 class GreedyQPolicy:
     """The greedy policy of one trained Q-network."""
 
-    def __init__(self, net: StackedMLP, params: torch.Tensor, device: str = "cpu") -> None:
+    def __init__(self, net: StackedMLP, params: np.ndarray | torch.Tensor) -> None:
         self.net = net
-        self.params = params.detach().to(device)
-        self.device = device
+        if isinstance(params, torch.Tensor):
+            params = params.detach().numpy()
+        self.params = np.array(params, dtype=np.float32)  # [1, P], a copy
 
-    @torch.no_grad()
     def q_values(self, observations: np.ndarray) -> np.ndarray:
-        if self.device == "cpu":
-            x = np.asarray(observations, dtype=np.float32)[None]
-            return self.net.forward_numpy(self.params.numpy(), x)[0]
-        x = torch.as_tensor(observations, dtype=torch.float32, device=self.device)
-        return self.net.forward(self.params, x.unsqueeze(0))[0].cpu().numpy()
+        x = np.asarray(observations, dtype=np.float32)[None]
+        return self.net.forward(self.params, x)[0]
 
     def act(self, observations: np.ndarray) -> np.ndarray:
         return self.q_values(observations).argmax(axis=1)
@@ -155,10 +152,9 @@ def train(
     seed: int,
     budget: Budget,
     reporter: Reporter | None = None,
-    device: str = "cpu",
 ) -> RunResult:
     """Train one agent: a population of one."""
-    return train_population([config], [seed], env, budget, [reporter], device)[0]
+    return train_population([config], [seed], env, budget, [reporter])[0]
 
 
 FinishCallback = Callable[[int, RunResult], None]
@@ -170,7 +166,6 @@ def train_population(
     env: EnvSpec,
     budget: Budget,
     reporters: Sequence[Reporter | None] | None = None,
-    device: str = "cpu",
     on_finish: FinishCallback | None = None,
 ) -> list[RunResult]:
     """Train K agents at once; agent k gets ``configs[k]`` and ``seeds[k]``.
@@ -180,44 +175,51 @@ def train_population(
     early stop, pruning, divergence) leaves its group at once and
     ``on_finish(k, result)`` is called, while the others go on.
     """
-    return _Population(configs, seeds, env, budget, reporters, device, on_finish).run()
+    return _Population(configs, seeds, env, budget, reporters, on_finish).run()
 
 
 class _Group:
     """The agents of a population that share a network shape and batch size.
 
     ``members`` are population indices, ascending; row i of every stacked
-    tensor belongs to ``members[i]``. Finished agents are dropped (rows
-    removed), so the batched work shrinks with the group.
+    array belongs to ``members[i]``. Finished agents are dropped (rows
+    removed), so the batched work shrinks with the group. The weights, their
+    gradient and the target weights are each one ``[K, P]`` torch tensor and
+    a numpy array over the same memory: numpy for the forward and backward
+    passes, torch for Adam and the target update.
     """
 
-    def __init__(self, members, configs, seeds, sizes, batch_size, device) -> None:
+    def __init__(self, members, configs, seeds, sizes, batch_size) -> None:
         self.members = np.asarray(members, dtype=np.int64)
-        self.net, self.batch_size, self.device = StackedMLP(sizes), batch_size, device
+        self.net, self.batch_size = StackedMLP(sizes), batch_size
         generators = [torch.Generator().manual_seed(int(seeds[k])) for k in members]
-        self.online = TrainableParams(self.net, self.net.init(generators, device))
-        self.target = self.online.flat.clone()
-        self.optimizer = StackedAdam(self.online, [configs[k].lr for k in members])
+        params = self.net.init(generators)
+        mine = [configs[k] for k in members]
+        self.optimizer = StackedAdam(params, torch.zeros_like(params), [c.lr for c in mine])
+        self.target = params.clone()
         # Denormal floats (tiny Adam moments late in training) take a slow path
-        # on x86; flushing them to zero is exact enough and much faster.
+        # on x86; flushing them to zero (this thread's FPU flags, so numpy too)
+        # is exact enough and much faster.
         torch.set_flush_denormal(True)
 
-        def column(values, dtype=torch.float32):
-            return torch.tensor(values, dtype=dtype, device=device).unsqueeze(1)
+        def column(values, dtype=np.float32):
+            return np.asarray(values, dtype=dtype)[:, None]
 
-        mine = [configs[k] for k in members]
         self.gamma = column([c.gamma for c in mine])
-        self.tau = column([c.tau for c in mine])
-        self.huber = column([c.loss == "huber" for c in mine], torch.bool)
-        self.double = column([c.double for c in mine], torch.bool)
+        self.tau = torch.from_numpy(column([c.tau for c in mine]))
+        self.huber = column([c.loss == "huber" for c in mine], bool)
+        self.double = column([c.double for c in mine], bool)
         self.any_huber = any(c.loss == "huber" for c in mine)
         self.any_double = any(c.double for c in mine)
         self._bind()
 
     def _bind(self) -> None:
-        # Views, made once: in-place updates of the weights show through them.
-        self.online_numpy = self.online.flat.numpy() if self.device == "cpu" else None
-        self.target_layers = self.net.views(self.target)
+        # Views, made once: in-place updates show through them.
+        self.online = self.optimizer.params.numpy()
+        self.grad = self.optimizer.grad.numpy()
+        self.online_layers = self.net.views(self.online)
+        self.grad_layers = self.net.views(self.grad)
+        self.target_layers = self.net.views(self.target.numpy())
 
     def rows(self, agents: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.members, agents)
@@ -225,86 +227,84 @@ class _Group:
     def greedy(self, obs: np.ndarray) -> np.ndarray:
         """Greedy actions of all members for their observations ``obs[members]``."""
         x = obs[self.members][:, None, :]
-        if self.online_numpy is not None:
-            return self.net.forward_numpy(self.online_numpy, x).argmax(-1)[:, 0]
-        with torch.no_grad():
-            q = self.net.forward(self.online.flat, torch.from_numpy(x).to(self.device))
-            return q.argmax(-1).squeeze(1).cpu().numpy()
+        return self.net.forward(self.online_layers, x).argmax(-1)[:, 0]
 
     def learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
         """One gradient step for each agent in ``due``; returns their TD losses."""
         batch = replay.sample(due, self.batch_size, rngs)
         whole = len(due) == len(self.members)
-        rows = None if whole else torch.as_tensor(self.rows(due), device=self.device)
-
-        def take(t: torch.Tensor) -> torch.Tensor:
-            return t if rows is None else t[rows]
-
-        on_cpu = self.device == "cpu"
-
-        def tensor(a: np.ndarray) -> torch.Tensor:
-            t = torch.from_numpy(a)
-            return t if on_cpu else t.to(self.device)
-
-        obs, next_obs = tensor(batch.obs), tensor(batch.next_obs)
-        layers = self.online.rows(rows)
-        q = self.net.forward(layers, obs).gather(2, tensor(batch.actions).unsqueeze(2)).squeeze(2)
-        with torch.no_grad():
-            target_layers = self.target_layers if rows is None else take(self.target)
-            q_next = self.net.forward(target_layers, next_obs)
-            best_next = next_state_value(q_next)
-            if self.any_double:
-                online_next = self.net.forward(take(self.online.flat), next_obs)
-                best_next = torch.where(
-                    take(self.double), next_state_value(q_next, online_next), best_next
-                )
-            target = td_target(
-                tensor(batch.rewards), tensor(batch.terminated), best_next, take(self.gamma)
+        rows = slice(None) if whole else self.rows(due)
+        if whole:
+            online, target, grads = self.online_layers, self.target_layers, self.grad_layers
+        else:
+            online = self.net.views(self.online[rows])
+            target = self.net.views(self.target.numpy()[rows])
+            grad = np.empty((len(due), self.net.num_params), dtype=np.float32)
+            grads = self.net.views(grad)
+        outputs = self.net.activations(online, batch.obs)
+        q_next = self.net.forward(target, batch.next_obs)
+        best_next = next_state_value(q_next)
+        if self.any_double:
+            online_next = self.net.forward(online, batch.next_obs)
+            best_next = np.where(
+                self.double[rows], next_state_value(q_next, online_next), best_next
             )
-        per_agent = td_loss(q, target, take(self.huber) if self.any_huber else None)
-        self.online.zero_grad()
-        per_agent.sum().backward()
-        self.optimizer.step(None if whole else np.isin(self.members, due))
-        return per_agent.detach().cpu().numpy()
+        target_q = td_target(batch.rewards, batch.terminated, best_next, self.gamma[rows])
+        taken = batch.actions[:, :, None]
+        q = np.take_along_axis(outputs[-1], taken, 2)[:, :, 0]
+        huber = self.huber[rows] if self.any_huber else None
+        per_agent, grad_taken = td_loss(q, target_q, huber)
+        grad_q = np.zeros_like(outputs[-1])
+        np.put_along_axis(grad_q, taken, grad_taken[:, :, None], 2)
+        self.net.backward(online, outputs, grad_q, grads)
+        if whole:
+            self.optimizer.step()
+        else:
+            self.grad.fill(0.0)
+            self.grad[rows] = grad
+            self.optimizer.step(np.isin(self.members, due))
+        return per_agent
 
     @torch.no_grad()
     def update_target(self, agents: np.ndarray) -> None:
         """Polyak step ``target <- target + tau * (online - target)`` for these agents."""
-        online = self.online.flat
+        online = self.optimizer.params
         if len(agents) == len(self.members):
             self.target.lerp_(online, self.tau)
             return
-        index = torch.as_tensor(self.rows(agents), device=self.device)
+        index = torch.as_tensor(self.rows(agents))
         self.target[index] = torch.lerp(self.target[index], online[index], self.tau[index])
 
-    def snapshot(self, agent: int) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def snapshot(self, agent: int) -> tuple[np.ndarray, dict[str, torch.Tensor]]:
         """Agent ``agent``'s online weights: a ``[1, P]`` copy and a state_dict."""
         row = int(self.rows(np.array([agent]))[0])
-        return self.online.flat[row : row + 1].clone(), self.net.state_dict(self.online.flat, row)
+        return self.online[row : row + 1].copy(), self.net.state_dict(self.online, row)
 
     def drop(self, agents: np.ndarray) -> None:
-        """Remove finished agents from every stacked tensor."""
+        """Remove finished agents from every stacked array."""
         keep_mask = ~np.isin(self.members, agents)
-        keep = torch.as_tensor(np.flatnonzero(keep_mask), device=self.device)
+        rows = np.flatnonzero(keep_mask)
         self.members = self.members[keep_mask]
         if not len(self.members):
             return
-        self.online = TrainableParams(self.net, self.online.flat[keep])
+        keep = torch.as_tensor(rows)
+        params = self.optimizer.params[keep]
+        self.optimizer = self.optimizer.keep(rows, params, torch.zeros_like(params))
         self.target = self.target[keep]
-        self.optimizer = self.optimizer.keep(np.flatnonzero(keep_mask), self.online)
-        for name in ("gamma", "tau", "huber", "double"):
-            setattr(self, name, getattr(self, name)[keep])
+        self.tau = self.tau[keep]
+        for name in ("gamma", "huber", "double"):
+            setattr(self, name, getattr(self, name)[rows])
         self._bind()
 
 
 class _Population:
     """K agents trained in lockstep: one env step of every live agent per tick."""
 
-    def __init__(self, configs, seeds, env: EnvSpec, budget: Budget, reporters, device,
+    def __init__(self, configs, seeds, env: EnvSpec, budget: Budget, reporters,
                  on_finish: FinishCallback | None = None) -> None:  # fmt: skip
         if len(configs) != len(seeds) or not configs:
             raise ValueError("need one seed per config and at least one config")
-        self.configs, self.budget, self.device = list(configs), budget, device
+        self.configs, self.budget = list(configs), budget
         self.on_finish = on_finish
         self.reporters = [r or NullReporter() for r in (reporters or [None] * len(configs))]
         self.envs = [env.make() for _ in configs]
@@ -321,7 +321,7 @@ class _Population:
             key = (c.network_sizes(obs_dim, self.n_actions), c.batch_size)
             shapes.setdefault(key, []).append(k)
         self.groups = [
-            _Group(members, configs, seeds, sizes, batch, device)
+            _Group(members, configs, seeds, sizes, batch)
             for (sizes, batch), members in shapes.items()
         ]
         self.group_of = np.zeros(len(configs), dtype=np.int64)
@@ -455,7 +455,7 @@ class _Population:
                 steps=int(self.steps[k]),
                 stop_reason=str(self.stop_reason[k]),
                 wall_time_s=wall_time,
-                policy=GreedyQPolicy(group.net, params, self.device),
+                policy=GreedyQPolicy(group.net, params),
                 weights=weights,
             )
             self.active[k] = False
@@ -470,46 +470,54 @@ class _Population:
 
 
 def next_state_value(
-    q_target_next: torch.Tensor, q_online_next: torch.Tensor | None = None
-) -> torch.Tensor:
+    q_target_next: np.ndarray, q_online_next: np.ndarray | None = None
+) -> np.ndarray:
     """Value of the next state from Q-values ``[..., actions]``.
 
     DQN: ``max_a Q_target(s', a)``. Double DQN (``q_online_next`` given): the
     online network picks ``a* = argmax_a Q_online(s', a)`` and the target
     network evaluates it, ``Q_target(s', a*)``.
 
-    >>> next_state_value(torch.tensor([[1.0, 5.0]]), torch.tensor([[2.0, 0.0]]))
-    tensor([1.])
+    >>> next_state_value(np.array([[1.0, 5.0]]), np.array([[2.0, 0.0]]))
+    array([1.])
     """
     if q_online_next is None:
-        return q_target_next.max(-1).values
-    chosen = q_online_next.argmax(-1, keepdim=True)
-    return q_target_next.gather(-1, chosen).squeeze(-1)
+        return q_target_next.max(-1)
+    chosen = q_online_next.argmax(-1)[..., None]
+    return np.take_along_axis(q_target_next, chosen, -1)[..., 0]
 
 
 def td_loss(
-    q: torch.Tensor, target: torch.Tensor, huber: torch.Tensor | None = None
-) -> torch.Tensor:
-    """Mean TD loss per agent over ``[K, B]`` predictions: squared error, or Huber
-    (smooth L1 with beta 1) for the agents where ``huber`` (bool ``[K, 1]``) is set."""
+    q: np.ndarray, target: np.ndarray, huber: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Mean TD loss per agent over ``[K, B]`` predictions, and its gradient with
+    respect to ``q``: squared error, or Huber (smooth L1 with beta 1) for the
+    agents where ``huber`` (bool ``[K, 1]``) is set.
+
+    >>> loss, grad = td_loss(np.array([[0.0, 0.0]]), np.array([[0.5, 3.0]]))
+    >>> loss.tolist(), grad.tolist()
+    ([4.625], [[-0.5, -3.0]])
+    """
     error = q - target
-    squared = error.pow(2)
+    batch = q.shape[-1]
+    loss = (error * error).mean(-1)
+    grad = error * (2.0 / batch)
     if huber is None:
-        return squared.mean(1)
-    absolute = error.abs()
-    smooth = torch.where(absolute < 1.0, 0.5 * squared, absolute - 0.5)
-    return torch.where(huber, smooth, squared).mean(1)
+        return loss, grad
+    absolute = np.abs(error)
+    smooth = np.where(absolute < 1.0, 0.5 * error * error, absolute - 0.5).mean(-1)
+    smooth_grad = np.clip(error, -1.0, 1.0) * (1.0 / batch)
+    return np.where(huber[:, 0], smooth, loss), np.where(huber, smooth_grad, grad)
 
 
 def td_target(
-    rewards: torch.Tensor, terminated: torch.Tensor, next_value: torch.Tensor, gamma: torch.Tensor
-) -> torch.Tensor:
+    rewards: np.ndarray, terminated: np.ndarray, next_value: np.ndarray, gamma: np.ndarray
+) -> np.ndarray:
     """``r + gamma * (1 - terminated) * V(s')``: no bootstrapping through a true terminal.
 
     A time-limit truncation is stored with ``terminated = 0``, so it bootstraps.
 
-    >>> td_target(torch.tensor([1.0, 1.0]), torch.tensor([0.0, 1.0]),
-    ...           torch.tensor([10.0, 10.0]), torch.tensor(0.9))
-    tensor([10.,  1.])
+    >>> td_target(np.array([1.0, 1.0]), np.array([0.0, 1.0]), np.array([10.0, 10.0]), 0.9)
+    array([10.,  1.])
     """
     return rewards + gamma * (1.0 - terminated) * next_value

@@ -109,12 +109,12 @@ def load_value(config: ValueHeuristicConfig, weights: None, env: EnvSpec,
 
 
 def train_gym(config: GymHeuristicConfig, env: EnvSpec, seed: int, budget: Budget,
-              reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
+              reporter: Reporter | None = None) -> RunResult:  # fmt: skip
     """Play Gymnasium's heuristic for the budget (nothing to learn)."""
     return play(GymHeuristicPolicy(), env, seed, budget, reporter)
 
 
 def train_value(config: ValueHeuristicConfig, env: EnvSpec, seed: int, budget: Budget,
-                reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
+                reporter: Reporter | None = None) -> RunResult:  # fmt: skip
     """Play seed 004's value heuristic for the budget (nothing to learn)."""
     return play(ValueHeuristicPolicy(config), env, seed, budget, reporter)

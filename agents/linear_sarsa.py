@@ -169,7 +169,7 @@ def sarsa_update(weights: np.ndarray, x: tuple[np.ndarray, np.ndarray], action: 
 
 
 def train(config: LinearSarsaConfig, env: EnvSpec, seed: int, budget: Budget,
-          reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
+          reporter: Reporter | None = None) -> RunResult:  # fmt: skip
     """Linear semi-gradient SARSA for the budget."""
     reporter = reporter or NullReporter()
     start = time.perf_counter()

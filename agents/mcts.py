@@ -183,7 +183,7 @@ def load_policy(config: MCTSConfig, weights: None, env: EnvSpec, seed: int) -> M
 
 
 def train(config: MCTSConfig, env: EnvSpec, seed: int, budget: Budget,
-          reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
+          reporter: Reporter | None = None) -> RunResult:  # fmt: skip
     """Play MCTS for the budget (it plans online; nothing is learned)."""
     policy = MCTSPolicy(config, env)
     return play(policy, env, seed, budget, reporter)

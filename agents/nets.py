@@ -1,35 +1,37 @@
 """Q-networks for a population of agents, stacked along a leading dimension.
 
-All parameters of K independent MLPs live in one ``[K, P]`` tensor. A forward
-pass is one batched matmul per layer for the whole population, and an Adam
-step is a handful of elementwise ops on that one tensor, whatever the depth.
-A single run is simply a population of one.
+All parameters of K independent MLPs live in one ``[K, P]`` float32 array.
+A forward pass is one batched matmul per layer for the whole population; the
+backward pass is written out by hand (three matmul-sized ops per layer), and
+an Adam step is a handful of elementwise ops on that one array, whatever the
+depth. A single run is simply a population of one.
+
+Forward and backward run in numpy: at these sizes (hidden 32-128, batches of
+32-128, a few agents per shape) the per-op cost of PyTorch's eager CPU
+kernels and its autograd bookkeeping dominate the arithmetic, and numpy's
+matmul is as fast or faster (docs/PERFORMANCE.md). torch draws the initial
+weights (``torch.nn.Linear``'s distribution, per-agent generators), runs Adam
+and the target update on views of the same memory, and stores ``weights.pt``.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
 
 import numpy as np
 import torch
 
-Layers = list[tuple[torch.Tensor, torch.Tensor]]
-
-# With K > 1 the per-agent views are strided, so autograd notes that their
-# gradients (views too, by design: see TrainableParams) break its preferred
-# layout. Accumulation is still exact and in place; only the note is silenced.
-warnings.filterwarnings("ignore", message="grad and param do not obey the gradient layout")
+Layers = list[tuple[np.ndarray, np.ndarray]]  # per layer: weight [K, in, out], bias [K, 1, out]
 
 
 class StackedMLP:
-    """The shape of K identical-architecture ReLU MLPs over one flat parameter tensor.
+    """The shape of K identical-architecture ReLU MLPs over one flat parameter array.
 
     >>> net = StackedMLP([8, 64, 64, 4])
-    >>> params = net.init([torch.Generator().manual_seed(0)])
-    >>> net.forward(params, torch.zeros(1, 5, 8)).shape
-    torch.Size([1, 5, 4])
+    >>> params = net.init([torch.Generator().manual_seed(0)]).numpy()
+    >>> net.forward(params, np.zeros((1, 5, 8), dtype=np.float32)).shape
+    (1, 5, 4)
     """
 
     def __init__(self, sizes: Sequence[int]) -> None:
@@ -43,7 +45,7 @@ class StackedMLP:
             offset += fan_in * fan_out + fan_out
         self.num_params = offset
 
-    def init(self, generators: Sequence[torch.Generator], device: str = "cpu") -> torch.Tensor:
+    def init(self, generators: Sequence[torch.Generator]) -> torch.Tensor:
         """Fresh ``[K, P]`` parameters, agent k drawn from ``generators[k]``.
 
         Same distribution as ``torch.nn.Linear``'s default: weights and biases
@@ -57,51 +59,60 @@ class StackedMLP:
                 row[w_off:b_off].uniform_(-bound, bound, generator=generator)
                 row[b_off : b_off + fan_out].uniform_(-bound, bound, generator=generator)
             rows.append(row)
-        return torch.stack(rows).to(device)
+        return torch.stack(rows)
 
-    def views(self, params: torch.Tensor) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """Per-layer ``(weight [K, in, out], bias [K, 1, out])`` views of ``params``."""
+    def views(self, params: np.ndarray) -> Layers:
+        """Per-layer ``(weight [K, in, out], bias [K, 1, out])`` views of a ``[K, P]`` array:
+        writing into them writes into ``params``."""
         agents = params.shape[0]
-        return [
-            (
-                params[:, w_off:b_off].view(agents, fan_in, fan_out),
-                params[:, b_off : b_off + fan_out].view(agents, 1, fan_out),
-            )
-            for w_off, b_off, fan_in, fan_out in self.layers
-        ]
+        layers = []
+        for w_off, b_off, fan_in, fan_out in self.layers:
+            weight = params[:, w_off:b_off].reshape(agents, fan_in, fan_out)
+            assert np.shares_memory(weight, params), "weights must be a view"
+            layers.append((weight, params[:, None, b_off : b_off + fan_out]))
+        return layers
 
-    def forward(self, params: torch.Tensor | Layers, x: torch.Tensor) -> torch.Tensor:
-        """Q-values ``[K, N, actions]`` for inputs ``x`` of shape ``[K, N, obs_dim]``.
-
-        ``params`` is a flat ``[K, P]`` tensor or its per-layer views."""
-        layers = self.views(params) if isinstance(params, torch.Tensor) else params
-        h = x
+    @staticmethod
+    def activations(layers: Layers, x: np.ndarray) -> list[np.ndarray]:
+        """Every layer's output for inputs ``x [K, N, in]``: ``[x, h1, ..., q]``,
+        hidden outputs after their ReLU; the last is the Q-values ``[K, N, actions]``."""
+        outputs = [x]
         last = len(layers) - 1
         for i, (weight, bias) in enumerate(layers):
-            h = torch.baddbmm(bias, h, weight)
-            if i != last:
-                h = torch.relu(h)
-        return h
-
-    def forward_numpy(self, params: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """:meth:`forward` in numpy, for acting: at batch 1 it is several times faster
-        than torch's per-op overhead. ``params`` may be a view of the torch tensor."""
-        agents = params.shape[0]
-        h = x
-        last = len(self.layers) - 1
-        for i, (w_off, b_off, fan_in, fan_out) in enumerate(self.layers):
-            weight = params[:, w_off:b_off].reshape(agents, fan_in, fan_out)
-            h = np.matmul(h, weight)
-            h += params[:, None, b_off : b_off + fan_out]
+            h = np.matmul(outputs[-1], weight)
+            h += bias
             if i != last:
                 np.maximum(h, 0.0, out=h)
-        return h
+            outputs.append(h)
+        return outputs
 
-    def state_dict(self, params: torch.Tensor, agent: int) -> dict[str, torch.Tensor]:
+    def forward(self, params: np.ndarray | Layers, x: np.ndarray) -> np.ndarray:
+        """Q-values ``[K, N, actions]`` for ``x [K, N, obs_dim]``; ``params`` is a
+        ``[K, P]`` array or its :meth:`views`."""
+        layers = self.views(params) if isinstance(params, np.ndarray) else params
+        return self.activations(layers, x)[-1]
+
+    @staticmethod
+    def backward(
+        layers: Layers, outputs: Sequence[np.ndarray], grad_q: np.ndarray, grads: Layers
+    ) -> None:
+        """Gradients of a loss with ``d loss / d q = grad_q`` into ``grads`` (the
+        :meth:`views` of a ``[K, P]`` gradient array), given :meth:`activations`'s
+        ``outputs`` of the same forward pass. Every gradient entry is overwritten."""
+        g = grad_q
+        for i in range(len(layers) - 1, -1, -1):
+            weight_grad, bias_grad = grads[i]
+            np.matmul(outputs[i].swapaxes(1, 2), g, out=weight_grad)
+            np.sum(g, axis=1, keepdims=True, out=bias_grad)
+            if i:
+                g = np.matmul(g, layers[i][0].swapaxes(1, 2))
+                g *= outputs[i] > 0  # through the ReLU of layer i - 1
+
+    def state_dict(self, params: np.ndarray | torch.Tensor, agent: int) -> dict[str, torch.Tensor]:
         """Agent ``agent``'s weights in ``torch.nn.Sequential(Linear, ReLU, ...)`` layout,
         so they load into a plain PyTorch MLP."""
         state = {}
-        row = params[agent].detach().cpu()
+        row = torch.as_tensor(params[agent]).detach().clone()
         for i, (w_off, b_off, fan_in, fan_out) in enumerate(self.layers):
             state[f"{2 * i}.weight"] = row[w_off:b_off].view(fan_in, fan_out).t().contiguous()
             state[f"{2 * i}.bias"] = row[b_off : b_off + fan_out].clone()
@@ -122,55 +133,26 @@ class StackedMLP:
         return row.unsqueeze(0)
 
 
-class TrainableParams:
-    """A flat ``[K, P]`` parameter tensor whose gradient also lands in one flat tensor.
-
-    Autograd sees per-layer leaf views of ``flat``; each leaf's ``.grad`` is a
-    view of ``grad``, so backward accumulates every layer's gradient straight
-    into ``grad``. That is cheaper than differentiating through slices of one
-    leaf (no full-size zero tensor per slice), and keeps Adam a few ops on one
-    tensor.
-    """
-
-    def __init__(self, net: StackedMLP, initial: torch.Tensor) -> None:
-        self.flat = initial.detach().clone()
-        self.grad = torch.zeros_like(self.flat)
-        self.layers: Layers = []
-        for (weight, bias), (weight_grad, bias_grad) in zip(
-            net.views(self.flat), net.views(self.grad), strict=True
-        ):
-            weight.requires_grad_(True).grad = weight_grad
-            bias.requires_grad_(True).grad = bias_grad
-            self.layers.append((weight, bias))
-
-    def rows(self, index: torch.Tensor | None) -> Layers:
-        """The layers of the agents in ``index`` (all when None); gradients flow back."""
-        if index is None:
-            return self.layers
-        return [(weight[index], bias[index]) for weight, bias in self.layers]
-
-    def zero_grad(self) -> None:
-        self.grad.zero_()
-
-
 class StackedAdam:
     """Adam over a ``[K, P]`` parameter tensor with a learning rate per agent.
 
-    Only the agents in ``active`` move (their moments and step counts too),
-    so agents that are not due for an update are untouched. The arithmetic is
+    ``params`` and ``grad`` are torch tensors (usually sharing memory with the
+    numpy arrays the forward and backward passes use). Only the agents in
+    ``active`` move (their moments and step counts too), so agents that are
+    not due for an update are untouched. The arithmetic is
     ``torch.optim.Adam``'s; the per-agent bias corrections are computed in
     numpy, which keeps a step to eight tensor ops whatever K is.
     """
 
     def __init__(
         self,
-        params: TrainableParams,
+        params: torch.Tensor,
+        grad: torch.Tensor,
         lr: Sequence[float],
         betas: tuple[float, float] = (0.9, 0.999),
         eps: float = 1e-8,
     ) -> None:
-        self.params = params.flat
-        self.grad = params.grad
+        self.params, self.grad = params, grad
         self.lr = np.asarray(lr, dtype=np.float64)
         self.beta1, self.beta2 = betas
         self.eps = eps
@@ -178,19 +160,19 @@ class StackedAdam:
         self.exp_avg_sq = torch.zeros_like(self.params)
         self.steps = np.zeros(len(self.lr), dtype=np.int64)
 
-    def keep(self, rows: np.ndarray, params: TrainableParams) -> StackedAdam:
+    def keep(self, rows: np.ndarray, params: torch.Tensor, grad: torch.Tensor) -> StackedAdam:
         """This optimizer's state for the agents in ``rows`` only, now driving ``params``
-        (the same agents' parameters, already cut down)."""
-        kept = StackedAdam(params, self.lr[rows], (self.beta1, self.beta2), self.eps)
-        index = torch.as_tensor(rows, device=self.params.device)
+        and ``grad`` (the same agents', already cut down)."""
+        kept = StackedAdam(params, grad, self.lr[rows], (self.beta1, self.beta2), self.eps)
+        index = torch.as_tensor(rows)
         kept.exp_avg = self.exp_avg[index]
         kept.exp_avg_sq = self.exp_avg_sq[index]
         kept.steps = self.steps[rows]
         return kept
 
-    def _column(self, values: np.ndarray) -> torch.Tensor:
-        column = torch.from_numpy(values.astype(np.float32)[:, None])
-        return column if self.params.device.type == "cpu" else column.to(self.params.device)
+    @staticmethod
+    def _column(values: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(values.astype(np.float32)[:, None])
 
     @torch.no_grad()
     def step(self, active: np.ndarray | None = None) -> None:

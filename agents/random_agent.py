@@ -27,7 +27,7 @@ class RandomPolicy:
 
 
 def train(config: RandomConfig, env: EnvSpec, seed: int, budget: Budget,
-          reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
+          reporter: Reporter | None = None) -> RunResult:  # fmt: skip
     """Play random actions for the budget."""
     return play(load_policy(config, None, env, seed), env, seed, budget, reporter)
 

@@ -154,14 +154,14 @@ def td_update(table: np.ndarray, cell: tuple, action: int, reward: float, target
 
 
 def train_sarsa(config: TabularConfig, env: EnvSpec, seed: int, budget: Budget,
-                reporter: Reporter | None = None, device: str = "cpu") -> RunResult:  # fmt: skip
+                reporter: Reporter | None = None) -> RunResult:  # fmt: skip
     """Tabular SARSA (on-policy) for the budget."""
     return _train(config, env, seed, budget, reporter, sarsa=True)
 
 
 def train_qlearning(
     config: TabularConfig, env: EnvSpec, seed: int, budget: Budget,
-    reporter: Reporter | None = None, device: str = "cpu",
+    reporter: Reporter | None = None,
 ) -> RunResult:  # fmt: skip
     """Tabular Q-learning (off-policy) for the budget."""
     return _train(config, env, seed, budget, reporter, sarsa=False)

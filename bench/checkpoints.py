@@ -17,11 +17,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents import Budget, EnvSpec, make_config
+from agents.base import use_one_core
 from agents.dqn import GreedyQPolicy, _Population
 from agents.evaluation import evaluate
 from sweeper.cli import parse_assignments
@@ -36,12 +36,12 @@ def main() -> int:
     parser.add_argument("--every", type=int, default=100_000)
     parser.add_argument("--set", dest="values", action="append", default=[])
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    use_one_core()
     seeds = [int(s) for s in args.seeds.split(",")]
     config = make_config("dqn", parse_assignments(args.values, "--set"))
     env = EnvSpec()
     population = _Population([config] * len(seeds), seeds, env, Budget(max_steps=args.steps),
-                             None, "cpu")  # fmt: skip
+                             None)  # fmt: skip
     marks = list(range(args.every, args.steps, args.every))
     curves: dict[int, list[str]] = {s: [] for s in seeds}
     start = time.perf_counter()
@@ -50,7 +50,7 @@ def main() -> int:
         if marks and population.steps[0] >= marks[0]:
             group = population.groups[0]
             for row, seed in enumerate(seeds):
-                policy = GreedyQPolicy(group.net, group.online.flat[row : row + 1].clone())
+                policy = GreedyQPolicy(group.net, group.online[row : row + 1])
                 score = evaluate(policy, env, 100, EVAL_SEED).mean()
                 curves[seed].append(f"{marks[0] // 1000}k:{score:.0f}")
             marks.pop(0)

@@ -47,9 +47,9 @@ ROWS: dict[str, dict[str, Any]] = {
 
 def measure(row: str, steps: int) -> dict[str, Any]:
     """Train one row's agents for ``steps`` env steps each; runs in its own process."""
-    import torch
+    from agents.base import use_one_core
 
-    torch.set_num_threads(1)
+    use_one_core()
     spec = ROWS[row]
     if row == "sb3":
         return _measure_sb3(steps)

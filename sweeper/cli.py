@@ -20,6 +20,7 @@ from typing import Any
 import yaml
 
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
+from agents.base import use_one_core
 from agents.config import config_to_dict
 from sweeper import artifacts
 from sweeper.artifacts import trial_dir
@@ -131,7 +132,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--name", help="sweep name (default: the space's name)")
     _results_flags(run, storage=True)
-    run.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
     run.set_defaults(handler=cmd_run)
 
     plan = commands.add_parser(
@@ -241,7 +241,6 @@ def build_parser() -> argparse.ArgumentParser:
         help="greedy evaluation episodes (default: %(default)s)",
     )
     train.add_argument("--out", type=Path, help="output folder (default: results/train/...)")
-    train.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
     train.set_defaults(handler=cmd_train)
 
     worker = commands.add_parser(
@@ -267,7 +266,6 @@ def build_parser() -> argparse.ArgumentParser:
     worker.add_argument(
         "--population", type=int, help="trials trained side by side (default: as sweeper run)"
     )
-    worker.add_argument("--device", default="cpu", help="torch device: cpu (default) or cuda")
     worker.set_defaults(handler=cmd_worker)
 
     listing = commands.add_parser(
@@ -295,18 +293,6 @@ def _results_flags(parser: argparse.ArgumentParser, *, storage: bool) -> None:
         )
 
 
-def _device(name: str) -> str:
-    import torch
-
-    if name == "cpu":
-        return name
-    if name.startswith("cuda"):
-        if not torch.cuda.is_available():
-            raise UsageError(f"--device {name}: no CUDA device is available on this machine")
-        return name
-    raise UsageError(f"--device: expected cpu or cuda, got {name!r}")
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     space = load_space(args.space)
     if args.name is not None:
@@ -322,14 +308,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         sweep_dir(args.results, space.name)
     except ValueError as error:
         raise UsageError(f"--name: {error}") from None
-    device = _device(args.device)
     run_sweep(
         space,
         args.results,
         storage_url=args.storage,
         workers=args.workers,
         population=args.population,
-        device=device,
     )
     view = load_sweep(sweep_dir(args.results, space.name), args.storage)
     plots = plot_sweep(view)
@@ -444,7 +428,6 @@ def cmd_worker(args: argparse.Namespace) -> int:
     job = WorkerJob(
         Phase(SEARCH, space, folder, args.storage),
         Phase(RERUNS, space, folder, args.storage),
-        device=_device(args.device),
         population=population,
     )
     print(f"worker joining sweep {space.name} on {redact(args.storage)}; artifacts in {folder}")
@@ -507,11 +490,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(f"already trained: {out} (delete it to train again)")
         result = artifacts.read_json(out / "result.json")
     else:
-        import torch
-
-        torch.set_num_threads(1)
+        use_one_core()
         print(f"training {args.agent} (seed {args.seed}, {_budget_text(budget)}) -> {out}")
-        result = run_trial(spec, out, device=_device(args.device)).to_dict()
+        result = run_trial(spec, out).to_dict()
     print(
         f"steps {result['steps']}, episodes {result['episodes']}, "
         f"last-100 training mean {result['train_last100']:.2f}, "

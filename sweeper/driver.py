@@ -274,7 +274,6 @@ def run_sweep(
     storage_url: str | None = None,
     workers: int | None = None,
     population: int | None = None,
-    device: str = "cpu",
     interactive: bool | None = None,
 ) -> pd.DataFrame | None:
     """Run (or resume) a whole sweep; returns the leaderboard, if the space has one.
@@ -304,7 +303,7 @@ def run_sweep(
             f"storage {redact(storage_url)}, in {folder}"
         )
         log_file = display.worker_log
-        job = WorkerJob(search, reruns, device=device, population=population,
+        job = WorkerJob(search, reruns, population=population,
                         log_file=None if log_file is None else str(log_file))  # fmt: skip
         if (
             remaining

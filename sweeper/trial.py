@@ -63,7 +63,6 @@ def run_trials(
     specs: Sequence[TrialSpec],
     out_dirs: Sequence[Path],
     reporters: Sequence[Reporter | None] | None = None,
-    device: str = "cpu",
     on_done: OutcomeCallback | None = None,
 ) -> list[TrialOutcome]:
     """Train, evaluate and write several trials of one agent, env and budget.
@@ -94,21 +93,17 @@ def run_trials(
             first.env,
             first.budget,
             reporters,
-            device=device,
             on_finish=finish,
         )
     else:
         for k, (spec, config) in enumerate(zip(specs, configs, strict=True)):
-            finish(k, agent.train(config, spec.env, spec.seed, spec.budget, reporters[k],
-                                  device=device))  # fmt: skip
+            finish(k, agent.train(config, spec.env, spec.seed, spec.budget, reporters[k]))
     return [o for o in outcomes if o is not None]
 
 
-def run_trial(
-    spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None, device: str = "cpu"
-) -> TrialOutcome:
+def run_trial(spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None) -> TrialOutcome:
     """Train and evaluate ``spec``; write its artifacts atomically into ``out_dir``."""
-    return run_trials([spec], [out_dir], [reporter], device)[0]
+    return run_trials([spec], [out_dir], [reporter])[0]
 
 
 def _evaluate_and_write(

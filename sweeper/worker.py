@@ -25,9 +25,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import optuna
-import torch
 from optuna.trial import TrialState
 
+from agents.base import use_one_core
 from sweeper.artifacts import trial_dir
 from sweeper.claims import (
     HEARTBEAT_S,
@@ -77,7 +77,6 @@ class WorkerJob:
 
     search: Phase
     reruns: Phase
-    device: str = "cpu"
     population: int = 1
     quota: int | None = None
     rerun_quota: int | None = None
@@ -157,7 +156,7 @@ class Heartbeat:
 
 def work_sweep(job: WorkerJob) -> int:
     """The whole of a worker's life: search, then re-runs. Returns its exit code."""
-    torch.set_num_threads(1)
+    use_one_core()
     STOP.install()
     heartbeat = Heartbeat()
     live = LiveStatus(job.search.sweep_dir, worker_id())
@@ -193,7 +192,7 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
             continue
         heartbeat.hold([trial for trial, _ in claims])
         try:
-            run_claims(study, claims, phase, job.device, heartbeat, live)
+            run_claims(study, claims, phase, heartbeat, live)
         finally:
             for trial, _ in claims:
                 heartbeat.release(trial)
@@ -218,7 +217,7 @@ def queue_leaderboard(search: Phase, reruns: Phase) -> bool:
     return bool(rerun_study.get_trials(deepcopy=False))
 
 
-def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: str,
+def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase,
                heartbeat: Heartbeat, live: LiveStatus) -> None:  # fmt: skip
     """Train claimed trials, those of one agent and budget together; tell each result
     the moment its agent finishes."""
@@ -253,7 +252,6 @@ def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase, device: s
                 [specs[k] for k in members],
                 [trial_dir(phase.sweep_dir, phase.kind, trials[k].number) for k in members],
                 [OptunaReporter(trials[k], live) for k in members],
-                device,
                 on_done=lambda j, outcome, members=members: done(members[j], outcome),
             )
         except Interrupted:

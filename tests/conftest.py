@@ -1,4 +1,4 @@
-"""Shared test set-up: one torch thread, deterministic and quiet."""
+"""Shared test set-up: one thread (torch and BLAS), deterministic and quiet."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ import sys
 from pathlib import Path
 
 import pytest
-import torch
 
-torch.set_num_threads(1)
+from agents.base import use_one_core
+
+use_one_core()
 ROOT = Path(__file__).resolve().parent.parent
 SWEEPER = str(Path(sys.executable).parent / "sweeper")
 

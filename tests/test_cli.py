@@ -71,7 +71,6 @@ def test_train_ddqn_on_a_windy_lander(tmp_path, capsys):
         (["--env", "NoSuchEnv-v0"], "--env NoSuchEnv-v0:"),
         (["--env-set", "enable_wnd=true"], "--env LunarLander-v3:"),
         (["--eval-episodes", "0"], "--eval-episodes: expected a positive integer, got 0"),
-        (["--device", "tpu"], "--device: expected cpu or cuda, got 'tpu'"),
     ],
 )
 def test_bad_train_flags_are_one_line_and_exit_2(args, message, tmp_path, capsys):

@@ -1,4 +1,5 @@
-"""The learning rule on hand-computed tensors: TD targets, Double DQN, losses, Adam."""
+"""The learning rule on hand-computed arrays: TD targets, Double DQN, losses and their
+gradients, the hand-written backward pass, Adam."""
 
 from __future__ import annotations
 
@@ -11,55 +12,60 @@ import torch
 
 from agents import Budget, EnvSpec, make_config
 from agents.dqn import _Population, next_state_value, td_loss, td_target
-from agents.nets import StackedAdam, StackedMLP, TrainableParams
+from agents.nets import StackedAdam, StackedMLP
 
 
 def test_td_target_bootstraps_unless_terminated():
-    rewards = torch.tensor([[1.0, -2.0, 0.5]])
-    terminated = torch.tensor([[0.0, 1.0, 0.0]])
-    next_value = torch.tensor([[10.0, 10.0, -4.0]])
-    gamma = torch.tensor([[0.9]])
-    expected = torch.tensor([[1.0 + 0.9 * 10.0, -2.0, 0.5 + 0.9 * -4.0]])
-    assert torch.allclose(td_target(rewards, terminated, next_value, gamma), expected)
+    rewards = np.array([[1.0, -2.0, 0.5]], dtype=np.float32)
+    terminated = np.array([[0.0, 1.0, 0.0]], dtype=np.float32)
+    next_value = np.array([[10.0, 10.0, -4.0]], dtype=np.float32)
+    gamma = np.array([[0.9]], dtype=np.float32)
+    expected = np.array([[1.0 + 0.9 * 10.0, -2.0, 0.5 + 0.9 * -4.0]])
+    assert np.allclose(td_target(rewards, terminated, next_value, gamma), expected)
 
 
 def test_dqn_next_value_is_max_of_target_network():
-    q_target = torch.tensor([[1.0, 5.0, 3.0], [-1.0, -2.0, -0.5]])
-    assert torch.equal(next_state_value(q_target), torch.tensor([5.0, -0.5]))
+    q_target = np.array([[1.0, 5.0, 3.0], [-1.0, -2.0, -0.5]])
+    assert next_state_value(q_target).tolist() == [5.0, -0.5]
 
 
 def test_double_dqn_next_value_uses_online_argmax_evaluated_by_target():
-    q_target = torch.tensor([[1.0, 5.0, 3.0], [-1.0, -2.0, -0.5]])
-    q_online = torch.tensor([[9.0, 0.0, 0.0], [0.0, 7.0, 0.0]])
+    q_target = np.array([[1.0, 5.0, 3.0], [-1.0, -2.0, -0.5]])
+    q_online = np.array([[9.0, 0.0, 0.0], [0.0, 7.0, 0.0]])
     # online picks actions 0 and 1; the target network's values for them:
-    assert torch.equal(next_state_value(q_target, q_online), torch.tensor([1.0, -2.0]))
+    assert next_state_value(q_target, q_online).tolist() == [1.0, -2.0]
 
 
 def test_double_dqn_target_on_a_hand_computed_batch():
-    q_target = torch.tensor([[[2.0, 4.0]], [[2.0, 4.0]]])  # [K=2, B=1, A=2]
-    q_online = torch.tensor([[[1.0, 0.0]], [[1.0, 0.0]]])
-    reward, terminated, gamma = (
-        torch.tensor([[1.0], [1.0]]),
-        torch.zeros(2, 1),
-        torch.tensor([[0.5], [0.5]]),
-    )
+    q_target = np.array([[[2.0, 4.0]], [[2.0, 4.0]]])  # [K=2, B=1, A=2]
+    q_online = np.array([[[1.0, 0.0]], [[1.0, 0.0]]])
+    reward, terminated, gamma = np.ones((2, 1)), np.zeros((2, 1)), np.full((2, 1), 0.5)
     dqn = td_target(reward, terminated, next_state_value(q_target), gamma)
     ddqn = td_target(reward, terminated, next_state_value(q_target, q_online), gamma)
     assert dqn.flatten().tolist() == [3.0, 3.0]  # 1 + 0.5 * max(2, 4)
     assert ddqn.flatten().tolist() == [2.0, 2.0]  # 1 + 0.5 * Q_target(s', argmax online = 0)
 
 
-def test_td_loss_mse_and_huber():
-    q = torch.tensor([[0.0, 0.0], [0.0, 0.0]])
-    target = torch.tensor([[0.5, 3.0], [0.5, 3.0]])
-    huber = torch.tensor([[False], [True]])
-    loss = td_loss(q, target, huber)
-    assert loss[0].item() == pytest.approx((0.25 + 9.0) / 2)  # squared error
-    assert loss[1].item() == pytest.approx((0.125 + 2.5) / 2)  # 0.5 e^2 below 1, |e| - 0.5 above
-    assert torch.equal(td_loss(q, target), torch.tensor([(0.25 + 9.0) / 2] * 2))
+def test_td_loss_mse_and_huber_and_their_gradients():
+    q = np.zeros((2, 2))
+    target = np.array([[0.5, 3.0], [0.5, 3.0]])
+    huber = np.array([[False], [True]])
+    loss, grad = td_loss(q, target, huber)
+    assert loss[0] == pytest.approx((0.25 + 9.0) / 2)  # squared error
+    assert loss[1] == pytest.approx((0.125 + 2.5) / 2)  # 0.5 e^2 below 1, |e| - 0.5 above
+    mse_loss, _ = td_loss(q, target)
+    assert mse_loss.tolist() == [(0.25 + 9.0) / 2] * 2
+    # The gradients are autograd's for the same losses.
+    q_t = torch.zeros(2, 2, dtype=torch.float64, requires_grad=True)
+    error = q_t - torch.from_numpy(target)
+    squared = (error**2).mean(1)
+    smooth = torch.nn.functional.smooth_l1_loss(q_t, torch.from_numpy(target),
+                                                reduction="none").mean(1)  # fmt: skip
+    (squared[0] + smooth[1]).backward()
+    assert np.allclose(grad, q_t.grad.numpy())
 
 
-def _torch_mlp(net: StackedMLP, params: torch.Tensor, agent: int) -> torch.nn.Sequential:
+def _torch_mlp(net: StackedMLP, params: np.ndarray, agent: int) -> torch.nn.Sequential:
     sizes = net.sizes
     layers: list[torch.nn.Module] = []
     for i, (fan_in, fan_out) in enumerate(itertools.pairwise(sizes)):
@@ -71,27 +77,54 @@ def _torch_mlp(net: StackedMLP, params: torch.Tensor, agent: int) -> torch.nn.Se
     return model
 
 
-def test_stacked_mlp_matches_plain_torch_and_numpy():
+def test_stacked_mlp_matches_plain_torch():
     net = StackedMLP([8, 16, 12, 4])
-    params = net.init([torch.Generator().manual_seed(s) for s in (1, 2)])
-    x = torch.randn(2, 5, 8)
+    params = net.init([torch.Generator().manual_seed(s) for s in (1, 2)]).numpy()
+    x = np.random.default_rng(0).standard_normal((2, 5, 8)).astype(np.float32)
     out = net.forward(params, x)
     for agent in range(2):
-        plain = _torch_mlp(net, params, agent)(x[agent])
-        assert torch.allclose(out[agent], plain, atol=1e-6)
-    numpy_out = net.forward_numpy(params.numpy(), x.numpy())
-    assert np.allclose(numpy_out, out.detach().numpy(), atol=1e-5)
+        plain = _torch_mlp(net, params, agent)(torch.from_numpy(x[agent])).detach().numpy()
+        assert np.allclose(out[agent], plain, atol=1e-6)
     reloaded = net.load_state_dict(net.state_dict(params, 1))
-    assert torch.equal(reloaded[0], params[1])
+    assert np.array_equal(reloaded[0].numpy(), params[1])
+
+
+def test_hand_written_backward_matches_autograd_per_agent():
+    net = StackedMLP([6, 16, 12, 3])
+    params = net.init([torch.Generator().manual_seed(s) for s in (5, 6, 7)]).numpy()
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal((3, 9, 6)).astype(np.float32)
+    upstream = rng.standard_normal((3, 9, 3)).astype(np.float32)
+    grad = np.full_like(params, np.nan)  # every entry must be written
+    layers = net.views(params)
+    net.backward(layers, net.activations(layers, x), upstream, net.views(grad))
+    for agent in range(3):
+        model = _torch_mlp(net, params, agent)
+        (model(torch.from_numpy(x[agent])) * torch.from_numpy(upstream[agent])).sum().backward()
+        expected = net.load_state_dict({k: v.grad for k, v in model.named_parameters()})[0]
+        assert np.allclose(grad[agent], expected.numpy(), atol=1e-5)
+
+
+def _adam(net: StackedMLP, initial: torch.Tensor, lrs: list[float]) -> StackedAdam:
+    params = initial.clone()
+    return StackedAdam(params, torch.zeros_like(params), lrs)
+
+
+def _mse_gradient(net: StackedMLP, optimizer: StackedAdam, x: np.ndarray, y: np.ndarray) -> None:
+    """Gradient of mean((net(x) - y)^2) per agent into the optimizer's ``grad``."""
+    params, grad = optimizer.params.numpy(), optimizer.grad.numpy()
+    layers = net.views(params)
+    outputs = net.activations(layers, x)
+    upstream = 2.0 * (outputs[-1] - y) / (y.shape[1] * y.shape[2])
+    net.backward(layers, outputs, upstream.astype(np.float32), net.views(grad))
 
 
 def test_stacked_adam_matches_torch_adam_per_agent_learning_rate():
     net = StackedMLP([3, 5, 2])
     initial = net.init([torch.Generator().manual_seed(s) for s in (3, 4)])
     lrs = [1e-2, 3e-3]
-    stacked = TrainableParams(net, initial)
-    optimizer = StackedAdam(stacked, lrs)
-    plains = [_torch_mlp(net, initial, k) for k in range(2)]
+    optimizer = _adam(net, initial, lrs)
+    plains = [_torch_mlp(net, initial.numpy(), k) for k in range(2)]
     torch_opts = [
         torch.optim.Adam(m.parameters(), lr=lr) for m, lr in zip(plains, lrs, strict=True)
     ]
@@ -99,8 +132,7 @@ def test_stacked_adam_matches_torch_adam_per_agent_learning_rate():
     for _ in range(5):
         x = torch.randn(2, 7, 3, generator=generator)
         y = torch.randn(2, 7, 2, generator=generator)
-        stacked.zero_grad()
-        ((net.forward(stacked.layers, x) - y) ** 2).mean(dim=(1, 2)).sum().backward()
+        _mse_gradient(net, optimizer, x.numpy(), y.numpy())
         optimizer.step()
         for k, (model, opt) in enumerate(zip(plains, torch_opts, strict=True)):
             opt.zero_grad()
@@ -108,19 +140,19 @@ def test_stacked_adam_matches_torch_adam_per_agent_learning_rate():
             opt.step()
     for k, model in enumerate(plains):
         expected = net.load_state_dict(model.state_dict())[0]
-        assert torch.allclose(stacked.flat[k], expected, atol=1e-6)
+        assert torch.allclose(optimizer.params[k], expected, atol=1e-6)
 
 
 def test_stacked_adam_leaves_inactive_agents_untouched():
     net = StackedMLP([3, 4, 2])
-    stacked = TrainableParams(net, net.init([torch.Generator().manual_seed(s) for s in (1, 2)]))
-    before = stacked.flat.clone()
-    optimizer = StackedAdam(stacked, [0.1, 0.1])
-    stacked.zero_grad()
-    net.forward(stacked.layers, torch.randn(2, 4, 3)).sum().backward()
+    optimizer = _adam(net, net.init([torch.Generator().manual_seed(s) for s in (1, 2)]), [0.1] * 2)
+    before = optimizer.params.clone()
+    rng = np.random.default_rng(2)
+    x, y = rng.standard_normal((2, 4, 3), np.float32), rng.standard_normal((2, 4, 2), np.float32)
+    _mse_gradient(net, optimizer, x, y)
     optimizer.step(np.array([True, False]))
-    assert not torch.equal(stacked.flat[0], before[0])
-    assert torch.equal(stacked.flat[1], before[1])
+    assert not torch.equal(optimizer.params[0], before[0])
+    assert torch.equal(optimizer.params[1], before[1])
     assert optimizer.steps.tolist() == [1, 0]
 
 
@@ -152,7 +184,7 @@ gym.register("AlternatingTest-v0", entry_point=AlternatingEnv, max_episode_steps
 def test_truncation_is_stored_as_non_terminal_and_termination_as_terminal():
     config = make_config("dqn", {"learning_starts": 10_000, "buffer_size": 1000})
     population = _Population(
-        [config], [0], EnvSpec("AlternatingTest-v0"), Budget(max_episodes=6), None, "cpu"
+        [config], [0], EnvSpec("AlternatingTest-v0"), Budget(max_episodes=6), None
     )
     population.run()
     assert population.scores[0] == [3.0, 5.0, 3.0, 5.0, 3.0, 5.0]
