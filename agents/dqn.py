@@ -230,7 +230,14 @@ class _Group:
         return self.net.forward(self.online_layers, x).argmax(-1)[:, 0]
 
     def learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
-        """One gradient step for each agent in ``due``; returns their TD losses."""
+        """One gradient step for each agent in ``due``; returns their TD losses.
+
+        A diverging agent overflows to inf and NaN here without a warning: its
+        non-finite loss is what stops it (``record_losses``)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._learn(due, replay, rngs)
+
+    def _learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
         batch = replay.sample(due, self.batch_size, rngs)
         whole = len(due) == len(self.members)
         rows = slice(None) if whole else self.rows(due)
@@ -260,8 +267,7 @@ class _Group:
         if whole:
             self.optimizer.step()
         else:
-            self.grad.fill(0.0)
-            self.grad[rows] = grad
+            self.grad[rows] = grad  # only the due agents' rows are read
             self.optimizer.step(np.isin(self.members, due))
         return per_agent
 

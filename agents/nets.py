@@ -176,21 +176,33 @@ class StackedAdam:
 
     @torch.no_grad()
     def step(self, active: np.ndarray | None = None) -> None:
-        """One Adam update for the agents where ``active`` (bool ``[K]``) is true; all if None."""
-        grad = self.grad
-        if active is None:
-            self.steps += 1
-            self.exp_avg.lerp_(grad, 1 - self.beta1)
-            self.exp_avg_sq.mul_(self.beta2).addcmul_(grad, grad, value=1 - self.beta2)
-        else:
-            self.steps += active
-            mask = self._column(active)
-            self.exp_avg.add_(mask * (1 - self.beta1) * (grad - self.exp_avg))
-            self.exp_avg_sq.add_(mask * (1 - self.beta2) * (grad * grad - self.exp_avg_sq))
-        steps = np.maximum(self.steps, 1)
-        step_size = self.lr / (1 - self.beta1**steps)
-        if active is not None:
-            step_size = step_size * active
+        """One Adam update for the agents where ``active`` (bool ``[K]``) is true; all if None.
+
+        The agents that move get exactly the arithmetic of a whole-population
+        step (their rows are taken out, updated and put back), so an agent's
+        weights never depend on whether its neighbours were due too.
+        """
+        if active is None or active.all():
+            self._update(self.params, self.grad, self.exp_avg, self.exp_avg_sq, slice(None))
+            return
+        rows = np.flatnonzero(active)
+        index = torch.as_tensor(rows)
+        params, exp_avg, exp_avg_sq = (
+            t[index] for t in (self.params, self.exp_avg, self.exp_avg_sq)
+        )
+        self._update(params, self.grad[index], exp_avg, exp_avg_sq, rows)
+        self.params[index], self.exp_avg[index], self.exp_avg_sq[index] = (
+            params,
+            exp_avg,
+            exp_avg_sq,
+        )
+
+    def _update(self, params, grad, exp_avg, exp_avg_sq, rows: np.ndarray | slice) -> None:
+        self.steps[rows] += 1
+        steps = self.steps[rows]
+        exp_avg.lerp_(grad, 1 - self.beta1)
+        exp_avg_sq.mul_(self.beta2).addcmul_(grad, grad, value=1 - self.beta2)
+        step_size = self.lr[rows] / (1 - self.beta1**steps)
         bias2_sqrt = np.sqrt(1 - self.beta2**steps)
-        denom = self.exp_avg_sq.sqrt().div_(self._column(bias2_sqrt)).add_(self.eps)
-        self.params.addcdiv_(self.exp_avg * self._column(step_size), denom, value=-1.0)
+        denom = exp_avg_sq.sqrt().div_(self._column(bias2_sqrt)).add_(self.eps)
+        params.addcdiv_(exp_avg * self._column(step_size), denom, value=-1.0)

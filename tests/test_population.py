@@ -30,13 +30,18 @@ def test_an_agent_trains_the_same_alone_and_beside_any_neighbours():
     agent = tiny(lr=1e-3, gamma=0.99)
     alone = train(agent, ENV, seed=5, budget=BUDGET)
     # B shares A's group (same shapes, other lr and gamma); C has its own group;
-    # D is a Double DQN with Huber loss in A's group.
+    # D is a Double DQN with Huber loss in A's group; E is in A's group but starts
+    # learning later and updates its target every 3 steps, so for a while A
+    # learns without it and the group steps only some of its agents.
     beside_b = train_population([agent, tiny(lr=5e-4, gamma=0.9)], [5, 6], ENV, BUDGET)[0]
     beside_c = train_population([tiny(hidden_size=64), agent], [7, 5], ENV, BUDGET)[1]
     beside_d = train_population([agent, tiny(double=True, loss="huber")], [5, 8], ENV, BUDGET)[0]
+    late = tiny(learning_starts=300, target_update_interval=3)
+    beside_e = train_population([agent, late], [5, 9], ENV, BUDGET)[0]
     assert same_run(alone, beside_b)
     assert same_run(alone, beside_c)
     assert same_run(alone, beside_d)
+    assert same_run(alone, beside_e)
     assert not np.array_equal(alone.scores, train(agent, ENV, seed=6, budget=BUDGET).scores)
 
 
@@ -71,7 +76,10 @@ def test_an_agent_that_stops_early_leaves_and_the_rest_go_on():
 
 
 def test_diverging_agent_is_stopped_and_its_neighbour_is_not():
-    exploding = tiny(lr=1e4, gamma=1.0, learning_starts=64, train_every=1)
+    # Adam moves each weight by about lr a step whatever the gradient, so 1e8
+    # overflows the Q-values within two steps. (At 1e4 the squared gradients
+    # overflow first, the update stalls and the losses stay finite near 1e28.)
+    exploding = tiny(lr=1e8, gamma=1.0, learning_starts=64, train_every=1)
     calm = tiny(lr=1e-3)
     results = train_population([exploding, calm], [1, 2], ENV, Budget(max_steps=3000))
     assert results[0].stop_reason == "diverged" and results[0].steps < 3000
