@@ -124,10 +124,11 @@ class GreedyQPolicy:
         if isinstance(params, torch.Tensor):
             params = params.detach().numpy()
         self.params = np.array(params, dtype=np.float32)  # [1, P], a copy
+        self.layers = net.views(self.params)
 
     def q_values(self, observations: np.ndarray) -> np.ndarray:
         x = np.asarray(observations, dtype=np.float32)[None]
-        return self.net.forward(self.params, x)[0]
+        return self.net.forward(self.layers, x)[0]
 
     def act(self, observations: np.ndarray) -> np.ndarray:
         return self.q_values(observations).argmax(axis=1)

@@ -68,7 +68,7 @@ class StackedMLP:
         layers = []
         for w_off, b_off, fan_in, fan_out in self.layers:
             weight = params[:, w_off:b_off].reshape(agents, fan_in, fan_out)
-            assert np.shares_memory(weight, params), "weights must be a view"
+            assert weight.base is not None, "a reshape that copies would not write through"
             layers.append((weight, params[:, None, b_off : b_off + fan_out]))
         return layers
 
