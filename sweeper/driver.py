@@ -28,6 +28,7 @@ from optuna.trial import TrialState
 from agents import get_agent
 from sweeper import artifacts
 from sweeper.claims import counts_towards_plan, even_quota, recover_dead, recover_worker
+from sweeper.history import RunLog
 from sweeper.leaderboard import leaderboard
 from sweeper.locks import driver_lock
 from sweeper.phases import Phase
@@ -305,29 +306,65 @@ def run_sweep(
         log_file = display.worker_log
         job = WorkerJob(search, reruns, population=population,
                         log_file=None if log_file is None else str(log_file))  # fmt: skip
-        if (
-            remaining
-            or remaining_work(reruns)
-            # trials still running elsewhere may fail and come back: wait and help
-            or any(unfinished(p.open_study(), p) for p in (search, reruns))
-            or (space.leaderboard_top and not reruns.open_study().get_trials())
-        ):
-            count = max(1, min(workers, remaining or workers))
-            try:
-                with display:
-                    Supervisor(job, count, log, display.tick).run(
-                        quota=even_quota(remaining, count),
-                        rerun_quota=even_quota(space.reruns, count),
-                    )
-            except SweepStopped as stopped:
-                log(stopped_message(space, search, reruns, str(stopped)))
-                raise
-        if space.leaderboard_top == 0:
-            return None
-        board = leaderboard(search.open_study().get_trials(), reruns.open_study().get_trials(),
-                            space)  # fmt: skip
-        write_leaderboard(folder, board)
-        return board
+        run_log = RunLog(folder, lambda: finished_trials(search, reruns), workers)
+        outcome = "error"
+        try:
+            board = _run_phases(space, search, reruns, job, workers, remaining, display, run_log)
+            outcome = "complete"
+            return board
+        except SweepStopped as stopped:
+            outcome = str(stopped)  # "interrupted", or why it could not go on
+            raise
+        except KeyboardInterrupt:
+            outcome = "interrupted"
+            raise
+        finally:
+            run_log.end(outcome)
+
+
+def _run_phases(space: SearchSpace, search: Phase, reruns: Phase, job: WorkerJob, workers: int,
+                remaining: int, display: ProgressDisplay,
+                run_log: RunLog) -> pd.DataFrame | None:  # fmt: skip
+    """The workers' part of ``run_sweep``, then the leaderboard."""
+    log = display.log
+    if (
+        remaining
+        or remaining_work(reruns)
+        # trials still running elsewhere may fail and come back: wait and help
+        or any(unfinished(p.open_study(), p) for p in (search, reruns))
+        or (space.leaderboard_top and not reruns.open_study().get_trials())
+    ):
+        count = max(1, min(workers, remaining or workers))
+
+        def tick() -> None:
+            display.tick()
+            run_log.beat()
+
+        try:
+            with display:
+                Supervisor(job, count, log, tick).run(
+                    quota=even_quota(remaining, count),
+                    rerun_quota=even_quota(space.reruns, count),
+                )
+        except SweepStopped as stopped:
+            log(stopped_message(space, search, reruns, str(stopped)))
+            raise
+    if space.leaderboard_top == 0:
+        return None
+    board = leaderboard(search.open_study().get_trials(), reruns.open_study().get_trials(),
+                        space)  # fmt: skip
+    write_leaderboard(search.sweep_dir, board)
+    return board
+
+
+def finished_trials(*phases: Phase) -> int:
+    """Trials of these phases that finished and count towards the plan."""
+    return sum(
+        1
+        for phase in phases
+        for t in phase.open_study().get_trials(deepcopy=False)
+        if t.state.is_finished() and counts_towards_plan(t)
+    )
 
 
 def stopped_message(space: SearchSpace, search: Phase, reruns: Phase, why: str) -> str:

@@ -12,6 +12,7 @@ from optuna.trial import FrozenTrial
 from sweeper import artifacts
 from sweeper.claims import counts_towards_plan
 from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
+from sweeper.history import read_runs, runs_summary
 from sweeper.leaderboard import leaderboard, search_table
 from sweeper.progress import standing
 from sweeper.space import SearchSpace, parse_space
@@ -145,6 +146,9 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     space = view.space
     top = top or space.leaderboard_top or 10
     lines = [status_line(view)]
+    clock = runs_summary(read_runs(view.folder))
+    if clock:
+        lines.append(clock)
     done_reruns = [t for t in view.reruns if t.state.is_finished() and counts_towards_plan(t)]
     planned_reruns = [t for t in view.reruns if counts_towards_plan(t)]
     if reruns_done(view):

@@ -19,6 +19,7 @@ from optuna.trial import TrialState
 from sweeper.claims import GRACE_S, recover_stale
 from sweeper.cli import main
 from sweeper.driver import create_studies, prepare_sweep, repair_journal
+from sweeper.history import read_runs
 from sweeper.phases import Phase
 from sweeper.space import load_space
 from sweeper.study import JOURNAL_FILE, RERUNS, SEARCH, open_storage
@@ -128,6 +129,7 @@ def test_ctrl_c_stops_cleanly_and_the_same_command_resumes(write_space, results)
                           env=run_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
     assert_exact(folder, "interrupt", planned=4)
+    assert [run.outcome for run in read_runs(folder)] == ["interrupted", "complete"]
 
 
 def test_a_second_ctrl_c_stops_at_once_and_the_orphans_are_recovered(write_space, results):

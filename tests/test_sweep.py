@@ -21,9 +21,10 @@ from agents.evaluation import evaluate
 from sweeper.artifacts import load_weights
 from sweeper.cli import main
 from sweeper.driver import create_studies, prepare_sweep
+from sweeper.history import read_runs
 from sweeper.locks import driver_lock
 from sweeper.phases import Phase
-from sweeper.progress import LiveStatus
+from sweeper.progress import LiveStatus, format_duration
 from sweeper.report import load_sweep, render_report
 from sweeper.space import load_space
 from sweeper.study import RERUNS, SEARCH, open_storage, study_name
@@ -138,6 +139,14 @@ def test_running_a_finished_sweep_again_reruns_nothing(smoke, capsys):
     assert main(["run", "smoke", "--results", str(smoke.parent)]) == 0
     assert {p: p.stat().st_mtime_ns for p in smoke.glob("*/*/result.json")} == before
     assert len(trials_of(smoke, "smoke")) == 4
+    # Each run is on the sweep's clock: the first did all 4 + 4 trials, this one none.
+    first, *_, last = read_runs(smoke)
+    assert (first.finished_before, first.finished_after, first.outcome) == (0, 8, "complete")
+    assert (last.finished_before, last.finished_after, last.outcome) == (8, 8, "complete")
+    assert first.seconds > last.seconds >= 0
+    total = sum(r.seconds for r in read_runs(smoke))
+    report = render_report(load_sweep(smoke))
+    assert f"wall time {format_duration(total)} over {len(read_runs(smoke))} run(s)" in report
 
 
 SLOW_SPACE = """\
@@ -175,6 +184,7 @@ def test_killed_sweep_resumes_without_repeating_or_losing_trials(write_space, re
     process.wait()
     survivors = {p.parent.name: p.stat().st_mtime_ns for p in folder.glob("trials/*/result.json")}
     assert 2 <= len(survivors) < 6
+    told = sum(1 for t in trials_of(folder, "resume") if t.state == TrialState.COMPLETE)
 
     done = subprocess.run(command, env=run_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
@@ -195,6 +205,10 @@ def test_killed_sweep_resumes_without_repeating_or_losing_trials(write_space, re
         for key in ("seed", "slot", "label"):
             assert retry.user_attrs[key] == orphan.user_attrs[key]
     assert "recovered" in done.stdout
+    killed, resumed = read_runs(folder)
+    assert killed.outcome is None and resumed.outcome == "complete"
+    assert (resumed.finished_before, resumed.finished_after) == (told, 6)
+    assert "1 ended unseen" in render_report(load_sweep(folder))
     # Trials finished before the kill were not run again.
     for name, mtime in survivors.items():
         assert (folder / "trials" / name / "result.json").stat().st_mtime_ns == mtime
