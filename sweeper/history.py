@@ -11,6 +11,7 @@ outright (SIGKILL, a power cut) still counts up to its last beat; its
 
 from __future__ import annotations
 
+import contextlib
 import datetime as dt
 import sys
 import time
@@ -72,7 +73,10 @@ class RunLog:
     def _update(self) -> None:
         self.last_beat = time.monotonic()
         self.record.seconds = round(self.last_beat - self.start, 1)
-        self.record.finished_after = self.finished()
+        # If the storage fails, keep the last count: the run reports that error
+        # itself, and its clock entry must never hide it.
+        with contextlib.suppress(Exception):
+            self.record.finished_after = self.finished()
         self._write()
 
     def _write(self) -> None:
