@@ -53,6 +53,11 @@ def counts_towards_plan(trial: FrozenTrial) -> bool:
     return True
 
 
+def finished_in_plan(trial: FrozenTrial) -> bool:
+    """Whether a trial is one of the planned slots and has finished (any end state)."""
+    return trial.state.is_finished() and counts_towards_plan(trial)
+
+
 def claim_batch(
     study: optuna.Study,
     phase: Phase,

@@ -27,7 +27,13 @@ from optuna.trial import TrialState
 
 from agents import get_agent
 from sweeper import artifacts
-from sweeper.claims import counts_towards_plan, even_quota, recover_dead, recover_worker
+from sweeper.claims import (
+    counts_towards_plan,
+    even_quota,
+    finished_in_plan,
+    recover_dead,
+    recover_worker,
+)
 from sweeper.history import RunLog
 from sweeper.leaderboard import leaderboard
 from sweeper.locks import driver_lock
@@ -360,16 +366,14 @@ def _run_phases(space: SearchSpace, search: Phase, reruns: Phase, job: WorkerJob
 def finished_trials(*phases: Phase) -> int:
     """Trials of these phases that finished and count towards the plan."""
     return sum(
-        1
-        for phase in phases
-        for t in phase.open_study().get_trials(deepcopy=False)
-        if t.state.is_finished() and counts_towards_plan(t)
-    )
+        1 for phase in phases for t in phase.open_study().get_trials(deepcopy=False)
+        if finished_in_plan(t)
+    )  # fmt: skip
 
 
 def stopped_message(space: SearchSpace, search: Phase, reruns: Phase, why: str) -> str:
     trials = search.open_study().get_trials(deepcopy=False)
-    finished = sum(1 for t in trials if t.state.is_finished() and counts_towards_plan(t))
+    finished = sum(1 for t in trials if finished_in_plan(t))
     queued = sum(1 for t in trials if t.state == TrialState.WAITING)
     return (f"{why}: {finished}/{space.trials} search trials finished, {queued} queued to run "
             f"again. Run the same command again to resume.")  # fmt: skip

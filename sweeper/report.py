@@ -10,7 +10,7 @@ import pandas as pd
 from optuna.trial import FrozenTrial
 
 from sweeper import artifacts
-from sweeper.claims import counts_towards_plan
+from sweeper.claims import counts_towards_plan, finished_in_plan
 from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
 from sweeper.history import read_runs, runs_summary
 from sweeper.leaderboard import leaderboard, search_table
@@ -149,7 +149,7 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     clock = runs_summary(read_runs(view.folder))
     if clock:
         lines.append(clock)
-    done_reruns = [t for t in view.reruns if t.state.is_finished() and counts_towards_plan(t)]
+    done_reruns = [t for t in view.reruns if finished_in_plan(t)]
     planned_reruns = [t for t in view.reruns if counts_towards_plan(t)]
     if reruns_done(view):
         board = result_table(view, top)[1]

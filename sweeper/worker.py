@@ -34,6 +34,7 @@ from sweeper.claims import (
     Claim,
     claim_batch,
     counts_towards_plan,
+    finished_in_plan,
     quota_left,
     settle,
     worker_id,
@@ -295,7 +296,7 @@ def progress_line(
 ) -> str:
     """One line per finished trial: progress, this trial's score, the best so far."""
     trials = study.get_trials(deepcopy=False)
-    finished = sum(1 for t in trials if t.state.is_finished() and counts_towards_plan(t))
+    finished = sum(1 for t in trials if finished_in_plan(t))
     planned = phase.planned_new or sum(1 for t in trials if counts_towards_plan(t))
     result = f"pruned ({outcome.stop_reason})" if outcome.pruned else f"{outcome.objective:.2f}"
     line = (
