@@ -372,11 +372,20 @@ def finished_trials(*phases: Phase) -> int:
 
 
 def stopped_message(space: SearchSpace, search: Phase, reruns: Phase, why: str) -> str:
-    trials = search.open_study().get_trials(deepcopy=False)
-    finished = sum(1 for t in trials if finished_in_plan(t))
-    queued = sum(1 for t in trials if t.state == TrialState.WAITING)
-    return (f"{why}: {finished}/{space.trials} search trials finished, {queued} queued to run "
-            f"again. Run the same command again to resume.")  # fmt: skip
+    """How far a stopped sweep got: finished and queued trials of the search and,
+    once they are queued, of the re-runs (all queued at once, so all are planned)."""
+    counts, queued = [], 0
+    for phase, what in ((search, "search trials"), (reruns, "re-runs")):
+        trials = phase.open_study().get_trials(deepcopy=False)
+        if phase is reruns and not trials:
+            continue
+        planned = space.trials if phase is search else sum(map(counts_towards_plan, trials))
+        counts.append(f"{sum(map(finished_in_plan, trials))}/{planned} {what}")
+        queued += sum(1 for t in trials if t.state == TrialState.WAITING)
+    return (
+        f"{why}: {' and '.join(counts)} finished, {queued} queued to run again. "
+        "Run the same command again to resume."
+    )
 
 
 def write_leaderboard(folder: Path, board: pd.DataFrame) -> Path:

@@ -5,10 +5,10 @@ from __future__ import annotations
 from optuna.trial import TrialState
 
 from sweeper.claims import MAX_ATTEMPTS, claim_batch, counts_towards_plan, quota_left, settle
-from sweeper.driver import create_studies, prepare_sweep
+from sweeper.driver import create_studies, prepare_sweep, stopped_message
 from sweeper.phases import Phase
 from sweeper.space import load_space
-from sweeper.study import SEARCH
+from sweeper.study import RERUNS, SEARCH
 
 SPACE = """\
 agent: dqn
@@ -112,3 +112,22 @@ def test_attempts_depend_on_how_a_trial_ended(write_space, results):
         assert settle(study, claim[0], "Ctrl-C", kind="interrupted")
         (claim,) = claim_batch(study, phase, size=1)
     assert "attempt" not in claim[0].user_attrs
+
+
+def test_the_stop_message_counts_the_re_runs_once_they_are_queued(write_space, results):
+    search = make_phase(write_space, results)
+    reruns = Phase(RERUNS, search.space, search.sweep_dir)
+    create_studies([reruns])
+    study = search.open_study()
+    finish(study, claim_batch(study, search, size=10))
+    assert stopped_message(search.space, search, reruns, "interrupted") == (
+        "interrupted: 10/10 search trials finished, 0 queued to run again. "
+        "Run the same command again to resume."
+    )
+    rerun_study = reruns.open_study()
+    for run in (1, 2, 3):
+        rerun_study.enqueue_trial({"lr": 0.001}, user_attrs={"run": run})
+    rerun_study.tell(rerun_study.ask(), 0.0)
+    assert stopped_message(search.space, search, reruns, "interrupted").startswith(
+        "interrupted: 10/10 search trials and 1/3 re-runs finished, 2 queued to run again."
+    )
