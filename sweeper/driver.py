@@ -38,7 +38,7 @@ from sweeper.history import RunLog
 from sweeper.leaderboard import leaderboard
 from sweeper.locks import driver_lock
 from sweeper.phases import Phase
-from sweeper.progress import ProgressDisplay, live_path
+from sweeper.progress import ProgressDisplay, live_path, standing
 from sweeper.space import SearchSpace
 from sweeper.study import (
     JOURNAL_FILE,
@@ -353,7 +353,7 @@ def _run_phases(space: SearchSpace, search: Phase, reruns: Phase, job: WorkerJob
                     rerun_quota=even_quota(space.reruns, count),
                 )
         except SweepStopped as stopped:
-            log(stopped_message(space, search, reruns, str(stopped)))
+            log(stopped_message(search, reruns, str(stopped)))
             raise
     if space.leaderboard_top == 0:
         return None
@@ -371,16 +371,16 @@ def finished_trials(*phases: Phase) -> int:
     )  # fmt: skip
 
 
-def stopped_message(space: SearchSpace, search: Phase, reruns: Phase, why: str) -> str:
+def stopped_message(search: Phase, reruns: Phase, why: str) -> str:
     """How far a stopped sweep got: finished and queued trials of the search and,
-    once they are queued, of the re-runs (all queued at once, so all are planned)."""
+    once they are queued, of the re-runs."""
     counts, queued = [], 0
     for phase, what in ((search, "search trials"), (reruns, "re-runs")):
         trials = phase.open_study().get_trials(deepcopy=False)
         if phase is reruns and not trials:
             continue
-        planned = space.trials if phase is search else sum(map(counts_towards_plan, trials))
-        counts.append(f"{sum(map(finished_in_plan, trials))}/{planned} {what}")
+        now = standing(phase.kind, phase.planned_new, trials, [])
+        counts.append(f"{now.finished}/{now.planned} {what}")
         queued += sum(1 for t in trials if t.state == TrialState.WAITING)
     return (
         f"{why}: {' and '.join(counts)} finished, {queued} queued to run again. "

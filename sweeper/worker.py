@@ -33,15 +33,13 @@ from sweeper.claims import (
     HEARTBEAT_S,
     Claim,
     claim_batch,
-    counts_towards_plan,
-    finished_in_plan,
     quota_left,
     settle,
     worker_id,
 )
 from sweeper.leaderboard import queue_reruns
 from sweeper.phases import Phase
-from sweeper.progress import LiveStatus
+from sweeper.progress import LiveStatus, standing
 from sweeper.study import SEARCH
 from sweeper.trial import TrialOutcome, TrialSpec, run_trials
 
@@ -295,18 +293,13 @@ def progress_line(
     study: optuna.Study, phase: Phase, number: int, spec: TrialSpec, outcome: TrialOutcome
 ) -> str:
     """One line per finished trial: progress, this trial's score, the best so far."""
-    trials = study.get_trials(deepcopy=False)
-    finished = sum(1 for t in trials if finished_in_plan(t))
-    planned = phase.planned_new or sum(1 for t in trials if counts_towards_plan(t))
+    now = standing(phase.kind, phase.planned_new, study.get_trials(deepcopy=False), [])
     result = f"pruned ({outcome.stop_reason})" if outcome.pruned else f"{outcome.objective:.2f}"
     line = (
-        f"[{phase.study_name}] {finished}/{planned} | {spec.meta['label']} (#{number}): "
+        f"[{phase.study_name}] {now.finished}/{now.planned} | {spec.meta['label']} (#{number}): "
         f"{result} | {outcome.steps} steps, {outcome.episodes} episodes, "
         f"{outcome.wall_time_s:.0f} s"
     )
-    if phase.kind == SEARCH:
-        complete = [t for t in trials if t.state == TrialState.COMPLETE and t.value is not None]
-        best = max(complete, key=lambda t: t.value, default=None)
-        if best is not None:
-            line += f" | best {best.value:.2f} ({best.user_attrs.get('label')})"
+    if phase.kind == SEARCH and now.best is not None:
+        line += f" | best {now.best.value:.2f} ({now.best.user_attrs.get('label')})"
     return line

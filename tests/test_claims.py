@@ -120,7 +120,7 @@ def test_the_stop_message_counts_the_re_runs_once_they_are_queued(write_space, r
     create_studies([reruns])
     study = search.open_study()
     finish(study, claim_batch(study, search, size=10))
-    assert stopped_message(search.space, search, reruns, "interrupted") == (
+    assert stopped_message(search, reruns, "interrupted") == (
         "interrupted: 10/10 search trials finished, 0 queued to run again. "
         "Run the same command again to resume."
     )
@@ -128,6 +128,6 @@ def test_the_stop_message_counts_the_re_runs_once_they_are_queued(write_space, r
     for run in (1, 2, 3):
         rerun_study.enqueue_trial({"lr": 0.001}, user_attrs={"run": run})
     rerun_study.tell(rerun_study.ask(), 0.0)
-    assert stopped_message(search.space, search, reruns, "interrupted").startswith(
+    assert stopped_message(search, reruns, "interrupted").startswith(
         "interrupted: 10/10 search trials and 1/3 re-runs finished, 2 queued to run again."
     )
