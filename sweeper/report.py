@@ -10,11 +10,10 @@ import pandas as pd
 from optuna.trial import FrozenTrial
 
 from sweeper import artifacts
-from sweeper.claims import counts_towards_plan, finished_in_plan
 from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
 from sweeper.history import read_runs, runs_summary
 from sweeper.leaderboard import leaderboard, search_table
-from sweeper.progress import standing
+from sweeper.progress import Standing, standing
 from sweeper.space import SearchSpace, parse_space
 from sweeper.study import RERUNS, SEARCH, open_storage, redact, resolve_storage, study_name
 
@@ -128,8 +127,13 @@ def status_line(view: SweepView) -> str:
 
 def reruns_done(view: SweepView) -> bool:
     """Whether the leaderboard re-runs were queued and have all finished."""
-    planned = [t for t in view.reruns if counts_towards_plan(t)]
-    return bool(planned) and all(t.state.is_finished() for t in planned)
+    reruns = rerun_standing(view)
+    return reruns.planned > 0 and reruns.finished == reruns.planned
+
+
+def rerun_standing(view: SweepView) -> Standing:
+    """The re-runs' counts: all are queued at once, so every one that counts is planned."""
+    return standing(RERUNS, 0, view.reruns, [])
 
 
 def result_table(view: SweepView, top: int | None = None) -> tuple[str, pd.DataFrame]:
@@ -149,8 +153,7 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     clock = runs_summary(read_runs(view.folder))
     if clock:
         lines.append(clock)
-    done_reruns = [t for t in view.reruns if finished_in_plan(t)]
-    planned_reruns = [t for t in view.reruns if counts_towards_plan(t)]
+    reruns = rerun_standing(view)
     if reruns_done(view):
         board = result_table(view, top)[1]
         lines.append(
@@ -165,10 +168,10 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     else:
         if space.leaderboard_top == 0:
             lines.append("\nThis space has no leaderboard phase (leaderboard.top: 0).")
-        elif planned_reruns:
+        elif reruns.planned:
             lines.append(
-                f"\nLeaderboard re-runs in progress: {len(done_reruns)}/"
-                f"{len(planned_reruns)} done. Until they finish, the scores below "
+                f"\nLeaderboard re-runs in progress: {reruns.finished}/"
+                f"{reruns.planned} done. Until they finish, the scores below "
                 "are single-seed search scores."
             )
         else:
