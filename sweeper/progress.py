@@ -192,19 +192,47 @@ def summary_line(s: Standing, eta_s: float | None) -> str:
 
 
 class EtaClock:
-    """Time left from the rate of budget used since the display started."""
+    """Time left in a phase, from two rates measured since the display started.
+
+    The phase's rate of budget used (finished trials plus the fraction of
+    running ones) gives the time for all its trials; but a phase ends with its
+    last population, and once fewer trials run than there are cores that rate
+    overstates how soon. So the time left is never less than what the slowest
+    worker needs to finish the population it trains now, at that population's
+    own rate.
+    """
 
     def __init__(self) -> None:
         self.start: tuple[float, float, str] | None = None
+        self.populations: dict[str, tuple[float, float, frozenset[int]]] = {}
 
-    def eta(self, s: Standing, now: float) -> float | None:
+    def eta(self, s: Standing, live: list[dict[str, Any]], now: float) -> float | None:
         if self.start is None or self.start[2] != s.phase:
             self.start = (now, s.done_units, s.phase)
-            return None
-        elapsed, progress = now - self.start[0], s.done_units - self.start[1]
-        if elapsed < 5 or progress <= 0:
-            return None
-        return (s.planned - s.done_units) * elapsed / progress
+            self.populations = {}
+        estimates = [rate_left(self.start[:2], (now, s.done_units), s.planned)]
+        for record in live:
+            if record.get("phase") == s.phase and record["trials"]:
+                estimates.append(self.population_left(record, now))
+        known = [e for e in estimates if e is not None]
+        return max(known) if known else None
+
+    def population_left(self, record: dict[str, Any], now: float) -> float | None:
+        """Time until this worker's population is through its budget (its slowest trial)."""
+        numbers = frozenset(t["number"] for t in record["trials"])
+        done = min(fraction_done(t) for t in record["trials"])
+        seen = self.populations.get(record["worker"])
+        if seen is None or not numbers <= seen[2]:  # a new population (trials only leave one)
+            seen = self.populations[record["worker"]] = (now, done, numbers)
+        return rate_left(seen[:2], (now, done), 1.0)
+
+
+def rate_left(first: tuple[float, float], last: tuple[float, float], total: float) -> float | None:
+    """Time to reach ``total`` at the rate between two (time, amount done) readings."""
+    elapsed, progress = last[0] - first[0], last[1] - first[1]
+    if elapsed < 5 or progress <= 0:
+        return None
+    return max(0.0, total - last[1]) * elapsed / progress
 
 
 class ProgressDisplay:
@@ -266,7 +294,7 @@ class ProgressDisplay:
         if current is None:
             return ["starting"]
         current.best = search.best  # in the re-runs too: the search's best stays the news
-        lines = [summary_line(current, self.clock.eta(current, now))]
+        lines = [summary_line(current, self.clock.eta(current, live, now))]
         lines += [worker_line(r) for r in live]
         return lines
 

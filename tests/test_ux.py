@@ -6,6 +6,7 @@ import io
 import json
 import shutil
 import subprocess
+from collections import Counter
 from pathlib import Path
 
 import imageio.v2 as imageio
@@ -17,7 +18,14 @@ import pytest
 from sweeper.cli import main
 from sweeper.page import PAGE
 from sweeper.plots import SUMMARY_PLOTS, moving_average
-from sweeper.progress import LiveStatus, ProgressDisplay, read_live, worker_line
+from sweeper.progress import (
+    EtaClock,
+    LiveStatus,
+    ProgressDisplay,
+    Standing,
+    read_live,
+    worker_line,
+)
 from sweeper.report import load_sweep
 from sweeper.study import SEARCH
 from tests.conftest import ROOT, SWEEPER, run_env
@@ -193,6 +201,43 @@ def test_live_status_files_and_worker_lines(tmp_path):
     assert "experiment 1, trial 7 (#6), episode 12, last-100 mean 35.5, 25% of budget" in line
     status.close()
     assert read_live(tmp_path) == []
+
+
+def phase_standing(planned: int, finished: int, done_units: float) -> Standing:
+    return Standing(phase=SEARCH, planned=planned, finished=finished, running=0, pruned=0,
+                    pruned_reasons=Counter(), failed=0, best=None,
+                    done_units=done_units)  # fmt: skip
+
+
+def population(worker: str, numbers: range, steps: int) -> dict:
+    trials = [{"number": n, "steps": steps, "max_steps": 1000} for n in numbers]
+    return {"worker": worker, "phase": SEARCH, "trials": trials}
+
+
+def test_the_eta_waits_for_the_slowest_population():
+    clock = EtaClock()
+    assert clock.eta(phase_standing(75, 0, 0.0), [], now=0.0) is None  # starts the clock
+    # 40 min on, 70 of 75 trials done; the last 5 train in one worker's population.
+    live = [population("w1", range(70, 75), 100), {"worker": "w2", "phase": SEARCH, "trials": []}]
+    # The population has no rate of its own yet: the phase's rate alone.
+    eta = clock.eta(phase_standing(75, 70, 70.5), live, now=2400.0)
+    assert eta == pytest.approx(4.5 * 2400 / 70.5)
+    live[0] = population("w1", range(70, 75), 200)
+    # The phase's rate says 2.3 min; the population, at 10% of its budget a minute,
+    # needs 8 more minutes.
+    assert clock.eta(phase_standing(75, 70, 71.0), live, now=2460.0) == pytest.approx(480.0)
+    # With many trials still to run, the phase's rate gives the longer time, and it stands.
+    clock = EtaClock()
+    clock.eta(phase_standing(75, 0, 0.0), [population("w1", range(0, 32), 0)], now=0.0)
+    live = [population("w1", range(0, 32), 100)]
+    assert clock.eta(phase_standing(75, 0, 3.2), live, now=60.0) == pytest.approx(71.8 / 3.2 * 60)
+    # A trial leaving the population early keeps the population's clock.
+    live = [population("w1", range(1, 32), 200)]
+    assert clock.eta(phase_standing(75, 1, 7.2), live, now=120.0) == pytest.approx(67.8 / 7.2 * 120)
+    assert clock.populations["w1"][0] == 0.0
+    # A new population starts a clock of its own.
+    clock.eta(phase_standing(75, 32, 32.0), [population("w1", range(32, 64), 0)], now=1800.0)
+    assert clock.populations["w1"][0] == 1800.0
 
 
 def test_the_live_panel_renders_on_a_terminal(smoke):
