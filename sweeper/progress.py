@@ -195,11 +195,11 @@ class EtaClock:
     """Time left in a phase, from two rates measured since the display started.
 
     The phase's rate of budget used (finished trials plus the fraction of
-    running ones) gives the time for all its trials; but a phase ends with its
-    last population, and once fewer trials run than there are cores that rate
-    overstates how soon. So the time left is never less than what the slowest
-    worker needs to finish the population it trains now, at that population's
-    own rate.
+    running ones) gives the time for all its trials. But a phase ends with its
+    last population, often a small one on one worker while the others wait,
+    and the rate of a full machine then promises too soon an end. So the time
+    left is never less than what the slowest worker needs to finish the
+    population it trains now, at that population's own rate.
     """
 
     def __init__(self) -> None:

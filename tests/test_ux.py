@@ -231,13 +231,17 @@ def test_the_eta_waits_for_the_slowest_population():
     clock.eta(phase_standing(75, 0, 0.0), [population("w1", range(0, 32), 0)], now=0.0)
     live = [population("w1", range(0, 32), 100)]
     assert clock.eta(phase_standing(75, 0, 3.2), live, now=60.0) == pytest.approx(71.8 / 3.2 * 60)
-    # A trial leaving the population early keeps the population's clock.
-    live = [population("w1", range(1, 32), 200)]
-    assert clock.eta(phase_standing(75, 1, 7.2), live, now=120.0) == pytest.approx(67.8 / 7.2 * 120)
-    assert clock.populations["w1"][0] == 0.0
-    # A new population starts a clock of its own.
-    clock.eta(phase_standing(75, 32, 32.0), [population("w1", range(32, 64), 0)], now=1800.0)
-    assert clock.populations["w1"][0] == 1800.0
+
+
+def test_a_population_keeps_its_clock_until_a_new_one_starts():
+    clock = EtaClock()
+    left = clock.population_left
+    assert left(population("w1", range(0, 32), 100), now=0.0) is None
+    # A trial leaving early (pruned, diverged) keeps the population's clock: 10% a minute.
+    assert left(population("w1", range(1, 32), 200), now=60.0) == pytest.approx(480)
+    # The worker's next population has no rate yet, however far the last one went.
+    assert left(population("w1", range(32, 64), 900), now=120.0) is None
+    assert left(population("w1", range(32, 64), 950), now=180.0) == pytest.approx(60)
 
 
 def test_the_live_panel_renders_on_a_terminal(smoke):
