@@ -149,6 +149,11 @@ class Standing:
     best: FrozenTrial | None
     done_units: float  # finished trials plus the budget fraction of running ones
 
+    @property
+    def complete(self) -> bool:
+        """Some trials were planned and every one of them has finished."""
+        return self.planned > 0 and self.finished == self.planned
+
 
 def standing(phase: str, planned: int, trials: list[FrozenTrial],
              live: list[dict[str, Any]]) -> Standing:  # fmt: skip

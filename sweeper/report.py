@@ -127,8 +127,7 @@ def status_line(view: SweepView) -> str:
 
 def reruns_done(view: SweepView) -> bool:
     """Whether the leaderboard re-runs were queued and have all finished."""
-    reruns = rerun_standing(view)
-    return reruns.planned > 0 and reruns.finished == reruns.planned
+    return rerun_standing(view).complete
 
 
 def rerun_standing(view: SweepView) -> Standing:
@@ -154,7 +153,7 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     if clock:
         lines.append(clock)
     reruns = rerun_standing(view)
-    if reruns_done(view):
+    if reruns.complete:
         board = result_table(view, top)[1]
         lines.append(
             f"\nLeaderboard: top {len(board)} configurations, each re-trained with "
