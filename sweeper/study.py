@@ -7,75 +7,117 @@ writers). ``--storage URL`` takes any Optuna RDB URL, e.g. PostgreSQL.
 
 from __future__ import annotations
 
-import contextlib
-import json
-import os
-import re
+import sys
 from pathlib import Path
-from typing import Any
 
 import optuna
-from optuna.storages import BaseStorage, JournalStorage, RDBStorage
-from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
+from optuna.storages import BaseStorage, RDBStorage
+from sqlalchemy.engine import URL, make_url
+from sqlalchemy.exc import ArgumentError
 
-JOURNAL_FILE = "journal.log"
+from sweeper.journal import JOURNAL_FILE, open_journal, read_around
+
 SEARCH, RERUNS = "search", "reruns"
 
 optuna.logging.set_verbosity(optuna.logging.WARNING)
 
 
-class UndoableJournalFile(JournalFileBackend):
-    """Optuna's journal file, except that an append that fails is taken back.
-
-    On a full disk a write can land half a record. Optuna's reader skips a
-    partial *last* line, but once any other process appends after it (a
-    temporary file deleted frees a few blocks) every reader fails on it. So
-    a failed append truncates the file back to where it began, under the
-    journal's own lock, and the error goes on to the caller as before.
-    """
-
-    def __init__(self, path: str) -> None:
-        self.path, self.lock = path, JournalFileSymlinkLock(path)
-        super().__init__(path, lock_obj=self.lock)
-
-    def append_logs(self, logs: list[dict[str, Any]]) -> None:
-        data = "".join(json.dumps(log, separators=(",", ":")) + "\n" for log in logs).encode()
-        self.lock.acquire()
-        try:
-            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
-            try:
-                start = os.lseek(fd, 0, os.SEEK_END)
-                try:
-                    rest = memoryview(data)
-                    while rest:  # unbuffered: a short write is seen, not left to close()
-                        rest = rest[os.write(fd, rest) :]
-                    os.fsync(fd)
-                except OSError:
-                    with contextlib.suppress(OSError):
-                        os.ftruncate(fd, start)
-                    raise
-            finally:
-                os.close(fd)
-        finally:
-            self.lock.release()
-
-
 def open_storage(url: str | None, sweep_dir: Path) -> BaseStorage:
     """The sweep's storage: its journal file by default, or the RDB at ``url``."""
     if url is None:
-        return JournalStorage(UndoableJournalFile(str(sweep_dir / JOURNAL_FILE)))
+        return open_journal(sweep_dir / JOURNAL_FILE)
     return RDBStorage(url)
 
 
+def read_storage(url: str | None, sweep_dir: Path) -> BaseStorage:
+    """The sweep's storage, for a command that only reads it (report, plot, list).
+
+    A damaged journal is read around, in memory, and said so on stderr: a
+    reader never writes, and the next ``sweeper run`` repairs the file."""
+    if url is not None:
+        return RDBStorage(url)
+    storage, damage = read_around(sweep_dir / JOURNAL_FILE)
+    if damage is not None:
+        print(f"sweeper: warning: {damage.path}: {damage.where()} (damaged); "
+              "read without them (`sweeper run` sets them aside)",
+              file=sys.stderr)  # fmt: skip
+    return storage
+
+
+class StorageUrlError(ValueError):
+    """A ``--storage`` URL that cannot be used; the message never shows its password."""
+
+
+# What to install for a database when its default driver is missing.
+DRIVERS = {
+    "postgresql": "`pip install 'psycopg[binary]'`",
+    "mysql": "`pip install pymysql` and a mysql+pymysql:// URL",
+}
+# Query parameters that carry a secret (libpq's password, sslpassword, ...).
+SECRET_QUERY_KEYS = ("password", "secret", "token")
+
+
+def parse_storage_url(url: str) -> URL:
+    """``url`` parsed by SQLAlchemy, the parser the storage itself will use.
+
+    An unencoded '@' in the password would make SQLAlchemy split the URL at the
+    first '@' and take the rest of the password for the host name (and print
+    it in every error), so that is refused, as is anything it cannot parse."""
+    try:
+        parsed = make_url(url)
+    except (ArgumentError, ValueError):
+        raise StorageUrlError(
+            "--storage: expected a URL like postgresql://user:password@host/db"
+        ) from None
+    if "@" in (parsed.host or ""):
+        raise StorageUrlError(
+            "--storage: the URL has more than one '@'; write an '@' in the password as %40"
+        )
+    try:
+        parsed.get_dialect().import_dbapi()
+    except ImportError as error:
+        hint = DRIVERS.get(parsed.get_backend_name(), "install the database's Python driver")
+        raise StorageUrlError(
+            f"--storage: {parsed.drivername} needs a database driver that is not installed "
+            f"({error}); {hint}"
+        ) from None
+    except (ArgumentError, ValueError) as error:  # no such dialect
+        raise StorageUrlError(f"--storage: {error}") from None
+    return parsed
+
+
 def redact(url: str | None) -> str:
-    """A storage URL fit to print: the password replaced by ***.
+    """A storage URL fit to print or store: its password (in the user part or in the
+    query) replaced by ***.
 
     >>> redact("postgresql://me:secret@db:5432/sweeps")
     'postgresql://me:***@db:5432/sweeps'
+    >>> redact("postgresql://:secret@db/sweeps?password=secret&sslmode=require")
+    'postgresql://:***@db/sweeps?password=***&sslmode=require'
     """
     if url is None:
         return f"journal file ({JOURNAL_FILE})"
-    return re.sub(r"(//[^:/@]+:)[^@]*@", r"\1***@", url)
+    try:
+        parsed = parse_storage_url(url)
+    except StorageUrlError:
+        return "(a storage URL that cannot be parsed)"
+    secret = {k: "***" for k in parsed.query if k.lower().endswith(SECRET_QUERY_KEYS)}
+    shown = parsed.update_query_dict(secret).render_as_string(hide_password=True)
+    return shown.replace("=%2A%2A%2A", "=***")  # the query's ***, as the user part shows it
+
+
+def secrets_of(url: str) -> list[str]:
+    """The secrets a URL holds (its password, secret query values), to mask in text
+    that a driver produced from it."""
+    try:
+        parsed = parse_storage_url(url)
+    except StorageUrlError:
+        return [url]
+    found = [parsed.password] if parsed.password else []
+    for key, value in parsed.query.items():
+        if key.lower().endswith(SECRET_QUERY_KEYS):
+            found.extend([value] if isinstance(value, str) else value)
+    return [s for s in found if s]
 
 
 class StorageMismatch(ValueError):

@@ -81,7 +81,12 @@ def test_two_machines_share_a_sweep_and_survive_a_killed_worker(postgres, write_
     dead = [t for t in search if t.state == TrialState.FAIL]
     assert dead and all("no heartbeat" in t.user_attrs["error"] for t in dead)
     assert all(not counts_towards_plan(t) for t in dead)
-    assert all(t.user_attrs["worker"].endswith(f":{other.pid}") for t in dead)
+    # A trial the kill caught between study.ask() and its stamp has no worker yet;
+    # it never started (no "claimed"), and it frees its slot all the same.
+    assert all(t.user_attrs["worker"].endswith(f":{other.pid}") for t in dead
+               if "worker" in t.user_attrs)  # fmt: skip
+    assert all("claimed" not in t.user_attrs for t in dead if "worker" not in t.user_attrs)
+    assert any(t.user_attrs.get("claimed") for t in dead)  # the one killed mid-trial
     assert all(not t.user_attrs["worker"].endswith(f":{other.pid}") for t in complete)
 
     reruns = trials(url, f"{name}:reruns")
@@ -114,3 +119,44 @@ def test_a_bad_storage_url_is_one_line(tmp_path, capsys):
     assert main(["worker", "nope", "--storage", url, "--results", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "hunter2" not in err and "***" in err
+
+
+@pytest.mark.parametrize(
+    "url",
+    [
+        "postgresql://:secret123@127.0.0.1:1/db",  # no user name
+        "postgresql://sweeper@127.0.0.1:1/db?password=secret123",  # libpq's query form
+        "postgresql://sweeper:secret123@127.0.0.1:1/db?sslpassword=secret123",
+        "postgresql+psycopg://sweeper:s%40cret123@127.0.0.1:1/db",  # an encoded '@'
+    ],
+)
+def test_an_unreachable_storage_writes_nothing_and_never_shows_its_password(url, tmp_path, capsys):
+    from sweeper.cli import main
+
+    results = tmp_path / "results"
+    assert main(["run", "smoke", "--storage", url, "--results", str(results)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "***" in err and "127.0.0.1:1" in err
+    assert "secret123" not in err and "cret123" not in err
+    assert not (results / "smoke").exists()  # no sweep.json, no lock: a plain run is not refused
+
+
+def test_an_unencoded_at_in_the_password_is_refused_without_showing_it(tmp_path, capsys):
+    from sweeper.cli import main
+
+    url = "postgresql://sweeper:p@ss123@127.0.0.1:1/db"
+    assert main(["run", "smoke", "--storage", url, "--results", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "%40" in err and "ss123" not in err
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_database_without_its_driver_is_one_line(tmp_path, capsys):
+    from sweeper.cli import main
+
+    url = "mysql://sweeper:secret123@127.0.0.1/db"  # MySQLdb is not installed here
+    for command in (["run", "smoke"], ["report", "smoke"]):
+        assert main([*command, "--storage", url, "--results", str(tmp_path)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "pip install pymysql" in err and "secret123" not in err
+    assert not list(tmp_path.iterdir())

@@ -269,11 +269,13 @@ def test_rdb_storage_is_recorded_and_reused(results, tmp_path, capsys):
     assert "was created with storage" in capsys.readouterr().err
 
 
-def test_storage_passwords_are_never_written(results, capsys):
-    url = "postgresql://sweeper:hunter2@db.example:5432/sweeps"
+def test_storage_passwords_are_never_written(results, capsys, monkeypatch):
+    url = "postgresql://sweeper:hunter2@db.example:5432/sweeps?password=hunter2"
     space = load_space("smoke")
+    monkeypatch.setattr("sweeper.driver.open_storage", lambda *_: None)  # as if it answered
     folder, _ = prepare_sweep(space, results, url)
     record = (folder / "sweep.json").read_text()
-    assert "hunter2" not in record and "postgresql://sweeper:***@db.example:5432/sweeps" in record
+    assert "hunter2" not in record
+    assert "postgresql://sweeper:***@db.example:5432/sweeps?password=***" in record
     assert main(["report", "smoke", "--results", str(results)]) == 2
     assert "pass --storage with the full URL" in capsys.readouterr().err
