@@ -119,7 +119,23 @@ class StackedMLP:
         return state
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> torch.Tensor:
-        """``[1, P]`` parameters from a ``state_dict`` written by :meth:`state_dict`."""
+        """``[1, P]`` parameters from a ``state_dict`` written by :meth:`state_dict`.
+
+        ValueError, naming the tensors or the layer, when ``state`` (a file's, so
+        anything) is not exactly this network's."""
+        expected = [
+            f"{2 * i}.{part}" for i in range(len(self.layers)) for part in ("weight", "bias")
+        ]
+        missing = [name for name in expected if name not in state]
+        unexpected = sorted(set(state) - set(expected))
+        if missing or unexpected:
+            wrong = [
+                f"{what} {', '.join(names)}"
+                for what, names in (("no", missing), ("unexpected", unexpected))
+                if names
+            ]
+            raise ValueError(f"not the tensors of a {'->'.join(map(str, self.sizes))} "
+                             f"network: {'; '.join(wrong)}")  # fmt: skip
         row = torch.empty(self.num_params)
         for i, (w_off, b_off, fan_in, fan_out) in enumerate(self.layers):
             weight, bias = state[f"{2 * i}.weight"], state[f"{2 * i}.bias"]

@@ -22,17 +22,27 @@ Layout of ``results/<sweep>/``::
     plots/                     PNGs (sweeper.plots); report.html (sweeper.html)
     videos/                    MP4s of `sweeper replay --video`
     live/<worker>.json         what each running worker trains now (sweeper.progress)
+
+Reading goes through here too (``read_json``, ``read_array``, ``load_weights``),
+so a file that is damaged or was tampered with gives one ``DamagedFile`` error
+naming it and what is wrong, whichever command read it. And every path a
+command writes into a sweep comes from ``sweep_path`` (``trial_dir`` included):
+a sweep name such as ``../elsewhere`` or a ``trials/`` that is a symlink never
+makes a command write outside its results folder (``OutsideResults``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
+import pickle
 import shutil
 import tempfile
 import time
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +51,27 @@ import torch
 
 TRIALS_DIR = {"search": "trials", "reruns": "reruns"}
 PLOTS_DIR = "plots"
+
+
+class ResultsError(ValueError):
+    """A results folder that cannot be used as it is; one line that names the path."""
+
+
+class DamagedFile(ResultsError):
+    """A file of a results folder that is not what the layout says (truncated,
+    damaged, tampered with): the message names the file and what is wrong."""
+
+    def __init__(self, path: Path, problem: str) -> None:
+        super().__init__(f"{path}: {problem}")
+        self.path = path
+
+
+class Unwritable(ResultsError):
+    """A command's files cannot be written into a results folder (read-only, full)."""
+
+
+class OutsideResults(ResultsError):
+    """A path of a sweep that leads, through ``..`` or a symlink, out of its results folder."""
 
 
 def _umask() -> int:
@@ -103,14 +134,149 @@ def write_dir_atomic(final: Path, fill: Callable[[Path], None]) -> None:
         raise
 
 
+def inside(root: Path, path: Path) -> Path:
+    """``path``, once checked that it lies under ``root`` with every symlink resolved.
+
+    ``root`` may itself be a symlink (results kept on another disk); what is
+    refused is a path that ``..`` or a symlink below ``root`` takes elsewhere."""
+    real_root, real = root.resolve(), path.resolve()
+    if real != real_root and real_root not in real.parents:
+        raise OutsideResults(f"{path} leads outside {root} (to {real})")
+    return path
+
+
+def sweep_path(sweep_dir: Path, *parts: str) -> Path:
+    """A path of the sweep's layout, confined to its results folder.
+
+    A sweep folder is always a direct child of its results folder
+    (``report.resolve_sweep`` takes names only, ``driver.sweep_dir`` checks
+    them), so that parent is the root every write must stay under."""
+    return inside(sweep_dir.parent, sweep_dir.joinpath(*parts))
+
+
+def set_aside(path: Path, tag: str) -> Path:
+    """Rename ``path`` to ``<name>.<tag>`` (``<name>.<tag>-2``... if taken): a file a
+    command cannot use is kept for whoever wants it, never deleted."""
+    target, n = path.with_name(f"{path.name}.{tag}"), 1
+    while target.exists():
+        n += 1
+        target = path.with_name(f"{path.name}.{tag}-{n}")
+    path.rename(target)
+    return target
+
+
 def trial_dir(sweep_dir: Path, phase: str, number: int) -> Path:
-    return sweep_dir / TRIALS_DIR[phase] / str(number)
+    return sweep_path(sweep_dir, TRIALS_DIR[phase], str(number))
+
+
+@contextlib.contextmanager
+def writing(folder: Path, what: str) -> Iterator[None]:
+    """Turn a failed write of ``what`` into ``folder`` (read-only, full) into one line."""
+    try:
+        yield
+    except OSError as error:
+        raise Unwritable(
+            f"{folder}: cannot write {what} there ({error.strerror or error})"
+        ) from None
+
+
+def error_text(error: BaseException) -> str:
+    """The first sentence of a library's error, enough for a one-line message."""
+    text = (str(error).strip().splitlines() or [""])[0]
+    return text.split(". ", 1)[0] or type(error).__name__
+
+
+def _read_bytes(path: Path) -> bytes:
+    try:
+        return path.read_bytes()
+    except OSError as error:
+        raise DamagedFile(path, f"cannot read it ({error.strerror or error})") from None
+
+
+JSON_NAMES = {dict: "an object", list: "an array", str: "a string", bool: "true or false",
+              int: "an integer", float: "a number", type(None): "null"}  # fmt: skip
+NUMBER = (int, float)
+# What each JSON file of the layout holds, checked as it is read: its top-level
+# type and the keys its readers use, with their types. Other files: any JSON.
+JSON_FILES: dict[str, tuple[type, dict[str, tuple[type, ...]]]] = {
+    "sweep.json": (dict, {"space": (dict,), "storage": (str, type(None))}),
+    "config.json": (dict, {"agent": (str,), "config": (dict,), "env": (dict,), "seed": (int,),
+                           "eval_seed": (int,)}),
+    "result.json": (dict, {"stop_reason": (str,), "steps": (int,), "episodes": (int,),
+                           "train_last100": NUMBER, "eval_mean": (*NUMBER, type(None)),
+                           "wall_time_s": NUMBER}),
+    "runs.json": (list, {}),
+}  # fmt: skip
+
+
+def _kind(types: tuple[type, ...]) -> str:
+    return " or ".join(JSON_NAMES.get(t, t.__name__) for t in types)
 
 
 def read_json(path: Path) -> Any:
-    return json.loads(path.read_text())
+    """A JSON file of the layout, checked against ``JSON_FILES``: DamagedFile if it
+    is not JSON or not the shape its readers rely on."""
+    try:
+        payload = json.loads(_read_bytes(path))
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise DamagedFile(path, f"not JSON ({error})") from None
+    top, keys = JSON_FILES.get(path.name, (object, {}))
+    if not isinstance(payload, top):
+        raise DamagedFile(path, f"expected {_kind((top,))}, got {_kind((type(payload),))}")
+    for key, types in keys.items():
+        if key not in payload:
+            raise DamagedFile(path, f"no {key!r} in it")
+        got = type(payload[key])  # exact: JSON's true and false are no integers
+        if got not in types:
+            raise DamagedFile(path, f"{key}: expected {_kind(types)}, got {_kind((got,))}")
+    return payload
+
+
+def read_array(path: Path) -> np.ndarray:
+    """A one-dimensional array of numbers from a ``.npy`` file of the layout.
+
+    Read with ``allow_pickle=False`` and as ``.npy`` only (never an ``.npz``
+    archive), so a results folder can never run code; DamagedFile otherwise."""
+    try:
+        array = np.lib.format.read_array(io.BytesIO(_read_bytes(path)), allow_pickle=False)
+    except ValueError as error:  # bad magic, a truncated header or body, an object array
+        raise DamagedFile(path, f"not an array file ({error_text(error)})") from None
+    if array.ndim != 1 or array.dtype.kind not in "biuf":
+        raise DamagedFile(path, f"expected a 1-d array of numbers, got {array.dtype} of "
+                                f"shape {array.shape}")  # fmt: skip
+    return array
+
+
+def _archive_problem(data: bytes) -> str | None:
+    """Why ``data`` cannot be the zip archive torch.save writes (``torch_bytes``), or None:
+    torch's own errors for these say little ("negative seek value")."""
+    if not data.startswith(b"PK\x03\x04"):
+        return "not an archive of torch.save"
+    if b"PK\x05\x06" not in data[-(22 + 0xFFFF) :]:  # a zip ends with this record
+        return "truncated: the archive has no end"
+    return None
 
 
 def load_weights(path: Path) -> dict[str, torch.Tensor]:
-    """Trained weights; ``weights_only`` so a results folder can never run code."""
-    return torch.load(path, map_location="cpu", weights_only=True)
+    """Trained weights, as names -> tensors; ``weights_only`` so a results folder can
+    never run code. DamagedFile for anything else (whether the tensors fit the trial's
+    network is the agent's ``load_policy`` to say)."""
+    data = _read_bytes(path)
+    problem = _archive_problem(data)
+    if problem:
+        raise DamagedFile(path, f"not a weights file ({problem})")
+    try:
+        with warnings.catch_warnings():  # e.g. "Detected pickle protocol 4": not a second line
+            warnings.simplefilter("ignore")
+            weights = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:  # weights_only refused an object other than tensors
+        raise DamagedFile(path, "not a weights file (it holds objects other than tensors; "
+                                "not loaded)") from None  # fmt: skip
+    except Exception as error:  # torch.load's many ways to fail: zip, EOF, KeyError...
+        raise DamagedFile(path, f"not a weights file ({error_text(error)})") from None
+    if not isinstance(weights, dict) or not all(
+        isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in weights.items()
+    ):
+        raise DamagedFile(path, f"not a weights file (expected names -> tensors, got "
+                                f"{type(weights).__name__})")  # fmt: skip
+    return weights

@@ -4,9 +4,17 @@ A sweep that was stopped and resumed took the sum of its runs' times, which
 no single log shows; ``sweeper report`` prints that sum. Each record holds
 when the run started, how long it ran, how it ended and how many trials
 were finished before and after it. The record is rewritten (atomically)
-every ``BEAT_S`` seconds while the run lasts, so a run that was killed
+while the run lasts (every second at first, every ``BEAT_S`` seconds
+after five minutes: ``beat_interval``), so a run that was killed
 outright (SIGKILL, a power cut) still counts up to its last beat; its
 ``outcome`` stays ``None``.
+
+A ``runs.json`` that cannot be read (not JSON, not run records) stops
+``sweeper report`` with one line naming it (``artifacts.DamagedFile``), like
+any damaged file of a sweep. ``sweeper run`` is its writer, and a sweep must
+not stop over its clock: it sets the file aside as ``runs.json.damaged``
+(kept, for whoever wants the old times back), says so in one warning line,
+and starts a new record, so the wall time then counts from that run.
 """
 
 from __future__ import annotations
@@ -21,10 +29,20 @@ from pathlib import Path
 from typing import Any
 
 from sweeper import artifacts
+from sweeper.artifacts import DamagedFile
 from sweeper.progress import format_duration
 
 RUNS_JSON = "runs.json"
 BEAT_S = 30.0
+FIRST_BEAT_S = 1.0
+
+
+def beat_interval(elapsed: float) -> float:
+    """Seconds between beats after ``elapsed`` seconds of a run: a tenth of the
+    time so far, from one second up to ``BEAT_S``. A run killed outright is
+    counted to its last beat, so a short run loses at most a second or a tenth
+    of its time (a fixed 30 s beat counted a 25 s run as 0 s)."""
+    return min(BEAT_S, max(FIRST_BEAT_S, elapsed / 10))
 
 
 @dataclass
@@ -42,7 +60,34 @@ def read_runs(folder: Path) -> list[RunRecord]:
     path = folder / RUNS_JSON
     if not path.exists():
         return []
-    return [RunRecord(**entry) for entry in artifacts.read_json(path)]
+    return [_run_record(entry, path, i) for i, entry in enumerate(artifacts.read_json(path))]
+
+
+def _run_record(entry: Any, path: Path, index: int) -> RunRecord:
+    """One entry of ``runs.json``, checked: the report sums the seconds."""
+    try:
+        record = RunRecord(**entry)
+    except TypeError as error:  # not an object, or not a RunRecord's fields
+        raise DamagedFile(path, f"entry {index}: not a run record ({error})") from None
+    if type(record.seconds) not in (int, float):
+        raise DamagedFile(path, f"entry {index}: seconds: expected a number, "
+                                f"got {record.seconds!r}")  # fmt: skip
+    return record
+
+
+def earlier_runs(folder: Path) -> list[RunRecord]:
+    """The runs before this one, for the writer: a damaged ``runs.json`` is set
+    aside (see the module's docstring) rather than stopping the sweep."""
+    try:
+        return read_runs(folder)
+    except DamagedFile as damaged:
+        try:
+            kept = f"set aside as {artifacts.set_aside(damaged.path, 'damaged').name}"
+        except OSError as error:  # a folder that refuses writes: the run says so itself
+            kept = f"cannot set it aside ({error.strerror or error})"
+        print(f"sweeper: warning: {damaged}; {kept}, the wall time now counts from this run",
+              file=sys.stderr)  # fmt: skip
+        return []
 
 
 class RunLog:
@@ -53,7 +98,7 @@ class RunLog:
     def __init__(self, folder: Path, finished: Callable[[], int], workers: int) -> None:
         self.path, self.finished = folder / RUNS_JSON, finished
         self.warned = False
-        self.earlier = read_runs(folder)
+        self.earlier = earlier_runs(folder)
         self.start = time.monotonic()
         self.last_beat = self.start
         now = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
@@ -62,8 +107,9 @@ class RunLog:
         self._write()
 
     def beat(self) -> None:
-        """Called often; writes at most every ``BEAT_S`` seconds."""
-        if time.monotonic() - self.last_beat >= BEAT_S:
+        """Called often (every second or so); writes when a beat is due."""
+        now = time.monotonic()
+        if now - self.last_beat >= beat_interval(now - self.start):
             self._update()
 
     def end(self, outcome: str) -> None:

@@ -124,6 +124,10 @@ def render_page(view: SweepView, plots: PlotSet) -> str:
 
 
 def write_page(view: SweepView, plots: PlotSet, path: Path | None = None) -> Path:
-    path = path or view.folder / PAGE
-    artifacts.write_file_atomic(path, render_page(view, plots).encode())
+    """The page, atomically, at ``path`` or ``<sweep>/report.html`` (never outside the
+    results folder: ``artifacts.sweep_path``); Unwritable if the folder refuses it."""
+    path = path or artifacts.sweep_path(view.folder, PAGE)
+    page = render_page(view, plots).encode()
+    with artifacts.writing(path.parent, "the page"):
+        artifacts.write_file_atomic(path, page)
     return path

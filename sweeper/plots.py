@@ -13,7 +13,9 @@
 ``sweeper plot SWEEP`` makes them and ``sweeper run`` makes them at its end.
 Per-trial pictures are redrawn only when their trial is newer. To add a
 summary plot, write ``(view, path) -> str | None`` (None: drawn; a string:
-why it was skipped) and add it to ``SUMMARY_PLOTS``.
+why it was skipped) and add it to ``SUMMARY_PLOTS``. Every picture's path
+comes from ``picture_path``, never outside the results folder, and a folder
+that cannot take them is one line (``artifacts.Unwritable``).
 """
 
 from __future__ import annotations
@@ -63,12 +65,23 @@ def moving_average(values: np.ndarray, window: int = WINDOW) -> np.ndarray:
     return (sums[ends] - sums[starts]) / (ends - starts)
 
 
+def picture_path(view: SweepView, *parts: str) -> Path:
+    """``<sweep>/plots/<parts>``, never outside the results folder (``artifacts.sweep_path``)."""
+    return artifacts.sweep_path(view.folder, artifacts.PLOTS_DIR, *parts)
+
+
 def _save(fig: plt.Figure, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Atomically: a reader never sees half a picture, and a failed write leaves none."""
     tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=DPI)
-    plt.close(fig)
-    tmp.replace(path)  # atomic: a reader never sees half a picture
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(tmp, dpi=DPI)
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    finally:
+        plt.close(fig)
 
 
 def _solved_line(ax: plt.Axes, threshold: float | None) -> None:
@@ -79,8 +92,7 @@ def _solved_line(ax: plt.Axes, threshold: float | None) -> None:
 
 def plot_trial(trial_folder: Path, path: Path, title: str, threshold: float | None) -> None:
     """Reward per episode with its moving average, and the loss curve under it."""
-    scores = np.load(trial_folder / "scores.npy")
-    losses_file = trial_folder / "losses.npy"
+    scores, losses = _curves(trial_folder)
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True,
                                       gridspec_kw={"height_ratios": [3, 2]})  # fmt: skip
     episodes = np.arange(1, len(scores) + 1)
@@ -91,8 +103,7 @@ def plot_trial(trial_folder: Path, path: Path, title: str, threshold: float | No
     top.set_ylabel("return")
     top.set_title(title, fontsize=9)
     top.legend(loc="lower right", fontsize=8)
-    if losses_file.exists():
-        losses = np.load(losses_file)
+    if losses is not None:
         finite = np.isfinite(losses) & (losses > 0)
         bottom.plot(episodes[finite], losses[finite], color="tab:red", linewidth=0.8)
         if finite.any():
@@ -107,6 +118,20 @@ def plot_trial(trial_folder: Path, path: Path, title: str, threshold: float | No
     _save(fig, path)
 
 
+def _curves(trial_folder: Path) -> tuple[np.ndarray, np.ndarray | None]:
+    """A trial's episode returns and, for learners, its losses (one per episode)."""
+    scores = artifacts.read_array(trial_folder / "scores.npy")
+    losses_file = trial_folder / "losses.npy"
+    if not losses_file.exists():
+        return scores, None
+    losses = artifacts.read_array(losses_file)
+    if len(losses) != len(scores):
+        raise artifacts.DamagedFile(
+            losses_file, f"{len(losses)} losses for the {len(scores)} episodes of scores.npy"
+        )
+    return scores, losses
+
+
 def plot_trials(view: SweepView, plots: PlotSet) -> None:
     """One picture per finished trial of both phases, redrawn only when out of date."""
     threshold = view.space.solved_threshold
@@ -115,7 +140,7 @@ def plot_trials(view: SweepView, plots: PlotSet) -> None:
             source = artifacts.trial_dir(view.folder, kind, trial.number)
             if not (source / "result.json").exists():
                 continue  # not finished, or its files live on another machine
-            path = plots.folder / artifacts.TRIALS_DIR[kind] / f"{trial.number}.png"
+            path = picture_path(view, artifacts.TRIALS_DIR[kind], f"{trial.number}.png")
             if path.exists() and path.stat().st_mtime >= (source / "result.json").stat().st_mtime:
                 plots.kept += 1
                 continue
@@ -163,7 +188,7 @@ def plot_top_curves(view: SweepView, path: Path) -> str | None:
     for trial in best:
         scores_file = artifacts.trial_dir(view.folder, SEARCH, trial.number) / "scores.npy"
         if scores_file.exists():
-            curves.append((trial, np.load(scores_file)))
+            curves.append((trial, artifacts.read_array(scores_file)))
     if not curves:
         return "no finished trial has its scores here"
     fig, ax = plt.subplots(figsize=(9, 5.5))
@@ -277,16 +302,17 @@ SUMMARY_PLOTS: dict[str, Callable[[SweepView, Path], str | None]] = {
 
 def plot_sweep(view: SweepView) -> PlotSet:
     """Draw every picture of a sweep into ``<sweep>/plots/``."""
-    plots = PlotSet(view.folder / artifacts.PLOTS_DIR)
-    plot_trials(view, plots)
-    for name, draw in SUMMARY_PLOTS.items():
-        path = plots.folder / name
-        why = draw(view, path)
-        if why is None:
-            plots.written.append(path)
-        else:
-            plots.skipped[name] = why
-            path.unlink(missing_ok=True)  # an old picture would no longer be true
+    plots = PlotSet(picture_path(view))
+    with artifacts.writing(plots.folder, "plots"):
+        plot_trials(view, plots)
+        for name, draw in SUMMARY_PLOTS.items():
+            path = picture_path(view, name)
+            why = draw(view, path)
+            if why is None:
+                plots.written.append(path)
+            else:
+                plots.skipped[name] = why
+                path.unlink(missing_ok=True)  # an old picture would no longer be true
     return plots
 
 

@@ -4,7 +4,8 @@ Episode ``i`` is reset with the trial's evaluation seed plus ``i``, as its
 evaluation was, so a deterministic policy replays the returns of its
 ``eval.npy``. With a video folder, Gymnasium's ``RecordVideo`` writes one MP4
 per episode (seed 001's inference step); the files are made in a temporary
-folder and moved into place when complete.
+folder and moved into place when complete. Every file of the trial is read
+and checked before anything is played or filmed (``sweeper.artifacts``).
 """
 
 from __future__ import annotations
@@ -18,10 +19,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents import EnvSpec, get_agent, make_config
-from agents.base import Policy
+from agents import ConfigError, EnvSpec, get_agent, make_config
+from agents.base import AgentSpec, Policy
 from agents.rollout import act_one
 from sweeper import artifacts
+from sweeper.artifacts import DamagedFile
 
 
 class ReplayError(ValueError):
@@ -36,39 +38,66 @@ class Replay:
 
 
 def load_trial_policy(folder: Path) -> tuple[Policy, dict[str, Any]]:
-    """The greedy policy a trial folder holds, and its config record."""
+    """The greedy policy a trial folder holds, and its config record.
+
+    Every file is checked as it is read, before anything is played or filmed:
+    one that does not fit (an unknown agent, weights of another network) is a
+    ``DamagedFile`` naming it, never a crash deep in the agent or numpy."""
     record_path = folder / "config.json"
     if not record_path.is_file():
         raise ReplayError(f"{folder}: no config.json (not a finished trial)")
     record = artifacts.read_json(record_path)
-    agent = get_agent(record["agent"])
-    config = make_config(record["agent"], record["config"])
-    env = EnvSpec(**record["env"])
+    agent, config, env = _trial_setup(record, record_path)
+    if not agent.learns:
+        return agent.load_policy(config, None, env, record["seed"]), record
     weights_path = folder / "weights.pt"
-    weights = None
-    if agent.learns:
-        if not weights_path.is_file():
-            raise ReplayError(f"{folder}: no weights.pt; this {record['agent']} trial "
-                              "left no trained weights to replay")  # fmt: skip
-        weights = artifacts.load_weights(weights_path)
-    return agent.load_policy(config, weights, env, record["seed"]), record
+    if not weights_path.is_file():
+        raise ReplayError(f"{folder}: no weights.pt; this {record['agent']} trial "
+                          "left no trained weights to replay")  # fmt: skip
+    weights = artifacts.load_weights(weights_path)
+    try:
+        return agent.load_policy(config, weights, env, record["seed"]), record
+    except (KeyError, ValueError, TypeError, IndexError, RuntimeError) as error:
+        # how each agent's loader meets tensors of another network or other names
+        problem = f"does not fit this {record['agent']} trial's config ({error})"
+        raise DamagedFile(weights_path, problem) from None
+
+
+def _trial_setup(record: dict[str, Any], path: Path) -> tuple[AgentSpec, Any, EnvSpec]:
+    """The agent, config and environment that ``config.json`` at ``path`` names."""
+    try:
+        agent = get_agent(record["agent"])
+        config = make_config(record["agent"], record["config"])
+    except ConfigError as error:
+        raise DamagedFile(path, f"config.{error}") from None
+    except ValueError as error:  # an unknown agent
+        raise DamagedFile(path, str(error)) from None
+    try:
+        env = EnvSpec(**record["env"])
+        env.make().close()
+    except Exception as error:  # gymnasium's errors, or keys EnvSpec does not take
+        raise DamagedFile(path, f"env: {artifacts.error_text(error)}") from None
+    return agent, config, env
 
 
 def replay(folder: Path, episodes: int, video_dir: Path | None = None,
            seed: int | None = None) -> Replay:  # fmt: skip
+    """Play ``episodes`` greedy episodes of the trial in ``folder``; with ``video_dir``
+    (confined by the caller: ``artifacts.sweep_path``) film each into an MP4 there."""
     policy, record = load_trial_policy(folder)
+    eval_path = folder / "eval.npy"
+    evaluated = artifacts.read_array(eval_path) if eval_path.exists() else None
     env_spec = EnvSpec(**record["env"])
     first = record["eval_seed"] if seed is None else seed
-    staging = None
     if video_dir is None:
-        env = env_spec.make()
-    else:
-        video_dir.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(dir=video_dir, prefix=".recording-"))
-        env = gym.wrappers.RecordVideo(env_spec.make(render_mode="rgb_array"),
-                                       str(staging / "mp4"),
-                                       episode_trigger=lambda _: True, name_prefix="episode",
-                                       disable_logger=True)  # fmt: skip
+        return Replay(_play(policy, env_spec.make(), first, episodes), [], evaluated)
+    with artifacts.writing(video_dir, "videos"):
+        returns, videos = _film(policy, env_spec, first, episodes, video_dir)
+    return Replay(returns, videos, evaluated)
+
+
+def _play(policy: Policy, env: gym.Env, first: int, episodes: int) -> list[float]:
+    """Greedy episodes, episode ``i`` reset with seed ``first + i``; closes ``env``."""
     returns = []
     try:
         for i in range(episodes):
@@ -82,15 +111,29 @@ def replay(folder: Path, episodes: int, video_dir: Path | None = None,
             returns.append(total)
     finally:
         env.close()  # RecordVideo writes the last episode's file here
-    videos = []
-    if staging is not None:
+    return returns
+
+
+def _film(policy: Policy, env_spec: EnvSpec, first: int, episodes: int,
+          video_dir: Path) -> tuple[list[float], list[Path]]:  # fmt: skip
+    """The episodes filmed in a temporary folder, each MP4 moved into ``video_dir``
+    once complete; the temporary folder goes, whatever happens."""
+    video_dir.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=video_dir, prefix=".recording-"))
+    try:
+        env = gym.wrappers.RecordVideo(env_spec.make(render_mode="rgb_array"),
+                                       str(staging / "mp4"),
+                                       episode_trigger=lambda _: True, name_prefix="episode",
+                                       disable_logger=True)  # fmt: skip
+        returns = _play(policy, env, first, episodes)
+        videos = []
         for i, made in enumerate(sorted((staging / "mp4").glob("*.mp4"), key=_episode_number)):
             target = video_dir / f"episode-{i}-seed-{first + i}.mp4"
             made.replace(target)
             videos.append(target)
+    finally:
         shutil.rmtree(staging, ignore_errors=True)
-    evaluated = np.load(folder / "eval.npy") if (folder / "eval.npy").exists() else None
-    return Replay(returns, videos, evaluated)
+    return returns, videos
 
 
 def _episode_number(path: Path) -> int:

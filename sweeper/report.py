@@ -14,8 +14,16 @@ from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
 from sweeper.history import read_runs, runs_summary
 from sweeper.leaderboard import leaderboard, search_table
 from sweeper.progress import Standing, standing
-from sweeper.space import SearchSpace, parse_space
-from sweeper.study import RERUNS, SEARCH, open_storage, redact, resolve_storage, study_name
+from sweeper.space import NAME_PATTERN, SearchSpace, parse_space
+from sweeper.study import (
+    RERUNS,
+    SEARCH,
+    open_storage,
+    read_storage,
+    redact,
+    resolve_storage,
+    study_name,
+)
 
 
 @dataclass
@@ -35,11 +43,21 @@ def find_sweeps(results_root: Path) -> list[Path]:
 
 
 def resolve_sweep(results_root: Path, name: str | None) -> Path:
+    """The folder of sweep ``name`` in ``results_root`` (None: the most recent one).
+
+    ``name`` is a sweep's name, never a path: ``../elsewhere`` or ``/tmp/x``
+    would have ``report --html``, ``plot`` and ``replay --video`` write outside
+    the results folder (``--results`` reads another one). So the folder is
+    always a direct child of ``results_root``, which ``artifacts.sweep_path``
+    relies on."""
     sweeps = find_sweeps(results_root)
     if name is None:
         if not sweeps:
             raise ValueError(f"no sweeps in {results_root}; run one with `sweeper run SPACE`")
         return sweeps[0]
+    if not NAME_PATTERN.match(name):
+        raise ValueError(f"sweep: expected the name of a sweep in {results_root}, got {name!r} "
+                         "(--results reads sweeps in another folder)")  # fmt: skip
     folder = results_root / name
     if not (folder / SWEEP_RECORD).is_file():
         known = ", ".join(p.name for p in sweeps) or "none"
@@ -54,7 +72,7 @@ def load_sweep(folder: Path, storage_url: str | None = None) -> SweepView:
     if record_path.is_file():
         record = artifacts.read_json(record_path)
         space = parse_space(record["space"], source=str(record_path), default_name=folder.name)
-        storage = open_storage(resolve_storage(record["storage"], storage_url, folder), folder)
+        storage = read_storage(resolve_storage(record["storage"], storage_url, folder), folder)
     else:
         if storage_url is None:
             raise ValueError(f"no sweep at {folder}; pass --storage to read one from its storage")
