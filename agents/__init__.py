@@ -10,7 +10,15 @@ from __future__ import annotations
 from typing import Any
 
 from agents import dqn, heuristics, linear_sarsa, mcts, random_agent, tabular
-from agents.base import AgentSpec, Budget, EnvSpec, NullReporter, Reporter, RunResult
+from agents.base import (
+    AgentSpec,
+    Budget,
+    EnvNeeds,
+    EnvSpec,
+    NullReporter,
+    Reporter,
+    RunResult,
+)
 from agents.config import ConfigError, build_config
 
 # The default budget of a DQN run: long enough for seed 001's Configuration-3
@@ -19,6 +27,13 @@ DQN_BUDGET = Budget(max_steps=600_000)
 
 # Agents that do not learn play a short budget of episodes, then are evaluated.
 PLAY_BUDGET = Budget(max_episodes=10)
+
+# The environments each agent can run on (see EnvNeeds): any discrete-action env
+# for random actions, a flat observation too for DQN's networks, LunarLander
+# itself for the agents that read its state by position or rebuild its world.
+ANY_DISCRETE = EnvNeeds()
+FLAT_DISCRETE = EnvNeeds(flat_observations=True)
+LUNAR_LANDER = EnvNeeds(lunar_lander=True)
 
 AGENTS: dict[str, AgentSpec] = {
     spec.name: spec
@@ -31,6 +46,7 @@ AGENTS: dict[str, AgentSpec] = {
             train_population=dqn.train_population,
             default_budget=DQN_BUDGET,
             load_policy=dqn.load_policy,
+            needs=FLAT_DISCRETE,
         ),
         AgentSpec(
             "ddqn",
@@ -41,30 +57,36 @@ AGENTS: dict[str, AgentSpec] = {
             defaults={"double": True},
             default_budget=DQN_BUDGET,
             load_policy=dqn.load_policy,
+            needs=FLAT_DISCRETE,
         ),
         AgentSpec("random", random_agent.RandomConfig, random_agent.train,
                   "uniform random actions (seed 000)", default_budget=PLAY_BUDGET,
-                  load_policy=random_agent.load_policy, learns=False),
+                  load_policy=random_agent.load_policy, learns=False,
+                  needs=ANY_DISCRETE),
         AgentSpec("heuristic_gym", heuristics.GymHeuristicConfig, heuristics.train_gym,
                   "Gymnasium's hand-written controller (seed 003)", default_budget=PLAY_BUDGET,
-                  load_policy=heuristics.load_gym, learns=False),
+                  load_policy=heuristics.load_gym, learns=False,
+                  needs=LUNAR_LANDER),
         AgentSpec("heuristic_value", heuristics.ValueHeuristicConfig, heuristics.train_value,
                   "value-function heuristic (seed 004)", default_budget=PLAY_BUDGET,
-                  load_policy=heuristics.load_value, learns=False),
+                  load_policy=heuristics.load_value, learns=False,
+                  needs=LUNAR_LANDER),
         AgentSpec("sarsa_tabular", tabular.TabularConfig, tabular.train_sarsa,
                   "SARSA on a binned state (seed 000)",
-                  default_budget=Budget(max_episodes=20_000), load_policy=tabular.load_policy),
+                  default_budget=Budget(max_episodes=20_000), load_policy=tabular.load_policy,
+                  needs=LUNAR_LANDER),
         AgentSpec("qlearning_tabular", tabular.TabularConfig, tabular.train_qlearning,
                   "Q-learning on a binned state (seeds 003, 004)",
-                  default_budget=Budget(max_episodes=20_000), load_policy=tabular.load_policy),
+                  default_budget=Budget(max_episodes=20_000), load_policy=tabular.load_policy,
+                  needs=LUNAR_LANDER),
         AgentSpec("sarsa_linear", linear_sarsa.LinearSarsaConfig, linear_sarsa.train,
                   "semi-gradient SARSA, linear features (seed 000)",
                   default_budget=Budget(max_episodes=10_000),
-                  load_policy=linear_sarsa.load_policy),
+                  load_policy=linear_sarsa.load_policy, needs=LUNAR_LANDER),
         AgentSpec("mcts", mcts.MCTSConfig, mcts.train,
                   "online tree search, heuristic leaf values (seed 004)",
                   default_budget=Budget(max_episodes=1), load_policy=mcts.load_policy,
-                  learns=False),
+                  learns=False, needs=LUNAR_LANDER),
     )
 }  # fmt: skip
 
@@ -88,6 +110,7 @@ __all__ = [
     "AgentSpec",
     "Budget",
     "ConfigError",
+    "EnvNeeds",
     "EnvSpec",
     "NullReporter",
     "Reporter",

@@ -12,6 +12,7 @@ the small ``Reporter`` protocol below.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -21,7 +22,15 @@ import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
+from agents.config import clip
+
 DEFAULT_ENV_ID = "LunarLander-v3"
+
+
+def env_dims(instance: gym.Env) -> tuple[int, int]:
+    """The observation size and the number of (discrete) actions of a built env."""
+    observations = instance.observation_space
+    return int(np.prod(observations.shape or (1,))), int(instance.action_space.n)
 
 
 @dataclass(frozen=True)
@@ -42,12 +51,88 @@ class EnvSpec:
         """The observation size and the number of (discrete) actions."""
         probe = self.make()
         try:
-            return int(np.prod(probe.observation_space.shape or (1,))), int(probe.action_space.n)
+            return env_dims(probe)
         finally:
             probe.close()
 
     def to_dict(self) -> dict[str, Any]:
         return {"id": self.id, "kwargs": dict(self.kwargs)}
+
+
+@dataclass(frozen=True)
+class EnvNeeds:
+    """The environments an agent can run on, checked before anything runs
+    (``AgentSpec.env_problem``) rather than by every trial failing.
+
+    Every agent here picks one of n actions, so they need a ``Discrete`` action
+    space. DQN's networks take one flat vector. The heuristics and the binned and
+    linear learners read LunarLander's observation by position (x, y, ..., the
+    leg flags) and MCTS saves and restores its Box2D world, so they need
+    LunarLander itself (with any kwargs that keep its actions discrete).
+    """
+
+    discrete_actions: bool = True
+    flat_observations: bool = False
+    lunar_lander: bool = False
+
+    def problem(self, agent: str, env_id: str, instance: gym.Env) -> str | None:
+        """Why ``agent`` cannot run on ``instance`` (built from ``env_id``), or None."""
+        actions, observations = instance.action_space, instance.observation_space
+        if self.discrete_actions and not isinstance(actions, gym.spaces.Discrete):
+            return f"{agent} needs a discrete action space; {env_id} has {clip(str(actions))}"
+        if self.flat_observations and len(observations.shape or ()) != 1:
+            return (
+                f"{agent} needs a flat observation vector; {env_id} has {clip(str(observations))}"
+            )
+        if self.lunar_lander and not _is_lunar_lander(instance):
+            return f"{agent} needs LunarLander; {env_id} is {type(instance.unwrapped).__name__}"
+        return None
+
+
+def _is_lunar_lander(instance: gym.Env) -> bool:
+    from gymnasium.envs.box2d.lunar_lander import LunarLander  # needs Box2D: only when asked
+
+    return isinstance(instance.unwrapped, LunarLander)
+
+
+def format_bytes(size: int | float) -> str:
+    """A memory size in binary units with one decimal: ``1.5 TiB``."""
+    units = ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB")
+    if size >= 1024 ** len(units):
+        return "over 1024 EiB"
+    exponent = 0
+    while size >= 1024 and exponent < len(units) - 1:
+        size, exponent = size / 1024, exponent + 1
+    return f"{size:.0f} bytes" if exponent == 0 else f"{size:.1f} {units[exponent]}"
+
+
+def machine_memory() -> int | None:
+    """This machine's physical memory in bytes, or None where the OS does not say."""
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (AttributeError, ValueError, OSError):  # no sysconf (Windows) or no such name
+        return None
+
+
+def trial_memory(config: Any, obs_dim: int, n_actions: int) -> dict[str, int]:
+    """What one trial of ``config`` allocates, in bytes by part (``{"replay buffer": ...}``).
+
+    A config declares it with ``memory_parts(obs_dim, n_actions)``; an agent
+    whose memory does not grow with its hyperparameters has none (empty)."""
+    parts = getattr(config, "memory_parts", None)
+    return dict(parts(obs_dim, n_actions)) if parts is not None else {}
+
+
+def memory_problem(parts: Mapping[str, int], available: int | None) -> str | None:
+    """Why a trial allocating ``parts`` cannot fit in ``available`` bytes, or None."""
+    total = sum(parts.values())
+    if available is None or total <= available:
+        return None
+    detail = ", ".join(f"{name} {format_bytes(size)}" for name, size in parts.items())
+    return (
+        f"a trial would need {format_bytes(total)} of memory ({detail}), "
+        f"this machine has {format_bytes(available)}"
+    )
 
 
 @dataclass(frozen=True)
@@ -210,3 +295,15 @@ class AgentSpec:
     # Rebuilds a trained policy for `sweeper replay`; learners need their weights.pt.
     load_policy: PolicyLoader | None = None
     learns: bool = True
+    needs: EnvNeeds = field(default_factory=EnvNeeds)  # the environments it can run on
+
+    def env_problem(self, env_id: str, instance: gym.Env) -> str | None:
+        """Why this agent cannot run on ``instance`` (built from ``env_id``), or None.
+        The one rule for spaces (``env:``) and ``sweeper train --env``."""
+        return self.needs.problem(self.name, env_id, instance)
+
+    def memory_problem(self, config: Any, dims: tuple[int, int]) -> str | None:
+        """Why one trial of ``config`` on an env of these ``(obs_dim, n_actions)``
+        cannot fit in this machine's memory, or None. Every trial fails its
+        allocation otherwise, after the sweep has started."""
+        return memory_problem(trial_memory(config, *dims), machine_memory())

@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import Literal
 
 import gymnasium as gym
@@ -31,8 +32,16 @@ import torch
 from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult
 from agents.config import ConfigError, check_range
 from agents.nets import StackedAdam, StackedMLP
-from agents.replay import ReplayRing
+from agents.replay import ReplayRing, replay_bytes
 from agents.schedules import EpsilonSchedule
+
+# What the stacked learner keeps per network parameter (``_Group``): float32
+# weights, their gradient, Adam's two moments and the target network's copy.
+BYTES_PER_PARAMETER = 5 * 4
+# Activations of one gradient step held at once, each ``batch x layer width``
+# float32 per layer: the online forward pass (kept for the backward pass), the
+# target network's forward pass and the backward pass's gradients.
+ACTIVATION_COPIES = 3
 
 
 @dataclass(frozen=True)
@@ -105,6 +114,27 @@ class DQNConfig:
     def network_sizes(self, obs_dim: int, n_actions: int) -> tuple[int, ...]:
         hidden = self.hidden_sizes or (self.hidden_size,) * self.layers
         return (obs_dim, *hidden, n_actions)
+
+    def parameter_count(self, obs_dim: int, n_actions: int) -> int:
+        """Weights and biases of one Q-network (``StackedMLP.num_params``), counted
+        without building ``network_sizes``: a config may ask for a billion layers."""
+        if self.hidden_sizes:
+            sizes = self.network_sizes(obs_dim, n_actions)
+            return sum(a * b + b for a, b in pairwise(sizes))
+        width = self.hidden_size
+        hidden_to_hidden = (self.layers - 1) * (width * width + width)
+        return obs_dim * width + width + hidden_to_hidden + width * n_actions + n_actions
+
+    def memory_parts(self, obs_dim: int, n_actions: int) -> dict[str, int]:
+        """Bytes one agent allocates, by part: its replay ring, its networks (with
+        their gradient and Adam state) and one minibatch with its activations."""
+        widths = sum(self.hidden_sizes) or self.hidden_size * self.layers
+        activations = self.batch_size * (obs_dim + widths + n_actions) * 4 * ACTIVATION_COPIES
+        return {
+            "replay buffer": replay_bytes([self.buffer_size], obs_dim),
+            "networks": self.parameter_count(obs_dim, n_actions) * BYTES_PER_PARAMETER,
+            "batch": replay_bytes([self.batch_size], obs_dim) + activations,
+        }
 
     def epsilon(self) -> EpsilonSchedule:
         return EpsilonSchedule(

@@ -28,7 +28,7 @@ from typing import Literal
 import numpy as np
 import torch
 
-from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult
+from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult, format_bytes
 from agents.config import ConfigError, check_range
 from agents.schedules import EpsilonSchedule
 
@@ -74,10 +74,17 @@ class LinearSarsaConfig:
         for key in ("epsilon_start", "epsilon_min"):
             check_range(key, getattr(self, key), 0.0, 1.0)
         check_range("epsilon_decay", self.epsilon_decay, 0.0, 1.0, low_open=True)
-        size = self.feature_count() * 4 * 8
+        size = self.weights_bytes(4)
         if size > self.memory_limit_gib * 2**30:
             raise ConfigError("features", f"{self.feature_count()} features take "
-                              f"{size / 2**30:.1f} GiB, over memory_limit_gib")  # fmt: skip
+                              f"{format_bytes(size)}, over memory_limit_gib")  # fmt: skip
+
+    def weights_bytes(self, n_actions: int) -> int:
+        return self.feature_count() * n_actions * 8  # float64
+
+    def memory_parts(self, obs_dim: int, n_actions: int) -> dict[str, int]:
+        """Bytes a run allocates (see ``agents.base.trial_memory``): its weights."""
+        return {"weights": self.weights_bytes(n_actions)}
 
     def feature_count(self) -> int:
         if self.features == "raw":

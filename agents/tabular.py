@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 import torch
 
-from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult
+from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult, format_bytes
 from agents.config import ConfigError, check_range
 from agents.schedules import EpsilonSchedule, check_knots
 
@@ -90,7 +90,7 @@ class TabularConfig:
             raise ConfigError(
                 "bins",
                 f"a {' x '.join(map(str, self.shape(4)))} Q-table takes "
-                f"{self.table_bytes(4) / 2**30:.1f} GiB, over memory_limit_gib "
+                f"{format_bytes(self.table_bytes(4))}, over memory_limit_gib "
                 f"({self.memory_limit_gib}); use fewer bins",
             )
 
@@ -99,6 +99,12 @@ class TabularConfig:
 
     def table_bytes(self, n_actions: int) -> int:
         return math.prod(self.shape(n_actions)) * BYTES_PER_VALUE
+
+    def memory_parts(self, obs_dim: int, n_actions: int) -> dict[str, int]:
+        """Bytes a run allocates (see ``agents.base.trial_memory``): its Q-table.
+        ``memory_limit_gib`` caps it above; the machine's memory caps it too, at plan
+        time, when the limit is raised past what the machine has."""
+        return {"Q-table": self.table_bytes(n_actions)}
 
     def epsilon(self) -> EpsilonSchedule:
         return EpsilonSchedule(

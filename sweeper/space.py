@@ -3,8 +3,11 @@
 Everything is checked once, here, before anything runs or is written: unknown
 keys, wrong types, empty choice lists, bad ranges, and every value a searched
 parameter can take is built into a real agent config so the agent's own
-validation speaks too. Each problem is one ``SpaceError`` naming the file, the
-key and what was expected.
+validation speaks too. The YAML is read strictly (``SpaceLoader``: no aliases,
+no repeated keys), the env must suit the agent (``AgentSpec.env_problem``),
+counts are bounded and a trial must fit in this machine's memory. Each problem
+is one ``SpaceError`` naming the file, the key and what was expected, with at
+most a short excerpt of the offending value (``agents.config.show``).
 
 A space file looks like this (see ``search_spaces/`` for real ones)::
 
@@ -34,7 +37,8 @@ import optuna
 import yaml
 
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
-from agents.config import coerce, describe, field_types
+from agents.base import env_dims
+from agents.config import clip, coerce, describe, field_types, show
 
 SPACES_DIR = Path(__file__).resolve().parent.parent / "search_spaces"
 SAMPLERS = ("random", "grid", "tpe")
@@ -51,12 +55,25 @@ ARM_KEYS = {"fixed", "budget"}
 BUDGET_KEYS = {"max_steps", "max_episodes", "stop_above", "stop_below", "window"}
 RANGE_KEYS = {"low", "high", "log", "step"}
 
+# Upper bounds on counts, checked before anything is planned. An Optuna study holds
+# every trial in memory (and every worker loads them all to claim one), so a sweep
+# has at most MAX_TRIALS search trials; the re-runs are a study too, so
+# MAX_LEADERBOARD_TOP x MAX_LEADERBOARD_SEEDS stays within MAX_TRIALS. Evaluation
+# episodes are played in full and kept per trial; 10,000 is 100 times the usual.
+MAX_TRIALS = 100_000
+MAX_LEADERBOARD_TOP = 1_000
+MAX_LEADERBOARD_SEEDS = 100
+MAX_EVAL_EPISODES = 10_000
+# A space is a page of YAML (the shipped ones are under 3 KiB); a bigger file is
+# not one, and is refused before it is read into memory.
+MAX_SPACE_BYTES = 1 << 20
+
 
 class SpaceError(ValueError):
     """A malformed search space: one line naming the file, the key and what was expected."""
 
     def __init__(self, source: str, key: str, message: str) -> None:
-        super().__init__(f"{source}: {key}: {message}")
+        super().__init__(f"{source}: {clip(key)}: {message}")
 
 
 @dataclass(frozen=True)
@@ -217,24 +234,96 @@ def available_spaces() -> list[str]:
 
 
 def load_space(name_or_path: str) -> SearchSpace:
-    """Read and validate a search space. Raises ``SpaceError``."""
+    """Read and validate a search space, to plan or run it. Raises ``SpaceError``."""
     path = resolve_space_path(name_or_path)
     data = _load_document(path, ())
-    return parse_space(data, source=str(path), default_name=path.stem)
+    return parse_space(data, source=str(path), default_name=path.stem, check_memory=True)
+
+
+class RefusedYAML(yaml.MarkedYAMLError):
+    """Valid YAML that a search space may not use; ``problem`` says what, at ``problem_mark``."""
+
+    def __init__(self, mark: yaml.Mark, problem: str) -> None:
+        super().__init__(problem=problem, problem_mark=mark)
+
+
+class SpaceLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, made strict where a space must not be ambiguous or huge.
+
+    - No aliases (``*name``). Aliases of aliases expand exponentially (a "billion
+      laughs" file of a few hundred bytes is a list of 10^9 items once printed or
+      saved); nothing shipped uses them, and ``extends:`` is how spaces share
+      settings. Anchors alone are harmless and ignored.
+    - No key twice in one mapping: PyYAML keeps the last one without a word.
+    - An integer too long for Python to read is an error at its line, not a crash.
+    """
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise RefusedYAML(
+                event.start_mark,
+                f"YAML aliases (*{clip(event.anchor, 30)}) are not allowed in a search space; "
+                "write the value out, or share settings with extends:",
+            )
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # a merge key (<<) may repeat; what it merges may be overridden
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.setdefault(key, key_node.start_mark.line)
+            except TypeError:  # an unhashable key: PyYAML's own error says so below
+                continue
+            if first != key_node.start_mark.line:
+                raise RefusedYAML(
+                    key_node.start_mark,
+                    f"duplicate key {show(key)} (first on line {first + 1}); "
+                    "a key may appear once in a mapping",
+                )
+        return super().construct_mapping(node, deep)
+
+    def construct_yaml_int(self, node: yaml.ScalarNode) -> int:
+        try:
+            return super().construct_yaml_int(node)
+        except ValueError:  # more digits than sys.get_int_max_str_digits()
+            raise RefusedYAML(node.start_mark, "an integer too long to read") from None
+
+
+SpaceLoader.add_constructor("tag:yaml.org,2002:int", SpaceLoader.construct_yaml_int)
+
+
+def load_yaml(text: str) -> Any:
+    """``text`` read as YAML by the strict ``SpaceLoader``; raises ``yaml.YAMLError``.
+    Every YAML a user gives (space files, ``--set`` values) is read through here."""
+    loader = SpaceLoader(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
 
 
 def _read_yaml(path: Path) -> Any:
     source = str(path)
     try:
-        return yaml.safe_load(path.read_text())
+        with path.open("rb") as file:
+            raw = file.read(MAX_SPACE_BYTES + 1)
+        if len(raw) > MAX_SPACE_BYTES:
+            raise SpaceError(source, "file", "expected a search space of at most 1 MiB, got more")
+        return load_yaml(raw.decode())
+    except RefusedYAML as error:
+        raise SpaceError(source, f"line {error.problem_mark.line + 1}", error.problem) from None
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f"line {mark.line + 1}" if mark else "yaml"
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        raise SpaceError(source, where, f"not valid YAML ({problem})") from None
+        raise SpaceError(source, where, f"not valid YAML ({clip(problem)})") from None
     except (OSError, UnicodeDecodeError) as error:
         reason = getattr(error, "strerror", None) or str(error)
-        raise SpaceError(source, "file", f"cannot read ({reason})") from None
+        raise SpaceError(source, "file", f"cannot read ({clip(reason)})") from None
 
 
 def _load_document(path: Path, chain: tuple[Path, ...]) -> Any:
@@ -242,24 +331,30 @@ def _load_document(path: Path, chain: tuple[Path, ...]) -> Any:
 
     A space that extends another takes the base's keys and overrides them:
     mappings merge key by key, anything else (lists included) is replaced.
-    The base's ``name`` is never inherited."""
+    The base's ``name`` is never inherited. A base that is not a space is
+    named, never shown: ``extends:`` may point at any file."""
     data = _read_yaml(path)
     if not isinstance(data, dict) or "extends" not in data:
         return data
     source = str(path)
     base_name = data.pop("extends")
     if not isinstance(base_name, str) or not base_name:
-        raise SpaceError(source, "extends", f"expected the name of a space, got {base_name!r}")
+        raise SpaceError(source, "extends", f"expected the name of a space, got {_show(base_name)}")
     sibling = path.parent / f"{base_name}.yaml"
     try:
         base_path = sibling if sibling.is_file() else resolve_space_path(base_name)
     except SpaceError:
-        raise SpaceError(source, "extends", f"no space named {base_name!r}") from None
+        raise SpaceError(source, "extends", f"no space named {show(base_name)}") from None
     if base_path.resolve() in chain or base_path.resolve() == path.resolve():
-        raise SpaceError(source, "extends", f"{base_name!r} extends itself (a cycle)")
+        raise SpaceError(source, "extends", f"{show(base_name)} extends itself (a cycle)")
     base = _load_document(base_path, (*chain, path.resolve()))
     if not isinstance(base, dict):
-        raise SpaceError(str(base_path), "space", f"expected a mapping, got {_show(base)}")
+        raise SpaceError(
+            source,
+            "extends",
+            f"{base_path} is not a search space (expected a mapping of space keys, "
+            f"got {_kind(base)})",
+        )
     base.pop("name", None)
     return _merge(base, data)
 
@@ -274,9 +369,15 @@ def _merge(base: dict, override: dict) -> dict:
     return merged
 
 
-def parse_space(data: Any, *, source: str, default_name: str) -> SearchSpace:
-    """Validate an already-loaded YAML document (see module docstring)."""
-    reader = _Reader(source)
+def parse_space(
+    data: Any, *, source: str, default_name: str, check_memory: bool = False
+) -> SearchSpace:
+    """Validate an already-loaded YAML document (see module docstring).
+
+    ``check_memory`` refuses a trial too large for this machine: on for a space
+    about to be planned, off for one a sweep recorded (a report may be read on a
+    smaller machine than the one that ran it)."""
+    reader = _Reader(source, check_memory)
     top = reader.mapping(data, "space", TOP_KEYS)
 
     name = reader.get(top, "name", str, default_name)
@@ -285,33 +386,30 @@ def parse_space(data: Any, *, source: str, default_name: str) -> SearchSpace:
             source,
             "name",
             "expected letters, digits, '_', '-' or '.', "
-            f"not starting with '.' or '-', got {name!r}",
+            f"not starting with '.' or '-', got {show(name)}",
         )
     if "agents" in top:
         return _parse_comparison(reader, top, name)
     agent = reader.get(top, "agent", str)
     if agent not in AGENTS:
-        raise SpaceError(source, "agent", f"expected one of {', '.join(AGENTS)}, got {agent!r}")
+        raise SpaceError(source, "agent", f"expected one of {', '.join(AGENTS)}, got {show(agent)}")
 
-    env = _parse_env(reader, top.get("env"))
+    env, dims = _parse_env(reader, top.get("env"), (agent,))
     sampler = reader.choice(top, "sampler", SAMPLERS, "random")
     pruner = reader.choice(top, "pruner", PRUNERS, "none")
     objective = reader.choice(top, "objective", OBJECTIVES, "eval")
-    seed = reader.get(top, "seed", int, 0)
-    if seed < 0:
-        raise SpaceError(source, "seed", f"expected a non-negative integer, got {seed}")
-    eval_episodes = reader.positive(top, "eval_episodes", 100, allow_zero=objective != "eval")
+    seed = _parse_seed(reader, top)
+    eval_episodes = reader.positive(top, "eval_episodes", 100, allow_zero=objective != "eval",
+                                    maximum=MAX_EVAL_EPISODES)  # fmt: skip
 
     config_type = get_agent(agent).config_type
     fixed = _parse_fixed(reader, top.get("fixed"), config_type)
     params = _parse_params(reader, top.get("params"), config_type, fixed)
-    _check_configs(reader, agent, fixed, params)
+    _check_configs(reader, agent, fixed, params, dims)
 
     trials, per_experiment = _parse_trials(reader, top, sampler, params)
     budget = _parse_budget(reader, top.get("budget"))
-    board = reader.mapping(top.get("leaderboard", {}), "leaderboard", {"top", "seeds"})
-    top_n = reader.positive(board, "top", 10, key_prefix="leaderboard.", allow_zero=True)
-    seeds = reader.positive(board, "seeds", 5, key_prefix="leaderboard.")
+    top_n, seeds = _parse_leaderboard(reader, top, default_top=10)
 
     return SearchSpace(
         name=name, source_file=source, agent=agent, env=env, sampler=sampler, trials=trials,
@@ -335,7 +433,7 @@ def _parse_comparison(reader: _Reader, top: dict, name: str) -> SearchSpace:
     if not raw:
         raise SpaceError(source, "agents", "expected at least one agent")
     default_budget = top.get("budget")
-    arms = {}
+    arms, configs = {}, {}
     for agent, spec in raw.items():
         key = f"agents.{agent}"
         if agent not in AGENTS:
@@ -344,28 +442,29 @@ def _parse_comparison(reader: _Reader, top: dict, name: str) -> SearchSpace:
         fixed = _parse_fixed(reader, spec.get("fixed"), get_agent(agent).config_type,
                              prefix=f"{key}.fixed")  # fmt: skip
         try:
-            make_config(agent, fixed)
+            configs[agent] = make_config(agent, fixed)
         except ConfigError as error:
             raise SpaceError(source, f"{key}.fixed.{error.key}", error.message) from None
         budget_spec = spec.get("budget", default_budget)
         budget = (_parse_budget(reader, budget_spec, prefix=f"{key}.budget")
                   if budget_spec is not None else get_agent(agent).default_budget)  # fmt: skip
         arms[agent] = Arm(fixed, budget)
+    env, dims = _parse_env(reader, top.get("env"), tuple(arms))
+    for agent, config in configs.items():
+        _check_memory(reader, f"agents.{agent}.fixed", agent, config, dims)
     trials = reader.positive(top, "trials", None)
     if trials is not None and trials != len(arms):
         raise SpaceError(source, "trials", f"a comparison has one trial per agent ({len(arms)})")
     objective = reader.choice(top, "objective", OBJECTIVES, "eval")
-    board = reader.mapping(top.get("leaderboard", {}), "leaderboard", {"top", "seeds"})
+    top_n, seeds = _parse_leaderboard(reader, top, default_top=len(arms))
     first = next(iter(arms))
     return SearchSpace(
-        name=name, source_file=source, agent=first, env=_parse_env(reader, top.get("env")),
-        sampler=sampler, trials=len(arms), seed=reader.get(top, "seed", int, 0),
+        name=name, source_file=source, agent=first, env=env,
+        sampler=sampler, trials=len(arms), seed=_parse_seed(reader, top),
         budget=arms[first].budget, objective=objective,
-        eval_episodes=reader.positive(top, "eval_episodes", 100),
+        eval_episodes=reader.positive(top, "eval_episodes", 100, maximum=MAX_EVAL_EPISODES),
         pruner=reader.choice(top, "pruner", PRUNERS, "none"),
-        leaderboard_top=reader.positive(board, "top", len(arms), key_prefix="leaderboard.",
-                                        allow_zero=True),
-        leaderboard_seeds=reader.positive(board, "seeds", 5, key_prefix="leaderboard."),
+        leaderboard_top=top_n, leaderboard_seeds=seeds,
         description=reader.get(top, "description", str, ""),
         source=reader.get(top, "source", str, ""), arms=arms,
     )  # fmt: skip
@@ -374,8 +473,9 @@ def _parse_comparison(reader: _Reader, top: dict, name: str) -> SearchSpace:
 class _Reader:
     """Typed access to YAML mappings, raising SpaceError with the key path."""
 
-    def __init__(self, source: str) -> None:
+    def __init__(self, source: str, check_memory: bool = False) -> None:
         self.source = source
+        self.check_memory = check_memory
 
     def fail(self, key: str, message: str) -> SpaceError:
         return SpaceError(self.source, key, message)
@@ -387,7 +487,7 @@ class _Reader:
             raise self.fail(key, f"expected a mapping, got {_show(value)}")
         for k in value:
             if not isinstance(k, str):
-                raise self.fail(key, f"keys must be strings, got {k!r}")
+                raise self.fail(key, f"keys must be strings, got {_show(k)}")
             if allowed is not None and k not in allowed:
                 prefix = "" if key == "space" else f"{key}."
                 raise self.fail(
@@ -408,7 +508,7 @@ class _Reader:
     def choice(self, data: dict, key: str, allowed: tuple[str, ...], default: str) -> str:
         value = self.get(data, key, str, default)
         if value not in allowed:
-            raise self.fail(key, f"expected one of {', '.join(allowed)}, got {value!r}")
+            raise self.fail(key, f"expected one of {', '.join(allowed)}, got {show(value)}")
         return value
 
     def positive(
@@ -419,34 +519,54 @@ class _Reader:
         *,
         key_prefix: str = "",
         allow_zero: bool = False,
+        maximum: int | None = None,
     ) -> Any:
         value = self.get(data, key, int, default, prefix=key_prefix)
         if value is not None and (value < 0 or (value == 0 and not allow_zero)):
             bound = "non-negative" if allow_zero else "positive"
             raise self.fail(key_prefix + key, f"expected a {bound} integer, got {value}")
+        if value is not None and maximum is not None and value > maximum:
+            raise self.fail(key_prefix + key, f"expected at most {maximum}, got {show(value)}")
         return value
 
 
+def _kind(value: Any) -> str:
+    """What a value is, without any of it: ``nothing``, ``a str``, ``a list``."""
+    return "nothing" if value is None else f"a {type(value).__name__}"
+
+
 def _show(value: Any) -> str:
-    return "nothing" if value is None else f"{type(value).__name__} {value!r}"
+    """A value's type and a short excerpt of it (``agents.config.show``): ``list [1, 2]``."""
+    return "nothing" if value is None else f"{type(value).__name__} {show(value)}"
 
 
-def _parse_env(reader: _Reader, value: Any) -> EnvSpec:
+def _parse_env(
+    reader: _Reader, value: Any, agents: tuple[str, ...]
+) -> tuple[EnvSpec, tuple[int, int]]:
+    """The env, built once: its kwargs must suit it and it must suit every agent.
+    Returns it with its ``(obs_dim, n_actions)``, for the memory check."""
     if value is None:
-        return EnvSpec()
+        value = {}
     if isinstance(value, str):
         value = {"id": value}
     env = reader.mapping(value, "env", {"id", "kwargs"})
     env_id = reader.get(env, "id", str, EnvSpec().id, prefix="env.")
     kwargs = reader.mapping(env.get("kwargs"), "env.kwargs")
     if env_id not in gym.registry:
-        raise reader.fail("env.id", f"unknown Gymnasium environment {env_id!r}")
+        raise reader.fail("env.id", f"unknown Gymnasium environment {show(env_id)}")
     spec = EnvSpec(env_id, kwargs)
     try:
-        spec.make().close()
+        instance = spec.make()
     except Exception as error:  # the env's own constructor rejects bad kwargs
-        raise reader.fail("env.kwargs", f"{env_id} rejected them: {error}") from None
-    return spec
+        raise reader.fail("env.kwargs", f"{env_id} rejected them: {clip(str(error))}") from None
+    try:
+        for agent in agents:
+            problem = get_agent(agent).env_problem(env_id, instance)
+            if problem:
+                raise reader.fail("env", problem)
+        return spec, env_dims(instance)
+    finally:
+        instance.close()
 
 
 def _parse_fixed(
@@ -516,7 +636,7 @@ def _parse_choices(reader: _Reader, key: str, name: str, spec: dict, kind: Any) 
             raise reader.fail(f"{key}.choices[{i}]", "list-valued parameters cannot be searched")
         values.append(value)
     if len(set(values)) != len(values):
-        raise reader.fail(f"{key}.choices", f"duplicate choices in {raw}")
+        raise reader.fail(f"{key}.choices", f"duplicate choices in {show(raw)}")
     return Param(name, choices=tuple(values))
 
 
@@ -530,8 +650,6 @@ def _parse_range(reader: _Reader, key: str, name: str, spec: dict, kind: Any) ->
     high = reader.get(spec, "high", number, prefix=f"{key}.")
     log = reader.get(spec, "log", bool, False, prefix=f"{key}.")
     step = reader.get(spec, "step", number, None, prefix=f"{key}.")
-    if not (math.isfinite(low) and math.isfinite(high)):
-        raise reader.fail(key, "low and high must be finite")
     if low > high:
         raise reader.fail(key, f"low ({low}) must not exceed high ({high})")
     if log and low <= 0:
@@ -544,21 +662,57 @@ def _parse_range(reader: _Reader, key: str, name: str, spec: dict, kind: Any) ->
 
 
 def _check_configs(
-    reader: _Reader, agent: str, fixed: dict[str, Any], params: tuple[Param, ...]
+    reader: _Reader,
+    agent: str,
+    fixed: dict[str, Any],
+    params: tuple[Param, ...],
+    dims: tuple[int, int],
 ) -> None:
-    """Build the config for the fixed values and every extreme a parameter can take."""
+    """Build the config for the fixed values and every extreme a parameter can take
+    (with the others fixed), so the agent's own validation speaks, and check that a
+    trial of each fits in this machine's memory."""
     try:
-        make_config(agent, fixed)
+        config = make_config(agent, fixed)
     except ConfigError as error:
         raise reader.fail(f"fixed.{error.key}", error.message) from None
+    _check_memory(reader, "fixed", agent, config, dims)
     for param in params:
         values = param.choices or (param.low, param.high)
         for value in values:
             try:
-                make_config(agent, {**fixed, param.name: value})
+                config = make_config(agent, {**fixed, param.name: value})
             except ConfigError as error:
                 where = f"params.{param.name}" if error.key == param.name else f"fixed.{error.key}"
-                raise reader.fail(where, f"{error.message} (with {param.name}={value!r})") from None
+                message = f"{error.message} (with {param.name}={show(value)})"
+                raise reader.fail(where, message) from None
+            _check_memory(reader, f"params.{param.name}", agent, config, dims)
+
+
+def _check_memory(
+    reader: _Reader, key: str, agent: str, config: Any, dims: tuple[int, int]
+) -> None:
+    """Refuse a config whose trial cannot fit in memory: planned, every trial would fail."""
+    problem = reader.check_memory and get_agent(agent).memory_problem(config, dims)
+    if problem:
+        raise reader.fail(key, problem)
+
+
+def _parse_seed(reader: _Reader, top: dict) -> int:
+    """The sweep seed: NumPy's SeedSequence takes no negative entropy."""
+    seed = reader.get(top, "seed", int, 0)
+    if seed < 0:
+        raise reader.fail("seed", f"expected a non-negative integer, got {seed}")
+    return seed
+
+
+def _parse_leaderboard(reader: _Reader, top: dict, default_top: int) -> tuple[int, int]:
+    """(top, seeds): how many best configurations are re-run, over how many seeds."""
+    board = reader.mapping(top.get("leaderboard", {}), "leaderboard", {"top", "seeds"})
+    top_n = reader.positive(board, "top", default_top, key_prefix="leaderboard.",
+                            allow_zero=True, maximum=MAX_LEADERBOARD_TOP)  # fmt: skip
+    seeds = reader.positive(board, "seeds", 5, key_prefix="leaderboard.",
+                            maximum=MAX_LEADERBOARD_SEEDS)  # fmt: skip
+    return top_n, seeds
 
 
 def _parse_trials(
@@ -585,11 +739,16 @@ def _parse_trials(
         if not params:
             raise reader.fail("params", "the grid sampler needs at least one parameter")
         size = math.prod(len(p.choices) for p in params)
+        if size > MAX_TRIALS:
+            raise reader.fail("params", f"the grid has {size} points; a sweep has at most "
+                              f"{MAX_TRIALS} trials")  # fmt: skip
         if trials is not None and trials != size:
             raise reader.fail("trials", f"the grid has {size} points; omit trials or set {size}")
         return size, per_experiment
     if trials is None:
         raise reader.fail("trials", f"missing; the {sampler} sampler needs a number of trials")
+    if trials > MAX_TRIALS:
+        raise reader.fail("trials", f"expected at most {MAX_TRIALS}, got {show(trials)}")
     return trials, per_experiment
 
 

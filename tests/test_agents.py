@@ -9,9 +9,13 @@ import pytest
 from optuna.trial import TrialState
 
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
+from agents.base import format_bytes, machine_memory
+from agents.config import field_types, show
+from agents.dqn import DQNConfig
 from agents.evaluation import evaluate
 from agents.heuristics import ValueHeuristicConfig, ValueHeuristicPolicy
 from agents.linear_sarsa import Features, LinearSarsaConfig, sarsa_update
+from agents.nets import StackedMLP
 from agents.tabular import Discretizer, TabularConfig, td_update
 from sweeper.cli import main
 from sweeper.replay import replay
@@ -165,3 +169,58 @@ def test_linear_features_have_the_declared_size(kind):
     assert len(index) == len(values) and index.max() < config.feature_count()
     if kind == "tile":  # one tile per tiling, plus two leg flags and a bias
         assert len(index) == config.tilings + 3 and len(set(index.tolist())) == len(index)
+
+
+def test_dqn_counts_its_parameters_as_its_network_has_them():
+    shapes = [{}, {"layers": 1, "hidden_size": 7}, {"layers": 4, "hidden_size": 33},
+              {"hidden_sizes": (125, 100)}]  # fmt: skip
+    for config in (DQNConfig(**shape) for shape in shapes):
+        assert config.parameter_count(8, 4) == StackedMLP(config.network_sizes(8, 4)).num_params
+    # Counted, never built: a billion layers is a number, not a billion-item tuple.
+    assert DQNConfig(layers=10**9, hidden_size=2).parameter_count(8, 4) == 6 * 10**9 + 24
+
+
+@pytest.mark.parametrize("name", list(AGENTS))
+def test_no_float_of_any_agent_may_be_nan_or_infinite(name):
+    config_type = get_agent(name).config_type
+    floats = [key for key, kind in field_types(config_type).items() if kind is float]
+    for key in floats:
+        for bad in (float("nan"), float("inf"), "-inf", "nan"):
+            with pytest.raises(ConfigError, match=rf"^{key}: expected a finite number, got "):
+                make_config(name, {key: bad})
+
+
+def test_values_in_messages_are_short_excerpts():
+    with pytest.raises(ConfigError) as error:
+        make_config("dqn", {"loss": "x" * 100_000})
+    assert len(error.value.message) < 150 and "xxx...xxx" in error.value.message
+    nested = [1] * 9
+    for _ in range(8):  # 9**9 items if printed whole
+        nested = [nested] * 9
+    assert len(show(nested)) <= 72 and show(10**5000) == "int too large to show"
+
+
+@pytest.mark.parametrize(
+    ("env", "refused"),
+    [
+        (EnvSpec("Pendulum-v1"), set(AGENTS)),
+        (EnvSpec(kwargs={"continuous": True}), set(AGENTS)),
+        (EnvSpec("CartPole-v1"), set(AGENTS) - {"dqn", "ddqn", "random"}),
+        (EnvSpec("Taxi-v4"), set(AGENTS) - {"random"}),
+        (EnvSpec(kwargs={"enable_wind": True}), set()),
+    ],
+)
+def test_each_agent_says_which_envs_it_can_run_on(env, refused):
+    instance = env.make()
+    problems = {name: spec.env_problem(env.id, instance) for name, spec in AGENTS.items()}
+    instance.close()
+    assert {name for name, problem in problems.items() if problem} == refused
+    if "dqn" in refused:
+        assert problems["dqn"].startswith("dqn needs a ")
+
+
+def test_memory_sizes_read_in_binary_units():
+    assert [format_bytes(n) for n in (512, 2**30, 1.5 * 2**40, 2**70)] == [
+        "512 bytes", "1.0 GiB", "1.5 TiB", "over 1024 EiB",
+    ]  # fmt: skip
+    assert machine_memory() is None or machine_memory() > 2**20

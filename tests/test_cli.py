@@ -115,3 +115,57 @@ def test_every_command_has_help(command, capsys):
         main([command, "--help"])
     assert done.value.code == 0
     assert "usage: sweeper" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--set", "lr=nan"], "--set lr: expected a finite number, got 'nan'"),
+        (["--set", "tau=.inf"], "--set tau: expected a finite number, got inf"),
+        (
+            ["--env", "Pendulum-v1"],
+            "--env Pendulum-v1: dqn needs a discrete action space; "
+            "Pendulum-v1 has Box(-2.0, 2.0, (1,), float32)",
+        ),
+        (
+            ["--env-set", "continuous=true"],
+            "--env LunarLander-v3: dqn needs a discrete action space; "
+            "LunarLander-v3 has Box(-1.0, 1.0, (2,), float32)",
+        ),
+        (
+            ["--set", "buffer_size=1000000000000"],
+            "--set: a trial would need 72.8 TiB of memory (replay buffer 72.8 TiB, ",
+        ),
+    ],
+)
+def test_train_refuses_what_plan_refuses(args, message, tmp_path, capsys):
+    out = tmp_path / "never"
+    assert main(["train", "dqn", "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not out.exists()
+
+
+def test_train_an_agent_that_needs_lunar_lander_elsewhere(tmp_path, capsys):
+    out = tmp_path / "never"
+    assert main(["train", "mcts", "--env", "CartPole-v1", "--out", str(out)]) == 2
+    assert capsys.readouterr().err == (
+        "sweeper: error: --env CartPole-v1: mcts needs LunarLander; CartPole-v1 is CartPoleEnv\n"
+    )
+    assert not out.exists()
+
+
+def test_set_values_are_read_without_yaml_aliases(tmp_path, capsys):
+    # An alias bomb in a flag: 9**8 lists once expanded; refused as YAML, so it
+    # stays the string it was typed as, shown as a short excerpt.
+    bomb = "[&a [1,1,1,1,1,1,1,1,1]"
+    for level in "bcdefgh":
+        bomb += f", &{level} [" + ", ".join([f"*{chr(ord(level) - 1)}"] * 9) + "]"
+    bomb += "]"
+    out = tmp_path / "never"
+    assert main(["train", "dqn", "--out", str(out), "--set", f"hidden_sizes={bomb}"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(
+        "sweeper: error: --set hidden_sizes: expected a list of integers, got '[&a"
+    )
+    assert err.count("\n") == 1 and len(err) < 200 and not out.exists()

@@ -11,7 +11,7 @@ import pytest
 
 from sweeper.cli import main
 from sweeper.phases import Phase, quiet_sampler
-from sweeper.space import SpaceError, available_spaces, load_space
+from sweeper.space import SpaceError, available_spaces, load_space, parse_space
 from sweeper.study import SEARCH
 from tests.conftest import SWEEPER, run_env
 
@@ -140,3 +140,65 @@ def test_console_script_exit_code_for_a_bad_space():
     )
     assert done.returncode == 2
     assert done.stderr.startswith("sweeper: error: ") and expected_message(path) in done.stderr
+
+
+def test_extends_names_a_file_that_is_not_a_space_and_never_shows_it(write_space, capsys):
+    write_space("a private line of notes that is not YAML for a space\n" * 300, name="notes")
+    path = write_space("extends: notes\nagent: dqn\n")
+    assert main(["plan", str(path)]) == 2
+    assert capsys.readouterr().err == (
+        f"sweeper: error: {path}: extends: {path.parent / 'notes.yaml'} is not a search space "
+        "(expected a mapping of space keys, got a str)\n"
+    )
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ("fixed: {epsilon_schedule: " + "x" * 10_000 + "}", "fixed.epsilon_schedule"),
+        ("fixed: {lr: [" + ", ".join(["[1, 2, 3]"] * 3000) + "]}", "fixed.lr"),
+        ("sampler: " + "s" * 10_000, "sampler"),
+        ("env: " + "E" * 10_000, "env.id"),
+    ],
+)
+def test_error_messages_show_only_a_short_excerpt_of_a_value(text, key, write_space, capsys):
+    path = write_space(f"agent: dqn\ntrials: 2\nbudget: {{max_steps: 100}}\n{text}\n")
+    assert main(["plan", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"sweeper: error: {path}: {key}: ") and err.count("\n") == 1
+    assert len(err) < len(str(path)) + 200 and "..." in err
+
+
+def test_a_trial_too_large_for_the_machine_names_the_key_and_both_sizes(write_space, monkeypatch):
+    monkeypatch.setattr("agents.base.machine_memory", lambda: 4 * 2**30)
+    path = write_space(
+        "agent: dqn\ntrials: 2\nbudget: {max_steps: 100}\n"
+        "params:\n  buffer_size: {low: 1000, high: 100000000}\n"
+    )
+    with pytest.raises(SpaceError) as error:
+        load_space(str(path))
+    assert str(error.value) == (
+        f"{path}: params.buffer_size: a trial would need 7.5 GiB of memory (replay buffer "
+        "7.5 GiB, networks 97.6 KiB, batch 110.0 KiB), this machine has 4.0 GiB"
+    )
+    monkeypatch.setattr("agents.base.machine_memory", lambda: 16 * 2**30)
+    space = load_space(str(path))  # it fits a bigger machine
+    # ... and a sweep's recorded space still reads (a report) on the smaller one.
+    monkeypatch.setattr("agents.base.machine_memory", lambda: 4 * 2**30)
+    recorded = parse_space(space.to_dict(), source="sweep.json", default_name="space")
+    assert recorded.params == space.params
+
+
+def test_the_machine_limit_covers_tabular_tables_within_their_own_limit(write_space, monkeypatch):
+    # 16 bins a dimension: a 2.0 GiB table, within memory_limit_gib (2.0), not in 1 GiB.
+    monkeypatch.setattr("agents.base.machine_memory", lambda: 2**30)
+    bins = ", ".join(f"bins_{d}: 16" for d in ("x", "y", "vx", "vy", "angle", "omega"))
+    path = write_space(
+        f"agent: sarsa_tabular\ntrials: 2\nbudget: {{max_episodes: 2}}\nfixed: {{{bins}}}\n"
+    )
+    with pytest.raises(SpaceError) as error:
+        load_space(str(path))
+    assert str(error.value) == (
+        f"{path}: fixed: a trial would need 2.0 GiB of memory (Q-table 2.0 GiB), "
+        "this machine has 1.0 GiB"
+    )

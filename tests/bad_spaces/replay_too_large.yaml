@@ -1,0 +1,6 @@
+# expect: params.buffer_size: a trial would need 72.8 TiB of memory (replay buffer 72.8 TiB, networks 97.6 KiB, batch 110.0 KiB), this machine has
+agent: dqn
+trials: 2
+budget: {max_steps: 100}
+params:
+  buffer_size: [100000, 1000000000000]
