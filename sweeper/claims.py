@@ -149,8 +149,9 @@ def recover_stale(study: optuna.Study, now: float | None = None) -> int:
     return len(stale)
 
 
-def recover_worker(study: optuna.Study, phase: Phase, worker: str, reason: str) -> int:
-    """Settle every RUNNING trial of one worker that is known to be dead."""
+def recover_worker(study: optuna.Study, phase: Phase, worker: str, reason: str, *,
+                   kind: str = "died") -> int:  # fmt: skip
+    """Settle every RUNNING trial of one worker that is known to have ended."""
     with phase.lock():
         mine = [
             t
@@ -158,7 +159,7 @@ def recover_worker(study: optuna.Study, phase: Phase, worker: str, reason: str) 
             if t.user_attrs.get("worker") == worker
         ]
         for trial in mine:
-            settle(study, trial, reason, kind="died")
+            settle(study, trial, reason, kind=kind)
     return len(mine)
 
 

@@ -11,7 +11,6 @@ import dataclasses
 import hashlib
 import json
 import os
-import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -23,7 +22,7 @@ from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
 from agents.base import use_one_core
 from agents.config import config_to_dict
 from sweeper import artifacts
-from sweeper.artifacts import trial_dir
+from sweeper.artifacts import ResultsError, trial_dir
 from sweeper.driver import (
     DEFAULT_POPULATION,
     ResultsUnwritable,
@@ -55,7 +54,15 @@ from sweeper.report import (
 )
 from sweeper.seeding import derive_seed
 from sweeper.space import NAME_PATTERN, SpaceError, available_spaces, load_space
-from sweeper.study import RERUNS, SEARCH, StorageMismatch, redact
+from sweeper.study import (
+    RERUNS,
+    SEARCH,
+    StorageMismatch,
+    StorageUrlError,
+    parse_storage_url,
+    redact,
+    secrets_of,
+)
 from sweeper.trial import TrialSpec, run_trial
 from sweeper.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, work_sweep
 
@@ -70,8 +77,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if getattr(args, "storage", None) is not None:
+            parse_storage_url(args.storage)  # refused before anything is written
         return args.handler(args)
-    except (SpaceError, UsageError, SweepMismatch, StorageMismatch, ResultsUnwritable) as error:
+    except (SpaceError, UsageError, SweepMismatch, StorageMismatch, StorageUrlError,
+            ResultsUnwritable, ResultsError) as error:  # fmt: skip
         print(f"sweeper: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SweepStopped as stopped:
@@ -95,11 +105,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def storage_problem(error: Exception, url: str) -> str:
-    """The first line of a storage error, with the URL's password masked."""
-    text = str(getattr(error, "orig", None) or error).strip().splitlines()[0]
-    password = re.match(r"^[^:]+://[^:/@]+:([^@]*)@", url)
-    if password and password.group(1):
-        text = text.replace(password.group(1), "***")
+    """The first line of a storage error, with the URL's secrets masked."""
+    text = (str(getattr(error, "orig", None) or error).strip().splitlines() or [""])[0]
+    for secret in secrets_of(url):
+        text = text.replace(secret, "***")
     return text
 
 
@@ -383,7 +392,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
         raise UsageError(f"--episodes: expected a positive integer, got {args.episodes}")
     given = Path(args.sweep)
     if args.trial is None and (given / "config.json").is_file():
-        folder, videos = given, given / "videos"
+        # One trial's folder (`sweeper train --out`), anywhere: read as given, but
+        # its videos stay under it, symlinks resolved, like a sweep's in its results.
+        folder = given
+        video_dir = artifacts.inside(given, given / "videos") if args.video else None
     else:
         if args.trial is None:
             raise UsageError("--trial: expected a trial number (see `sweeper report`)")
@@ -396,9 +408,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
         if not folder.is_dir():
             raise UsageError(f"--trial {args.trial}: {folder} does not exist (not finished, "
                              "pruned before its files, or run on another machine)")  # fmt: skip
-        videos = sweep / "videos" / f"{'rerun' if args.rerun else 'trial'}-{args.trial}"
+        videos = f"{'rerun' if args.rerun else 'trial'}-{args.trial}"
+        video_dir = artifacts.sweep_path(sweep, "videos", videos) if args.video else None
     try:
-        result = replay(folder, args.episodes, videos if args.video else None, args.seed)
+        result = replay(folder, args.episodes, video_dir, args.seed)
     except ReplayError as error:
         raise UsageError(str(error)) from None
     for i, value in enumerate(result.returns):
@@ -438,14 +451,17 @@ def cmd_worker(args: argparse.Namespace) -> int:
 
 
 def parse_assignments(items: list[str], flag: str) -> dict[str, Any]:
-    """``["lr=5e-4", "hidden_sizes=[125, 100]"]`` -> values, read as YAML scalars."""
+    """``["lr=5e-4", "hidden_sizes=[125, 100]"]`` -> values, read as YAML scalars
+    by the same strict loader as space files (no aliases, no duplicate keys)."""
+    from sweeper.space import load_yaml
+
     values: dict[str, Any] = {}
     for item in items:
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
             raise UsageError(f"{flag} {item!r}: expected KEY=VALUE")
         try:
-            values[key.strip()] = yaml.safe_load(raw) if raw.strip() else raw
+            values[key.strip()] = load_yaml(raw) if raw.strip() else raw
         except yaml.YAMLError:
             values[key.strip()] = raw
     return values
@@ -463,9 +479,16 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise UsageError(f"--set {error.key}: {error.message}") from None
     env = EnvSpec(args.env, parse_assignments(args.env_values, "--env-set"))
     try:
-        env.make().close()
+        instance = env.make()
     except Exception as error:
         raise UsageError(f"--env {args.env}: {error}") from None
+    problem = spec_agent.env_problem(args.env, instance)  # the rule `plan` applies to env:
+    instance.close()
+    if problem:
+        raise UsageError(f"--env {args.env}: {problem}")
+    problem = spec_agent.memory_problem(config, env.dims())
+    if problem:
+        raise UsageError(f"--set: {problem}")
     default = spec_agent.default_budget
     steps = args.steps if args.steps is not None else (None if args.episodes else default.max_steps)
     try:

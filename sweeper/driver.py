@@ -26,7 +26,7 @@ import pandas as pd
 from optuna.trial import TrialState
 
 from agents import get_agent
-from sweeper import artifacts
+from sweeper import artifacts, journal
 from sweeper.claims import (
     counts_towards_plan,
     even_quota,
@@ -35,13 +35,13 @@ from sweeper.claims import (
     recover_worker,
 )
 from sweeper.history import RunLog
+from sweeper.journal import JOURNAL_FILE
 from sweeper.leaderboard import leaderboard
-from sweeper.locks import driver_lock
+from sweeper.locks import CLAIM_LOCK, DRIVER_LOCK, driver_lock
 from sweeper.phases import Phase
-from sweeper.progress import ProgressDisplay, live_path, standing
+from sweeper.progress import LIVE_DIR, WORKER_LOG, ProgressDisplay, live_path, standing
 from sweeper.space import SearchSpace
 from sweeper.study import (
-    JOURNAL_FILE,
     RERUNS,
     SEARCH,
     make_pruner,
@@ -58,6 +58,11 @@ SWEEP_RECORD = "sweep.json"
 # no faster); TPE learns from finished trials, so it gets smaller populations.
 DEFAULT_POPULATION = {"random": 32, "grid": 32, "tpe": 16}
 LEADERBOARD_CSV = "leaderboard.csv"
+# What a run writes in the sweep's folder (besides files it replaces atomically,
+# which replace a symlink rather than write through it).
+RUN_WRITES = (*artifacts.TRIALS_DIR.values(), artifacts.PLOTS_DIR, LIVE_DIR, WORKER_LOG,
+              JOURNAL_FILE, journal.DAMAGED_FILE, journal.RESERVE_FILE, CLAIM_LOCK,
+              DRIVER_LOCK)  # fmt: skip
 
 
 class SweepMismatch(ValueError):
@@ -102,34 +107,22 @@ def check_writable(folder: Path) -> None:
         )
 
 
-def repair_journal(path: Path) -> bool:
-    """Drop a partial last record, left by a write that failed (a full disk).
-
-    Optuna's journal reader tolerates a truncated last line, but not once
-    another record follows it; the writer of a partial record got an error,
-    so nothing it reported was ever acknowledged. Returns whether it cut."""
-    if not path.exists() or path.stat().st_size == 0:
-        return False
-    with open(path, "rb+") as handle:
-        data = handle.read()
-        if data.endswith(b"\n"):
-            return False
-        handle.truncate(data.rfind(b"\n") + 1)
-    return True
-
-
 def prepare_sweep(
     space: SearchSpace, results_root: Path, storage_url: str | None
 ) -> tuple[Path, str | None]:
     """Create the sweep's folder and record, or check that an existing one matches
-    (same space, same storage). Returns the folder and the storage URL to use."""
+    (same space, same storage). Returns the folder and the storage URL to use.
+
+    Nothing is written before every check has passed and a storage URL has
+    answered: a sweep refused, or one whose database is down, leaves no folder
+    behind that a later run would have to be told about."""
     folder = sweep_dir(results_root, space.name)
-    check_writable(folder)
-    repair_journal(folder / JOURNAL_FILE)
+    for part in RUN_WRITES:  # a symlink in the sweep's folder must not take a write elsewhere
+        artifacts.sweep_path(folder, part)
     resolved = json.loads(json.dumps(space.to_dict()))
     record_path = folder / SWEEP_RECORD
-    if record_path.exists():
-        record = artifacts.read_json(record_path)
+    record = artifacts.read_json(record_path) if record_path.exists() else None
+    if record is not None:
         storage_url = resolve_storage(record["storage"], storage_url, folder)
         recorded = record["space"]
         if recorded != resolved:
@@ -140,17 +133,31 @@ def prepare_sweep(
                 f"{folder} holds a sweep of a different space ({', '.join(changed)} changed); "
                 "use --name to start a new sweep"
             )
-        return folder, storage_url
-    folder.mkdir(parents=True, exist_ok=True)
-    artifacts.write_json_atomic(
-        record_path,
-        {
-            "space": resolved,
-            "source_file": space.source_file,
-            "storage": storage_record(storage_url),
-        },
-    )
+    if storage_url is not None:
+        open_storage(storage_url, folder)  # connects: a storage that does not answer stops here
+    check_writable(folder)
+    if record is None:
+        artifacts.write_json_atomic(
+            record_path,
+            {
+                "space": resolved,
+                "source_file": space.source_file,
+                "storage": storage_record(storage_url),
+            },
+        )
     return folder, storage_url
+
+
+def repair_storage(folder: Path, storage_url: str | None, log: Callable[[str], None]) -> None:
+    """Set aside what damaged the sweep's journal before anything appends to it
+    (``sweeper.journal``). Under the driver lock."""
+    if storage_url is not None:
+        return
+    found = journal.repair(folder / JOURNAL_FILE)
+    if found is not None:
+        aside = found.path.with_name(journal.DAMAGED_FILE)
+        log(f"{found.path}: {found.where()} (damaged); set aside in {aside}, "
+            f"{len(found.records)} records kept")  # fmt: skip
 
 
 def create_studies(phases: list[Phase]) -> None:
@@ -183,25 +190,40 @@ class SweepStopped(RuntimeError):
         self.code = code
 
 
+# Workers that die one after another before training anything (each held no
+# trial when it died, and no trial finished in between) point at the machine
+# or the sweep, never at one trial: after this many the driver stops with one
+# line instead of starting replacements forever.
+MAX_BARREN_DEATHS = 5
+
+
 class Supervisor:
     """Runs worker processes, replaces any that die, and turns Ctrl-C into a clean stop.
 
     A worker that dies (SIGKILL, a crash) has its running trials settled at
-    once (failed, queued for a retry) and a new worker takes its place. The
+    once (failed, queued for a retry) and a new worker takes its place, unless
+    workers keep dying before they train anything (``MAX_BARREN_DEATHS``). The
     first Ctrl-C asks every worker to stop at its next episode end (their
     trials are queued again as they were); a second one kills them at once.
+    ``finished()`` counts the sweep's finished trials.
     """
 
     def __init__(self, job: WorkerJob, workers: int, log: Callable[[str], None],
-                 tick: Callable[[], None] = lambda: None) -> None:  # fmt: skip
+                 tick: Callable[[], None] = lambda: None,
+                 finished: Callable[[], int] = lambda: 0) -> None:  # fmt: skip
         self.job, self.workers, self.log, self.tick = job, workers, log, tick
+        self.finished = finished
         self.context = multiprocessing.get_context("spawn")
         self.processes: dict[int, multiprocessing.process.BaseProcess] = {}
         self.interrupts = 0
         self.disk_error = False
+        self.gave_up: str | None = None
         self.replaced = 0
+        self.barren = 0  # deaths in a row of workers that held no trial
+        self.finished_at_death = 0
 
     def start(self, job: WorkerJob) -> None:
+        job = dataclasses.replace(job, driver=os.getpid())
         process = self.context.Process(target=worker_main, args=(job,), name="sweeper-worker")
         process.start()
         self.processes[process.sentinel] = process
@@ -224,6 +246,7 @@ class Supervisor:
         """Run until every worker has finished; returns how many had to be replaced."""
         previous = signal.signal(signal.SIGINT, self.on_interrupt)
         try:
+            self.finished_at_death = self.finished()
             for _ in range(self.workers):
                 self.start(dataclasses.replace(self.job, quota=quota, rerun_quota=rerun_quota))
             while self.processes:
@@ -235,6 +258,8 @@ class Supervisor:
             signal.signal(signal.SIGINT, previous)
         if self.interrupts:
             raise SweepStopped("interrupted", 130)
+        if self.gave_up:
+            raise SweepStopped(self.gave_up, 1)
         if self.disk_error:
             raise SweepStopped("results could not be written (disk full or not writable)", 1)
         return self.replaced
@@ -244,25 +269,59 @@ class Supervisor:
         code = process.exitcode
         if code in (0, EXIT_INTERRUPTED):
             return
-        if code == EXIT_DISK:
-            self.disk_error = True
-            self.signal_all(signal.SIGTERM)
-            return
         worker = f"{socket.gethostname()}:{process.pid}"
-        why = f"worker {worker} died (exit code {code})"
         live_path(self.job.search.sweep_dir, worker).unlink(missing_ok=True)  # not shown any more
-        try:
-            settled = sum(recover_worker(p.open_study(), p, worker, why)
-                          for p in (self.job.search, self.job.reruns))  # fmt: skip
-        except OSError as error:  # the storage cannot be written now; the next run recovers
-            self.log(f"{why}; its trials stay RUNNING until the next run ({error})")
-            self.disk_error = True
-            self.signal_all(signal.SIGTERM)
+        if code == EXIT_DISK:
+            # It queued its trials again before it exited, unless the storage was
+            # full too; then the room the journal kept for this is freed, and
+            # whatever it left RUNNING is queued here, still without an attempt.
+            self.stop_all(disk_error=True)
+            journal.release_reserve(self.job.search.sweep_dir)
+            self.settle(worker, "stopped: results could not be written", kind="interrupted")
+            return
+        why = f"worker {worker} died (exit code {code})"
+        settled = self.settle(worker, why, kind="died")
+        if settled is None:
             return
         self.log(f"{why}; its {settled} running trial(s) are queued for a retry")
-        if not self.interrupts and not self.disk_error:
+        self.count_barren(settled, code)
+        if not self.interrupts and not self.disk_error and not self.gave_up:
             self.replaced += 1
             self.start(dataclasses.replace(self.job, quota=None, rerun_quota=None))
+
+    def settle(self, worker: str, why: str, kind: str) -> int | None:
+        """Settle a finished worker's RUNNING trials; None if the storage cannot be
+        written now (then they stay RUNNING and the next run recovers them)."""
+        try:
+            return sum(recover_worker(p.open_study(), p, worker, why, kind=kind)
+                       for p in (self.job.search, self.job.reruns))  # fmt: skip
+        except OSError as error:
+            self.log(f"{why}; its trials stay RUNNING until the next run ({error})")
+            self.stop_all(disk_error=True)
+            return None
+
+    def count_barren(self, settled: int, code: int | None) -> None:
+        """Give up once workers keep dying before they train anything."""
+        try:
+            finished = self.finished()
+        except Exception:  # the storage's own error shows elsewhere; count as no progress
+            finished = self.finished_at_death
+        if settled or finished != self.finished_at_death:
+            self.barren = 0
+        self.finished_at_death = finished
+        self.barren += not settled
+        if self.barren >= MAX_BARREN_DEATHS:
+            where = self.job.log_file or "the output above"
+            self.gave_up = (
+                f"workers keep dying before they train anything ({self.barren} in a row, "
+                f"the last with exit code {code}; see {where} for why)"
+            )
+            self.log(self.gave_up)
+            self.stop_all()
+
+    def stop_all(self, disk_error: bool = False) -> None:
+        self.disk_error = self.disk_error or disk_error
+        self.signal_all(signal.SIGTERM)
 
 
 def worker_main(job: WorkerJob) -> None:
@@ -295,6 +354,9 @@ def run_sweep(
     search = Phase(SEARCH, space, folder, storage_url)
     reruns = Phase(RERUNS, space, folder, storage_url)
     with driver_lock(folder):
+        repair_storage(folder, storage_url, print)
+        if storage_url is None:
+            journal.keep_reserve(folder)
         create_studies([search, reruns])
         phases = [(SEARCH, space.trials, search.open_study()), (RERUNS, 0, reruns.open_study())]
         display = ProgressDisplay(folder, phases, interactive)
@@ -348,7 +410,7 @@ def _run_phases(space: SearchSpace, search: Phase, reruns: Phase, job: WorkerJob
 
         try:
             with display:
-                Supervisor(job, count, log, tick).run(
+                Supervisor(job, count, log, tick, lambda: finished_trials(search, reruns)).run(
                     quota=even_quota(remaining, count),
                     rerun_quota=even_quota(space.reruns, count),
                 )

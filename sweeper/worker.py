@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import errno
 import math
+import os
 import signal
 import threading
 import time
@@ -28,6 +29,7 @@ import optuna
 from optuna.trial import TrialState
 
 from agents.base import use_one_core
+from sweeper import journal
 from sweeper.artifacts import trial_dir
 from sweeper.claims import (
     HEARTBEAT_S,
@@ -81,17 +83,34 @@ class WorkerJob:
     rerun_quota: int | None = None
     memory_limit: int = DEFAULT_POPULATION_MEMORY
     log_file: str | None = None  # where its output goes; None: the driver's stdout
+    driver: int | None = None  # pid of the driver that started it; None: on its own
 
 
 class StopFlag:
-    """Set by SIGTERM; agents see it through their reporters."""
+    """Whether this worker must stop: SIGTERM came, or the driver that started it is
+    gone. Agents see it through their reporters, at their next episode end.
+
+    A driver killed outright (SIGKILL, the OOM killer) cannot tell its workers;
+    they would train on as orphans, holding trials nobody waits for. A worker
+    started by a driver is its child, so once ``getppid()`` is no longer the
+    driver's pid (the kernel re-parented it), it stops as on Ctrl-C and its
+    trials are queued again for the next run."""
 
     def __init__(self) -> None:
         self.set = False
+        self.why = "interrupted (Ctrl-C)"
+        self.driver: int | None = None
 
-    def install(self) -> None:
+    def install(self, driver: int | None = None) -> None:
+        self.driver = driver
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
         signal.signal(signal.SIGTERM, lambda *_: setattr(self, "set", True))
+
+    @property
+    def requested(self) -> bool:
+        if not self.set and self.driver is not None and os.getppid() != self.driver:
+            self.set, self.why = True, f"interrupted (its driver is gone: pid {self.driver})"
+        return self.set
 
 
 STOP = StopFlag()
@@ -112,7 +131,7 @@ class OptunaReporter:
             self.pending = True
 
     def should_stop(self) -> bool:
-        if STOP.set:
+        if STOP.requested:
             raise Interrupted
         if not self.pending:
             return False
@@ -156,7 +175,7 @@ class Heartbeat:
 def work_sweep(job: WorkerJob) -> int:
     """The whole of a worker's life: search, then re-runs. Returns its exit code."""
     use_one_core()
-    STOP.install()
+    STOP.install(job.driver)
     heartbeat = Heartbeat()
     live = LiveStatus(job.search.sweep_dir, worker_id())
     try:
@@ -180,7 +199,7 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
     study = phase.open_study()
     done = 0
     while True:
-        if STOP.set:
+        if STOP.requested:
             raise Interrupted
         claims = claim_batch(study, phase, job.population, quota_left(quota, done),
                              job.memory_limit)  # fmt: skip
@@ -254,10 +273,11 @@ def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase,
                 on_done=lambda j, outcome, members=members: done(members[j], outcome),
             )
         except Interrupted:
-            _requeue_untold(study, phase, trials, told, "interrupted (Ctrl-C)")
+            _requeue_untold(study, phase, trials, told, STOP.why)
             raise
         except Exception as error:
             if is_disk_error(error):
+                journal.release_reserve(phase.sweep_dir)  # room for the journal's records
                 _requeue_untold(study, phase, trials, told, f"not written: {error}")
                 raise DiskError(f"cannot write results ({error})") from None
             _fail_untold(study, phase, trials, specs, members, told, error)

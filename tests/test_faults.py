@@ -16,13 +16,20 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
-from sweeper.claims import GRACE_S, recover_stale
+from sweeper.claims import GRACE_S, _alive, recover_stale
 from sweeper.cli import main
-from sweeper.driver import create_studies, prepare_sweep, repair_journal
+from sweeper.driver import (
+    MAX_BARREN_DEATHS,
+    Supervisor,
+    SweepStopped,
+    create_studies,
+    prepare_sweep,
+)
 from sweeper.history import read_runs
 from sweeper.phases import Phase
 from sweeper.space import load_space
 from sweeper.study import JOURNAL_FILE, RERUNS, SEARCH, open_storage
+from sweeper.worker import WorkerJob
 from tests.conftest import SWEEPER, run_env
 from tests.test_sweep import SLOW_SPACE, trials_of
 
@@ -192,14 +199,6 @@ def test_results_under_a_file_are_refused_before_training(tmp_path, capsys):
     assert "cannot write results there" in err and err.count("\n") == 1
 
 
-def test_a_partial_journal_record_is_dropped(tmp_path):
-    journal = tmp_path / "journal.log"
-    journal.write_bytes(b'{"op": 0}\n{"op": 1, "tru')
-    assert repair_journal(journal)
-    assert journal.read_bytes() == b'{"op": 0}\n'
-    assert not repair_journal(journal)
-
-
 def mount_tmpfs(where: Path, size: str, *options: str) -> None:
     where.mkdir(parents=True)
     flags = ",".join((f"size={size}", *options))
@@ -251,7 +250,10 @@ def test_a_full_disk_stops_the_sweep_without_corrupting_it(mounts, write_space):
     done = subprocess.run([SWEEPER, "run", str(path), "--results", str(results)],
                           env=run_env(), capture_output=True, text=True, timeout=300)  # fmt: skip
     assert done.returncode == 0, done.stdout + done.stderr
-    assert_exact(folder, "full", planned=8)
+    trials = assert_exact(folder, "full", planned=8)
+    # Stopped by the disk, not by the trials: queued again without spending an
+    # attempt, even where the journal itself had no room left (its reserve).
+    assert not [t.user_attrs["error"] for t in trials if "retry_of" in t.user_attrs]
     shutil.rmtree(results)
 
 
@@ -289,3 +291,65 @@ def test_a_zombie_worker_counts_as_dead():
     child.wait()
     assert not _alive(child.pid)
     assert _alive(os.getpid())
+
+
+# Trials far longer than any test waits: only a stop ends them in time.
+ENDLESS = SPACE.replace("max_steps: 2500", "max_steps: 5000000").replace("trials: 8", "trials: 4")
+
+
+def test_workers_of_a_killed_driver_stop_and_leave_their_trials_to_the_next_run(
+    write_space, results
+):
+    path = write_space(ENDLESS, name="orphans")
+    folder = results / "orphans"
+    process = start(path, results, "--population", "2")
+    wait_for(lambda: (folder / "journal.log").exists() and running(folder, "orphans") == 4,
+             process)  # fmt: skip
+    workers = workers_of(process.pid)
+    assert len(workers) == 2
+    os.kill(process.pid, signal.SIGKILL)  # the driver alone: nobody tells the workers
+    process.communicate(timeout=30)
+    deadline = time.monotonic() + 60
+    while any(_alive(pid) for pid in workers):
+        assert time.monotonic() < deadline, "the orphaned workers still train"
+        time.sleep(0.2)
+    trials = trials_of(folder, "orphans")
+    assert not [t for t in trials if t.state == TrialState.RUNNING]
+    stopped = [t for t in trials if t.state == TrialState.FAIL]
+    assert len(stopped) == 4 and all("driver is gone" in t.user_attrs["error"] for t in stopped)
+    queued = [t for t in trials if t.state == TrialState.WAITING]
+    assert len(queued) == 4 and all("retry_of" not in t.user_attrs for t in queued)
+
+
+def test_a_run_killed_within_seconds_still_counts_its_time(write_space, results):
+    path = write_space(ENDLESS, name="short")
+    folder = results / "short"
+    process = start(path, results)
+    wait_for(lambda: (folder / "journal.log").exists() and running(folder, "short") >= 1,
+             process)  # fmt: skip
+    time.sleep(3)
+    os.killpg(process.pid, signal.SIGKILL)  # the driver and its workers, at once
+    process.communicate(timeout=30)
+    (run,) = read_runs(folder)
+    assert run.outcome is None and run.seconds >= 3  # it was counted as 0 s below 30 s
+
+
+def test_workers_that_keep_dying_at_start_stop_the_driver(write_space, results):
+    space = load_space(str(write_space(SPACE, name="barren")))
+    folder, _ = prepare_sweep(space, results, None)
+    search, reruns = Phase(SEARCH, space, folder), Phase(RERUNS, space, folder)
+    create_studies([search, reruns])
+    log_file = folder / "gone" / "workers.log"  # each worker dies opening it, holding nothing
+    job = WorkerJob(search, reruns, log_file=str(log_file))
+    lines: list[str] = []
+    began = time.monotonic()
+
+    def tick() -> None:
+        assert time.monotonic() - began < 180, "the driver keeps replacing dead workers"
+
+    with pytest.raises(SweepStopped, match="workers keep dying before they train") as stopped:
+        Supervisor(job, 2, lines.append, tick).run(quota=4, rerun_quota=0)
+    assert stopped.value.code == 1 and str(log_file) in str(stopped.value)
+    deaths = [line for line in lines if " died (exit code 1)" in line]
+    assert MAX_BARREN_DEATHS <= len(deaths) <= MAX_BARREN_DEATHS + 1  # + one stopped then
+    assert not [t for t in trials_of(folder, "barren") if t.state != TrialState.WAITING]
