@@ -61,8 +61,8 @@ LEADERBOARD_CSV = "leaderboard.csv"
 # What a run writes in the sweep's folder (besides files it replaces atomically,
 # which replace a symlink rather than write through it).
 RUN_WRITES = (*artifacts.TRIALS_DIR.values(), artifacts.PLOTS_DIR, LIVE_DIR, WORKER_LOG,
-              JOURNAL_FILE, journal.DAMAGED_FILE, journal.RESERVE_FILE, CLAIM_LOCK,
-              DRIVER_LOCK)  # fmt: skip
+              JOURNAL_FILE, journal.DAMAGED_FILE, journal.RESERVE_FILE, journal.LOCK_FILE,
+              CLAIM_LOCK, DRIVER_LOCK)  # fmt: skip
 
 
 class SweepMismatch(ValueError):
@@ -190,11 +190,14 @@ class SweepStopped(RuntimeError):
         self.code = code
 
 
-# Workers that die one after another before training anything (each held no
+# Workers that fail one after another before training anything (each held no
 # trial when it died, and no trial finished in between) point at the machine
 # or the sweep, never at one trial: after this many the driver stops with one
-# line instead of starting replacements forever.
+# line instead of starting replacements forever. Only a worker's own failures
+# count (an exception, a crash signal); one killed from outside (KILLED: a
+# user, a stress test, the end of a job) says nothing about the next.
 MAX_BARREN_DEATHS = 5
+KILLED = (-signal.SIGKILL, -signal.SIGTERM, -signal.SIGINT, -signal.SIGHUP)
 
 
 class Supervisor:
@@ -284,7 +287,8 @@ class Supervisor:
         if settled is None:
             return
         self.log(f"{why}; its {settled} running trial(s) are queued for a retry")
-        self.count_barren(settled, code)
+        if code not in KILLED:
+            self.count_barren(settled, code)
         if not self.interrupts and not self.disk_error and not self.gave_up:
             self.replaced += 1
             self.start(dataclasses.replace(self.job, quota=None, rerun_quota=None))

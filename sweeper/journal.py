@@ -36,28 +36,33 @@ from pathlib import Path
 from typing import Any
 
 from optuna.storages import JournalStorage
-from optuna.storages.journal import (
-    BaseJournalBackend,
-    JournalFileBackend,
-    JournalFileSymlinkLock,
-)
+from optuna.storages.journal import BaseJournalBackend, JournalFileBackend
 
 from sweeper.artifacts import DamagedFile, write_file_atomic
+from sweeper.locks import FlockLock, locked
 
 JOURNAL_FILE = "journal.log"
 DAMAGED_FILE = "journal.damaged.log"
+
+
+LOCK_FILE = ".journal.lock"
+
+
+def journal_lock(path: Path) -> FlockLock:
+    """The lock every process takes to append to (or repair) the journal at ``path``."""
+    return FlockLock(path.with_name(LOCK_FILE))
 
 
 class UndoableJournalFile(JournalFileBackend):
     """Optuna's journal file, except that an append that fails is taken back.
 
     On a full disk a write can land half a record; a failed append truncates
-    the file back to where it began, under the journal's own lock, and the
-    error goes on to the caller as before.
+    the file back to where it began, under the journal's lock, and the error
+    goes on to the caller as before.
     """
 
     def __init__(self, path: str) -> None:
-        self.path, self.lock = path, JournalFileSymlinkLock(path)
+        self.path, self.lock = path, journal_lock(Path(path))
         super().__init__(path, lock_obj=self.lock)
 
     def append_logs(self, logs: list[dict[str, Any]]) -> None:
@@ -77,15 +82,6 @@ class UndoableJournalFile(JournalFileBackend):
                     raise
             finally:
                 os.close(fd)
-
-
-@contextlib.contextmanager
-def locked(lock: JournalFileSymlinkLock) -> Iterator[None]:
-    lock.acquire()
-    try:
-        yield
-    finally:
-        lock.release()
 
 
 @dataclass
@@ -149,10 +145,9 @@ def scan(path: Path) -> Scan:
 def repair(path: Path) -> Scan | None:
     """Set aside what is not a record (see the module docstring); None if the
     journal is whole. Call with the sweep's driver lock held."""
-    if not path.exists():
-        return None
-    lock = JournalFileSymlinkLock(str(path))
-    with locked(lock):
+    if not path.exists() or not scan(path).damaged:
+        return None  # the common case, without waiting for anyone's lock
+    with locked(journal_lock(path)):
         found = scan(path)
         if not found.damaged:
             return None

@@ -5,7 +5,8 @@ leaderboard re-runs. With a PostgreSQL storage it is a PostgreSQL advisory
 lock, so workers on any number of machines share it; otherwise it is a
 ``flock`` on a file in the sweep's folder (one machine). ``driver_lock``
 marks a running ``sweeper run`` on this machine. Both are released by the
-kernel or the server when their process dies.
+kernel or the server when their process dies, and so is ``FlockLock``, the
+lock the journal file takes for each append (``sweeper.journal``).
 """
 
 from __future__ import annotations
@@ -14,12 +15,64 @@ import fcntl
 import functools
 import hashlib
 import os
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 CLAIM_LOCK = ".claim.lock"
 DRIVER_LOCK = ".driver.lock"
+
+
+class FlockLock:
+    """An exclusive ``flock`` on ``path``, which the kernel releases the moment its
+    holder dies; with the acquire/release of Optuna's journal locks, so the
+    journal file takes it too.
+
+    Optuna's default lock is a symlink, which outlives a killed holder: every
+    other process then waits its 30 s grace period and breaks it, and breaks it
+    just the same from a live holder that was merely slow (a loaded disk), so
+    two appends can interleave. The journal is a local file (one machine's
+    workers; other machines share a sweep through PostgreSQL), where flock is
+    exact. One object may serve several threads: each acquire opens its own
+    descriptor, and a thread lock orders the threads that share it."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.guard = threading.Lock()
+        self.fd: int | None = None
+
+    def acquire(self) -> bool:
+        self.guard.acquire()
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)  # less the umask
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            except BaseException:
+                os.close(fd)
+                raise
+        except BaseException:
+            self.guard.release()
+            raise
+        self.fd = fd
+        return True
+
+    def release(self) -> None:
+        fd, self.fd = self.fd, None
+        try:
+            if fd is not None:
+                os.close(fd)  # closing the only descriptor drops the flock
+        finally:
+            self.guard.release()
+
+
+@contextmanager
+def locked(lock: FlockLock) -> Iterator[None]:
+    lock.acquire()
+    try:
+        yield
+    finally:
+        lock.release()
 
 
 @contextmanager
@@ -30,12 +83,8 @@ def sweep_lock(sweep_dir: Path, storage_url: str | None = None, name: str = "") 
             yield
         return
     sweep_dir.mkdir(parents=True, exist_ok=True)
-    with open(sweep_dir / CLAIM_LOCK, "a") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+    with locked(FlockLock(sweep_dir / CLAIM_LOCK)):
+        yield
 
 
 @functools.cache

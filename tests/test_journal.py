@@ -4,6 +4,9 @@ appends behind it, and nothing is lost."""
 from __future__ import annotations
 
 import shutil
+import subprocess
+import sys
+import threading
 
 import optuna
 from optuna.storages import JournalStorage
@@ -88,3 +91,49 @@ def test_a_journal_that_cannot_be_read_or_replayed_is_one_line(smoke, tmp_path, 
     assert main(["report", "smoke", "--results", str(results)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"{path}: cannot read the journal (Is a directory)" in err
+
+
+HOLD = """
+import sys, time
+from pathlib import Path
+from sweeper.journal import journal_lock
+lock = journal_lock(Path(sys.argv[1]))
+lock.acquire()
+print("held", flush=True)
+time.sleep(float(sys.argv[2]))
+lock.release()
+"""
+
+
+def test_the_journal_lock_excludes_appends_and_dies_with_its_holder(tmp_path):
+    path = tmp_path / JOURNAL_FILE
+    storage = journal.open_journal(path)
+    study = optuna.create_study(study_name="s", storage=storage)
+
+    def append_in_background() -> threading.Thread:
+        thread = threading.Thread(target=study.enqueue_trial, args=({"x": 1},), daemon=True)
+        thread.start()
+        return thread
+
+    # A live holder keeps every append out until it lets go.
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(path), "3"], text=True,
+                              stdout=subprocess.PIPE)  # fmt: skip
+    assert holder.stdout.readline() == "held\n"
+    append = append_in_background()
+    append.join(timeout=1.0)
+    assert append.is_alive()  # waiting for the lock
+    holder.wait(timeout=30)
+    append.join(timeout=10)
+    assert not append.is_alive()
+
+    # A holder killed with the lock held: the next append goes through at once
+    # (Optuna's default symlink lock made everyone wait 30 s, then broke it).
+    holder = subprocess.Popen([sys.executable, "-c", HOLD, str(path), "600"], text=True,
+                              stdout=subprocess.PIPE)  # fmt: skip
+    assert holder.stdout.readline() == "held\n"
+    holder.kill()
+    holder.wait()
+    append = append_in_background()
+    append.join(timeout=10)
+    assert not append.is_alive()
+    assert len(study.get_trials()) == 2
