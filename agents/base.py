@@ -22,7 +22,7 @@ import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
-from agents.config import clip
+from agents.config import ConfigError, clip
 
 DEFAULT_ENV_ID = "LunarLander-v3"
 
@@ -42,6 +42,11 @@ class EnvSpec:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kwargs", dict(self.kwargs))  # a private copy
+        for key, value in self.kwargs.items():
+            # NaN passes an env's own range checks (LunarLander's wind_power) and
+            # then hangs or poisons every episode; no env keyword needs one.
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ConfigError(f"kwargs.{key}", f"expected a finite number, got {value}")
 
     def make(self, **extra: Any) -> gym.Env:
         """A fresh environment. ``extra`` is for things like ``render_mode``."""

@@ -34,11 +34,14 @@ makes a command write outside its results folder (``OutsideResults``).
 from __future__ import annotations
 
 import contextlib
+import glob
 import io
 import json
 import os
 import pickle
+import re
 import shutil
+import socket
 import tempfile
 import time
 import warnings
@@ -86,10 +89,42 @@ FILE_MODE = 0o666 & ~_umask()
 DIR_MODE = 0o777 & ~_umask()
 
 
+def _temp_prefix(path: Path) -> str:
+    """How a temporary file or folder for ``path`` begins: hidden, and naming the
+    process that writes it, so that what a killed process left can be found."""
+    return f".{path.name}.{_writer_tag()}{os.getpid()}."
+
+
+def _writer_tag() -> str:
+    """This machine, in temporary names (results may be shared between machines)."""
+    return f"{socket.gethostname()}-pid"
+
+
+def remove_leftovers(folder: Path, pid: int) -> int:
+    """Remove the temporary files and folders that process ``pid`` of this machine
+    left under ``folder`` (killed mid-write: nothing else will ever finish them).
+    Returns how many."""
+    found = list(folder.glob(f"**/.*.{glob.escape(_writer_tag())}{pid}.*.tmp"))
+    for path in found:
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+    return len(found)
+
+
+def leftover_writers(folder: Path) -> set[int]:
+    """The pids of this machine's processes whose temporary files are under ``folder``."""
+    tag = _writer_tag()
+    pattern = re.compile(rf"\.{re.escape(tag)}(\d+)\.[^.]+\.tmp$")
+    matches = (pattern.search(p.name) for p in folder.glob(f"**/.*.{glob.escape(tag)}*.tmp"))
+    return {int(m.group(1)) for m in matches if m}
+
+
 def write_file_atomic(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file in the same folder and a rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_temp_prefix(path), suffix=".tmp")
     try:
         os.fchmod(fd, FILE_MODE)
         with os.fdopen(fd, "wb") as handle:
@@ -122,7 +157,7 @@ def torch_bytes(obj: Any) -> bytes:
 def write_dir_atomic(final: Path, fill: Callable[[Path], None]) -> None:
     """Let ``fill`` populate a temporary sibling folder, then rename it to ``final``."""
     final.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".tmp"))
+    staging = Path(tempfile.mkdtemp(dir=final.parent, prefix=_temp_prefix(final), suffix=".tmp"))
     try:
         staging.chmod(DIR_MODE)
         fill(staging)

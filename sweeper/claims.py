@@ -172,7 +172,7 @@ def recover_dead(study: optuna.Study, phase: Phase) -> int:
         dead = []
         for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
             where, _, pid = trial.user_attrs.get("worker", "").rpartition(":")
-            if where == host and pid.isdigit() and not _alive(int(pid)):
+            if where == host and pid.isdigit() and not alive(int(pid)):
                 dead.append((trial, f"worker {where}:{pid} is gone"))
             elif now - last_sign_of_life(trial) > GRACE_S:
                 dead.append((trial, "no heartbeat"))
@@ -181,7 +181,7 @@ def recover_dead(study: optuna.Study, phase: Phase) -> int:
     return len(dead)
 
 
-def _alive(pid: int) -> bool:
+def alive(pid: int) -> bool:
     """Whether process ``pid`` of this machine still runs. A zombie does not:
     a killed worker whose parent died too stays one for as long as nobody
     reaps it (in a container whose first process is no init, for good)."""

@@ -12,15 +12,17 @@ import hashlib
 import json
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import yaml
+from sqlalchemy.exc import SAWarning
 
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
 from agents.base import use_one_core
-from agents.config import config_to_dict
+from agents.config import config_to_dict, show
 from sweeper import artifacts
 from sweeper.artifacts import ResultsError, trial_dir
 from sweeper.driver import (
@@ -52,8 +54,15 @@ from sweeper.report import (
     space_from_storage,
     status_line,
 )
-from sweeper.seeding import derive_seed
-from sweeper.space import NAME_PATTERN, SpaceError, available_spaces, load_space
+from sweeper.seeding import MAX_SEED, derive_seed
+from sweeper.space import (
+    MAX_EVAL_EPISODES,
+    MAX_TRIALS,
+    NAME_PATTERN,
+    SpaceError,
+    available_spaces,
+    load_space,
+)
 from sweeper.study import (
     RERUNS,
     SEARCH,
@@ -76,6 +85,10 @@ class UsageError(ValueError):
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # SQLAlchemy warns, over two lines each time a storage opens, about URL query
+    # arguments its dialect ignores (sqlite:///x.db?password=...); the URL was
+    # checked already, and such a warning would break the one-line errors.
+    warnings.filterwarnings("ignore", category=SAWarning)
     try:
         if getattr(args, "storage", None) is not None:
             parse_storage_url(args.storage)  # refused before anything is written
@@ -112,8 +125,25 @@ def storage_problem(error: Exception, url: str) -> str:
     return text
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, with its errors in the one-line shape of every other bad input
+    (argparse prints its usage first, which wraps over several lines)."""
+
+    def error(self, message: str) -> NoReturn:
+        command = self.prog.removeprefix("sweeper").strip()  # "run", or "" for sweeper itself
+        where = f"{command}: " if command else ""
+        self.exit(EXIT_BAD_INPUT, f"sweeper: error: {where}{message} (see {self.prog} --help)\n")
+
+
+def folder(value: str) -> Path:
+    """A folder flag's value; an empty one would silently mean the current folder."""
+    if not value.strip():
+        raise argparse.ArgumentTypeError("expected a folder, got an empty string")
+    return Path(value)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="sweeper",
         description="Reproducible hyperparameter sweeps of RL agents on Gymnasium environments.",
     )
@@ -249,7 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=100,
         help="greedy evaluation episodes (default: %(default)s)",
     )
-    train.add_argument("--out", type=Path, help="output folder (default: results/train/...)")
+    train.add_argument("--out", type=folder, help="output folder (default: results/train/...)")
     train.set_defaults(handler=cmd_train)
 
     worker = commands.add_parser(
@@ -268,7 +298,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     worker.add_argument(
         "--results",
-        type=Path,
+        type=folder,
         default=Path("results"),
         help="where this worker writes artifacts (default: %(default)s)",
     )
@@ -290,7 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _results_flags(parser: argparse.ArgumentParser, *, storage: bool) -> None:
     parser.add_argument(
         "--results",
-        type=Path,
+        type=folder,
         default=Path("results"),
         help="results folder (default: %(default)s)",
     )
@@ -310,9 +340,9 @@ def cmd_run(args: argparse.Namespace) -> int:
                 f"--name: expected letters, digits, '_', '-' or '.', got {args.name!r}"
             )
         space = dataclasses.replace(space, name=args.name)
-    for flag, value in (("--workers", args.workers), ("--population", args.population)):
-        if value is not None and value < 1:
-            raise UsageError(f"{flag}: expected a positive integer, got {value}")
+    check_counts(
+        ("--workers", args.workers, MAX_WORKERS), ("--population", args.population, MAX_TRIALS)
+    )
     try:
         sweep_dir(args.results, space.name)
     except ValueError as error:
@@ -330,6 +360,18 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(render_report(view))
     print(plot_summary(plots))
     return 0
+
+
+# Local worker processes: each is one core's work, and beyond a few per core
+# they only compete (and each loads torch: about 300 MB).
+MAX_WORKERS = 4 * (os.cpu_count() or 1)
+
+
+def check_counts(*flags: tuple[str, int | None, int]) -> None:
+    """Each (flag, value, most) given must be from 1 to its most."""
+    for flag, value, most in flags:
+        if value is not None and not 1 <= value <= most:
+            raise UsageError(f"{flag}: expected an integer from 1 to {most}, got {show(value)}")
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -388,8 +430,12 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    if args.episodes < 1:
-        raise UsageError(f"--episodes: expected a positive integer, got {args.episodes}")
+    if not 1 <= args.episodes <= MAX_EVAL_EPISODES:
+        raise UsageError(f"--episodes: expected an integer from 1 to {MAX_EVAL_EPISODES}, "
+                         f"got {show(args.episodes)}")  # fmt: skip
+    if args.seed is not None and not 0 <= args.seed <= MAX_SEED - args.episodes:
+        raise UsageError(f"--seed: expected an integer from 0 to {MAX_SEED - args.episodes}, "
+                         f"got {show(args.seed)}")  # fmt: skip
     given = Path(args.sweep)
     if args.trial is None and (given / "config.json").is_file():
         # One trial's folder (`sweeper train --out`), anywhere: read as given, but
@@ -427,8 +473,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_worker(args: argparse.Namespace) -> int:
-    if args.population is not None and args.population < 1:
-        raise UsageError(f"--population: expected a positive integer, got {args.population}")
+    check_counts(("--population", args.population, MAX_TRIALS))
     if not NAME_PATTERN.match(args.sweep):
         raise UsageError(f"sweep: expected a sweep name, got {args.sweep!r}")
     try:
@@ -459,7 +504,9 @@ def parse_assignments(items: list[str], flag: str) -> dict[str, Any]:
     for item in items:
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
-            raise UsageError(f"{flag} {item!r}: expected KEY=VALUE")
+            raise UsageError(f"{flag} {show(item)}: expected KEY=VALUE")
+        if key.strip() in values:  # as a space file's duplicate key is refused
+            raise UsageError(f"{flag} {show(key.strip())}: given twice; give each key once")
         try:
             values[key.strip()] = load_yaml(raw) if raw.strip() else raw
         except yaml.YAMLError:
@@ -477,7 +524,12 @@ def cmd_train(args: argparse.Namespace) -> int:
         config = make_config(args.agent, values)
     except ConfigError as error:
         raise UsageError(f"--set {error.key}: {error.message}") from None
-    env = EnvSpec(args.env, parse_assignments(args.env_values, "--env-set"))
+    try:
+        env = EnvSpec(args.env, parse_assignments(args.env_values, "--env-set"))
+    except ConfigError as error:
+        raise UsageError(
+            f"--env-set {error.key.removeprefix('kwargs.')}: {error.message}"
+        ) from None
     try:
         instance = env.make()
     except Exception as error:
@@ -489,16 +541,20 @@ def cmd_train(args: argparse.Namespace) -> int:
     problem = spec_agent.memory_problem(config, env.dims())
     if problem:
         raise UsageError(f"--set: {problem}")
+    for flag, value in (("--steps", args.steps), ("--episodes", args.episodes)):
+        if value is not None and value < 1:
+            raise UsageError(f"{flag}: expected a positive integer, got {value}")
     default = spec_agent.default_budget
     steps = args.steps if args.steps is not None else (None if args.episodes else default.max_steps)
     try:
         budget = Budget(max_steps=steps, max_episodes=args.episodes or default.max_episodes)
     except ValueError as error:
         raise UsageError(f"--steps/--episodes: {error}") from None
-    if args.seed < 0:
-        raise UsageError(f"--seed: expected a non-negative integer, got {args.seed}")
-    if args.eval_episodes < 1:
-        raise UsageError(f"--eval-episodes: expected a positive integer, got {args.eval_episodes}")
+    if not 0 <= args.seed <= MAX_SEED:  # the run seed seeds torch and numpy as it is
+        raise UsageError(f"--seed: expected an integer from 0 to {MAX_SEED}, got {show(args.seed)}")
+    if not 1 <= args.eval_episodes <= MAX_EVAL_EPISODES:
+        raise UsageError(f"--eval-episodes: expected an integer from 1 to {MAX_EVAL_EPISODES}, "
+                         f"got {show(args.eval_episodes)}")  # fmt: skip
     spec = TrialSpec(
         agent=args.agent,
         values=config_to_dict(config),
@@ -509,10 +565,11 @@ def cmd_train(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
     )
     out = args.out or Path("results") / "train" / f"{args.agent}-seed{args.seed}-{_digest(spec)}"
-    if (out / "result.json").exists():
+    if (out / "result.json").is_file():
         print(f"already trained: {out} (delete it to train again)")
         result = artifacts.read_json(out / "result.json")
     else:
+        check_train_out(out)
         use_one_core()
         print(f"training {args.agent} (seed {args.seed}, {_budget_text(budget)}) -> {out}")
         result = run_trial(spec, out).to_dict()
@@ -531,6 +588,21 @@ def cmd_train(args: argparse.Namespace) -> int:
         return 1
     print(f"greedy evaluation mean over {args.eval_episodes} episodes: {result['eval_mean']:.2f}")
     return 0
+
+
+def check_train_out(out: Path) -> None:
+    """Refuse, before training, a ``--out`` that would replace something or cannot be
+    written: the trial's folder is renamed into place, so an existing path there
+    (a file, someone's folder, a device) would be moved aside."""
+    if out.exists() or out.is_symlink():
+        raise UsageError(f"--out {out}: already exists and is not a finished trial; "
+                         "give a new folder")  # fmt: skip
+    if not out.name or out.name in (".", ".."):
+        raise UsageError(f"--out {out}: expected the path of a new folder")
+    try:
+        check_writable(out.parent)
+    except ResultsUnwritable as error:
+        raise UsageError(f"--out: {error}") from None
 
 
 def _budget_text(budget: Budget) -> str:

@@ -28,6 +28,7 @@ from optuna.trial import TrialState
 from agents import get_agent
 from sweeper import artifacts, journal
 from sweeper.claims import (
+    alive,
     counts_towards_plan,
     even_quota,
     finished_in_plan,
@@ -146,6 +147,10 @@ def prepare_sweep(
             },
         )
     return folder, storage_url
+
+
+def warn(message: str) -> None:
+    print(f"sweeper: warning: {message}", file=sys.stderr)
 
 
 def repair_storage(folder: Path, storage_url: str | None, log: Callable[[str], None]) -> None:
@@ -274,6 +279,7 @@ class Supervisor:
             return
         worker = f"{socket.gethostname()}:{process.pid}"
         live_path(self.job.search.sweep_dir, worker).unlink(missing_ok=True)  # not shown any more
+        artifacts.remove_leftovers(self.job.search.sweep_dir, process.pid)  # killed mid-write
         if code == EXIT_DISK:
             # It queued its trials again before it exited, unless the storage was
             # full too; then the room the journal kept for this is freed, and
@@ -358,7 +364,7 @@ def run_sweep(
     search = Phase(SEARCH, space, folder, storage_url)
     reruns = Phase(RERUNS, space, folder, storage_url)
     with driver_lock(folder):
-        repair_storage(folder, storage_url, print)
+        repair_storage(folder, storage_url, warn)
         if storage_url is None:
             journal.keep_reserve(folder)
         create_studies([search, reruns])
@@ -366,6 +372,9 @@ def run_sweep(
         display = ProgressDisplay(folder, phases, interactive)
         log = display.log
         recovered = sum(recover_dead(p.open_study(), p) for p in (search, reruns))
+        for pid in artifacts.leftover_writers(folder):  # of a run killed mid-write
+            if not alive(pid):
+                artifacts.remove_leftovers(folder, pid)
         if recovered:
             log(f"recovered {recovered} trial(s) left running by an earlier run; "
                 "each is queued again with the same parameters and seed")  # fmt: skip

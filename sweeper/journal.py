@@ -89,10 +89,13 @@ class Scan:
     """A journal read line by line: its records, and what is not one."""
 
     path: Path
-    records: list[dict[str, Any]] = field(default_factory=list)
-    good: list[bytes] = field(default_factory=list)  # the records' lines, as written
+    good: list[tuple[int, bytes, dict[str, Any]]] = field(default_factory=list)  # number, line
     bad: list[tuple[int, bytes]] = field(default_factory=list)  # (line number, line)
-    partial: bytes = b""  # a last line without its newline: a write cut short
+    partial: bytes = b""  # a last line without its newline: a write cut short, or under way
+
+    @property
+    def records(self) -> list[dict[str, Any]]:
+        return [record for _, _, record in self.good]
 
     @property
     def damaged(self) -> bool:
@@ -112,9 +115,29 @@ class Scan:
             parts.append("the last line is cut short")
         return "; ".join(parts)
 
+    def replay(self) -> JournalStorage:
+        """The records replayed in memory, once every record Optuna cannot replay
+        (an unknown op code, a hand-made line without its fields) is moved to
+        ``bad`` as well. Replay is in order and stops at the first such record,
+        so a bisection over prefixes finds each in log2(n) replays."""
+        while True:
+            storage = _replay(self.records)
+            if storage is not None:
+                return storage
+            records = self.records
+            fits, fails = 0, len(records)  # records[:fits] replays, records[:fails] does not
+            while fails - fits > 1:
+                middle = (fits + fails) // 2
+                if _replay(records[:middle]) is None:
+                    fails = middle
+                else:
+                    fits = middle
+            number, line, _ = self.good.pop(fails - 1)
+            self.bad = sorted([*self.bad, (number, line)])
+
 
 def is_record(value: Any) -> bool:
-    """What Optuna's replay needs of a line: an object with an integer op code."""
+    """The least Optuna's replay needs of a line: an object with an integer op code."""
     return isinstance(value, dict) and type(value.get("op_code")) is int
 
 
@@ -135,20 +158,26 @@ def scan(path: Path) -> Scan:
             except ValueError:  # not JSON, or not UTF-8
                 value = None
             if is_record(value):
-                result.records.append(value)
-                result.good.append(line)
+                result.good.append((number, line, value))
             elif line.strip():
                 result.bad.append((number, line))
     return result
 
 
+def checked(path: Path) -> Scan:
+    """``scan``, with the records Optuna cannot replay sorted out too."""
+    found = scan(path)
+    found.replay()
+    return found
+
+
 def repair(path: Path) -> Scan | None:
     """Set aside what is not a record (see the module docstring); None if the
     journal is whole. Call with the sweep's driver lock held."""
-    if not path.exists() or not scan(path).damaged:
+    if not path.exists() or not checked(path).damaged:
         return None  # the common case, without waiting for anyone's lock
     with locked(journal_lock(path)):
-        found = scan(path)
+        found = checked(path)
         if not found.damaged:
             return None
         aside = path.with_name(DAMAGED_FILE)
@@ -161,7 +190,7 @@ def repair(path: Path) -> Scan | None:
             handle.write(b"".join(entry))
             handle.flush()
             os.fsync(handle.fileno())
-        write_file_atomic(path, b"".join(found.good))
+        write_file_atomic(path, b"".join(line for _, line, _ in found.good))
     return found
 
 
@@ -211,28 +240,29 @@ class _Records(BaseJournalBackend):
 
 def open_journal(path: Path) -> JournalStorage:
     """The journal at ``path`` for running a sweep (``repair`` it first)."""
-    return _replayed(path, lambda: UndoableJournalFile(str(path)))
-
-
-def _replayed(path: Path, backend) -> JournalStorage:
-    """A JournalStorage over ``backend()``; records Optuna cannot replay (objects with
-    an op code but not its fields: a hand-made line) and a journal that cannot be
-    read at all are a ``DamagedFile``, one line naming it."""
     try:
-        return JournalStorage(backend())
+        return JournalStorage(UndoableJournalFile(str(path)))
     except OSError as error:
         raise DamagedFile(path, f"cannot read the journal ({error.strerror or error})") from None
-    except (KeyError, TypeError, ValueError, AttributeError) as error:
-        raise DamagedFile(path, f"a record Optuna cannot replay ({type(error).__name__}: "
-                                f"{str(error)[:80]})") from None  # fmt: skip
+    except Exception as error:  # a record Optuna cannot replay: `sweeper run` sets it aside
+        problem = f"{type(error).__name__}: {str(error)[:80]}"
+        raise DamagedFile(path, f"a record Optuna cannot replay ({problem})") from None
+
+
+def _replay(records: list[dict[str, Any]]) -> JournalStorage | None:
+    """``records`` replayed by Optuna in memory, or None if one of them cannot be."""
+    try:
+        return JournalStorage(_Records(records))
+    except Exception:  # whatever a record without its fields raises in Optuna's replay
+        return None
 
 
 def read_around(path: Path) -> tuple[JournalStorage, Scan | None]:
-    """The journal for reading: as it is if it is whole, else its records alone
-    (in memory; nothing is written). The scan says what was left out."""
+    """The journal for reading, replayed in memory from its records alone (nothing is
+    written), and what was left out, if anything. A partial last line is not
+    damage here: a run may be writing it right now."""
     if not path.exists():
         return open_journal(path), None
     found = scan(path)
-    if not found.bad:  # a partial last line alone: Optuna skips it itself
-        return open_journal(path), None
-    return _replayed(path, lambda: _Records(found.records)), found
+    storage = found.replay()
+    return storage, (found if found.bad else None)

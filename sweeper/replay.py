@@ -21,9 +21,12 @@ import numpy as np
 
 from agents import ConfigError, EnvSpec, get_agent, make_config
 from agents.base import AgentSpec, Policy
+from agents.config import show
 from agents.rollout import act_one
 from sweeper import artifacts
 from sweeper.artifacts import DamagedFile
+from sweeper.seeding import MAX_SEED
+from sweeper.space import MAX_EVAL_EPISODES
 
 
 class ReplayError(ValueError):
@@ -74,9 +77,19 @@ def _trial_setup(record: dict[str, Any], path: Path) -> tuple[AgentSpec, Any, En
         raise DamagedFile(path, str(error)) from None
     try:
         env = EnvSpec(**record["env"])
-        env.make().close()
+        instance = env.make()
     except Exception as error:  # gymnasium's errors, or keys EnvSpec does not take
         raise DamagedFile(path, f"env: {artifacts.error_text(error)}") from None
+    try:
+        problem = agent.env_problem(env.id, instance)  # the rule `plan` applies
+    finally:
+        instance.close()
+    if problem:
+        raise DamagedFile(path, f"env: {problem}")
+    highest = MAX_SEED - MAX_EVAL_EPISODES  # episode i is seeded eval_seed + i
+    if not 0 <= record["eval_seed"] <= highest:
+        raise DamagedFile(path, f"eval_seed: expected an integer from 0 to {highest}, "
+                                f"got {show(record['eval_seed'])}")  # fmt: skip
     return agent, config, env
 
 

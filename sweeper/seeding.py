@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+# A run seed, as trials get them (derive_seed) and `sweeper train --seed` takes them.
+MAX_SEED = 2**32 - 1
 # Streams, so that no two uses of the sweep seed ever collide.
 TRIAL, EVAL, SAMPLER, RERUN, RERUN_EVAL = range(5)
 

@@ -355,6 +355,12 @@ def _load_document(path: Path, chain: tuple[Path, ...]) -> Any:
             f"{base_path} is not a search space (expected a mapping of space keys, "
             f"got {_kind(base)})",
         )
+    if not all(isinstance(key, str) and key in TOP_KEYS for key in base):
+        # A mapping, but not of space keys (any "key: value" file: /etc/shadow): its
+        # keys are its content, so none is named.
+        raise SpaceError(
+            source, "extends", f"{base_path} is not a search space (it has keys no space has)"
+        )
     base.pop("name", None)
     return _merge(base, data)
 
@@ -554,7 +560,10 @@ def _parse_env(
     kwargs = reader.mapping(env.get("kwargs"), "env.kwargs")
     if env_id not in gym.registry:
         raise reader.fail("env.id", f"unknown Gymnasium environment {show(env_id)}")
-    spec = EnvSpec(env_id, kwargs)
+    try:
+        spec = EnvSpec(env_id, kwargs)
+    except ConfigError as error:
+        raise reader.fail(f"env.{error.key}", error.message) from None
     try:
         instance = spec.make()
     except Exception as error:  # the env's own constructor rejects bad kwargs

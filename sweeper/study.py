@@ -53,26 +53,14 @@ DRIVERS = {
     "postgresql": "`pip install 'psycopg[binary]'`",
     "mysql": "`pip install pymysql` and a mysql+pymysql:// URL",
 }
-# Query parameters that carry a secret (libpq's password, sslpassword, ...).
-SECRET_QUERY_KEYS = ("password", "secret", "token")
+# Words that mark a query parameter as a secret (libpq's password, sslpassword...).
+SECRET_WORDS = ("password", "secret", "token")
 
 
 def parse_storage_url(url: str) -> URL:
-    """``url`` parsed by SQLAlchemy, the parser the storage itself will use.
-
-    An unencoded '@' in the password would make SQLAlchemy split the URL at the
-    first '@' and take the rest of the password for the host name (and print
-    it in every error), so that is refused, as is anything it cannot parse."""
-    try:
-        parsed = make_url(url)
-    except (ArgumentError, ValueError):
-        raise StorageUrlError(
-            "--storage: expected a URL like postgresql://user:password@host/db"
-        ) from None
-    if "@" in (parsed.host or ""):
-        raise StorageUrlError(
-            "--storage: the URL has more than one '@'; write an '@' in the password as %40"
-        )
+    """``url`` parsed by SQLAlchemy, the parser the storage itself will use, and
+    checked for a database driver that can be loaded. ``StorageUrlError`` otherwise."""
+    parsed = _parse(url)
     try:
         parsed.get_dialect().import_dbapi()
     except ImportError as error:
@@ -84,6 +72,38 @@ def parse_storage_url(url: str) -> URL:
     except (ArgumentError, ValueError) as error:  # no such dialect
         raise StorageUrlError(f"--storage: {error}") from None
     return parsed
+
+
+def _parse(url: str) -> URL:
+    """``url`` parsed. An unencoded '@' in the password would make SQLAlchemy split
+    the URL at the first '@' and take the rest of the password for the host name
+    (and print it in every error), so that is refused, as is anything it cannot
+    parse; the message never repeats the URL."""
+    try:
+        parsed = make_url(url)
+    except (ArgumentError, ValueError):
+        raise StorageUrlError(
+            "--storage: expected a URL like postgresql://user:password@host/db"
+        ) from None
+    if "@" in (parsed.host or ""):
+        raise StorageUrlError(
+            "--storage: the URL has more than one '@'; write an '@' in the password as %40"
+        )
+    return parsed
+
+
+def _secret_keys(parsed: URL) -> list[str]:
+    """Query parameters that carry a secret: by name (``password``, ``sslpassword``),
+    or by what they hold (``options=-c password=...``)."""
+
+    def secret(text: str) -> bool:
+        return any(word in text.lower() for word in SECRET_WORDS)
+
+    return [
+        key
+        for key, value in parsed.query.items()
+        if secret(key) or any(secret(v) for v in ([value] if isinstance(value, str) else value))
+    ]
 
 
 def redact(url: str | None) -> str:
@@ -98,10 +118,10 @@ def redact(url: str | None) -> str:
     if url is None:
         return f"journal file ({JOURNAL_FILE})"
     try:
-        parsed = parse_storage_url(url)
+        parsed = _parse(url)
     except StorageUrlError:
         return "(a storage URL that cannot be parsed)"
-    secret = {k: "***" for k in parsed.query if k.lower().endswith(SECRET_QUERY_KEYS)}
+    secret = dict.fromkeys(_secret_keys(parsed), "***")
     shown = parsed.update_query_dict(secret).render_as_string(hide_password=True)
     return shown.replace("=%2A%2A%2A", "=***")  # the query's ***, as the user part shows it
 
@@ -110,13 +130,13 @@ def secrets_of(url: str) -> list[str]:
     """The secrets a URL holds (its password, secret query values), to mask in text
     that a driver produced from it."""
     try:
-        parsed = parse_storage_url(url)
+        parsed = _parse(url)
     except StorageUrlError:
         return [url]
     found = [parsed.password] if parsed.password else []
-    for key, value in parsed.query.items():
-        if key.lower().endswith(SECRET_QUERY_KEYS):
-            found.extend([value] if isinstance(value, str) else value)
+    for key in _secret_keys(parsed):
+        value = parsed.query[key]
+        found.extend([value] if isinstance(value, str) else value)
     return [s for s in found if s]
 
 

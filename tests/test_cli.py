@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -67,10 +68,10 @@ def test_train_ddqn_on_a_windy_lander(tmp_path, capsys):
         (["--set", "learning_rate=0.1"], "--set learning_rate: unknown key for DQNConfig"),
         (["--set", "gamma=2"], "--set gamma: expected a value >= 0.0 and <= 1.0, got 2.0"),
         (["--set", "lr"], "--set 'lr': expected KEY=VALUE"),
-        (["--steps", "0"], "--steps/--episodes: max_steps must be positive, got 0"),
+        (["--steps", "0"], "--steps: expected a positive integer, got 0"),
         (["--env", "NoSuchEnv-v0"], "--env NoSuchEnv-v0:"),
         (["--env-set", "enable_wnd=true"], "--env LunarLander-v3:"),
-        (["--eval-episodes", "0"], "--eval-episodes: expected a positive integer, got 0"),
+        (["--eval-episodes", "0"], "--eval-episodes: expected an integer from 1 to 10000, got 0"),
     ],
 )
 def test_bad_train_flags_are_one_line_and_exit_2(args, message, tmp_path, capsys):
@@ -93,9 +94,9 @@ def test_report_unknown_sweep_names_the_existing_ones(results, capsys):
 
 def test_bad_run_flags(results, capsys):
     assert main(["run", "smoke", "--results", str(results), "--workers", "0"]) == 2
-    assert "--workers: expected a positive integer, got 0" in capsys.readouterr().err
+    assert "--workers: expected an integer from 1 to " in capsys.readouterr().err
     assert main(["run", "smoke", "--results", str(results), "--population", "0"]) == 2
-    assert "--population: expected a positive integer, got 0" in capsys.readouterr().err
+    assert "--population: expected an integer from 1 to 100000, got 0" in capsys.readouterr().err
     assert main(["run", "smoke", "--results", str(results), "--name", "../x"]) == 2
     assert "--name: expected letters" in capsys.readouterr().err
     assert list(results.iterdir()) == []
@@ -169,3 +170,66 @@ def test_set_values_are_read_without_yaml_aliases(tmp_path, capsys):
         "sweeper: error: --set hidden_sizes: expected a list of integers, got '[&a"
     )
     assert err.count("\n") == 1 and len(err) < 200 and not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--seed", "99999999999999999999"], "--seed: expected an integer from 0 to 4294967295"),
+        (["--episodes", "0"], "--episodes: expected a positive integer, got 0"),
+        (["--set", "lr=0.001", "--set", "lr=0.002"], "--set 'lr': given twice"),
+        (["--env-set", "enable_wind=true", "--env-set", "wind_power=.nan"],
+         "--env-set wind_power: expected a finite number, got nan"),
+        (["--eval-episodes", "100000"], "--eval-episodes: expected an integer from 1 to 10000"),
+    ],
+)  # fmt: skip
+def test_train_refuses_bad_flags_before_training(args, message, tmp_path, capsys):
+    out = tmp_path / "never"
+    assert main(["train", "dqn", "--steps", "300", "--out", str(out), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("kind", ["file", "folder", "root", "unwritable"])
+def test_train_never_replaces_what_is_at_its_out_path(kind, tmp_path, capsys):
+    out = {"file": tmp_path / "notes.txt", "folder": tmp_path / "mine", "root": Path("/"),
+           "unwritable": Path("/proc/no-such-place/run")}[kind]  # fmt: skip
+    if kind == "file":
+        out.write_text("keep me\n")
+    if kind == "folder":
+        out.mkdir()
+        (out / "thesis.tex").write_text("keep me\n")
+    assert main(["train", "dqn", "--steps", "300", "--eval-episodes", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("sweeper: error: --out")
+    assert not list(tmp_path.glob("*.replaced-*"))  # nothing moved aside
+    if kind == "file":
+        assert out.read_text() == "keep me\n"
+    if kind == "folder":
+        assert [p.name for p in out.iterdir()] == ["thesis.tex"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "smoke", "--results", ""], "run: argument --results: expected a folder"),
+        (["run", "smoke", "--workers", "abc"], "run: argument --workers: invalid int value"),
+        (["run", "smoke", "--workers", "100000"], "--workers: expected an integer from 1 to"),
+        (["run", "smoke", "--population", "100000000"], "--population: expected an integer"),
+        (["replay", "smoke", "--trial", "0", "--seed", "-1"], "--seed: expected an integer"),
+        (["bogus"], "argument COMMAND: invalid choice: 'bogus'"),
+        ([], "the following arguments are required: COMMAND"),
+    ],
+)
+def test_every_flag_error_is_one_line(argv, message, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a stray write would land here
+    try:
+        code = main(argv)
+    except SystemExit as exited:  # argparse's own errors leave through exit()
+        code = exited.code
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("sweeper: error: ") and err.count("\n") == 1, err
+    assert message in err
+    assert not list(tmp_path.iterdir())

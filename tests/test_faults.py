@@ -8,6 +8,7 @@ import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import time
 from pathlib import Path
@@ -16,7 +17,7 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
-from sweeper.claims import GRACE_S, _alive, recover_stale
+from sweeper.claims import GRACE_S, alive, recover_stale
 from sweeper.cli import main
 from sweeper.driver import (
     MAX_BARREN_DEATHS,
@@ -280,17 +281,17 @@ def test_a_journal_append_that_fails_half_way_is_taken_back(tmp_path, monkeypatc
 
 
 def test_a_zombie_worker_counts_as_dead():
-    from sweeper.claims import _alive
+    from sweeper.claims import alive
 
     child = subprocess.Popen(["sleep", "0"])  # exits at once; unreaped, it is a zombie
     deadline = time.monotonic() + 10
     while Path(f"/proc/{child.pid}/stat").read_text().rsplit(")", 1)[-1].split()[0] != "Z":
         assert time.monotonic() < deadline
         time.sleep(0.01)
-    assert not _alive(child.pid)
+    assert not alive(child.pid)
     child.wait()
-    assert not _alive(child.pid)
-    assert _alive(os.getpid())
+    assert not alive(child.pid)
+    assert alive(os.getpid())
 
 
 # Trials far longer than any test waits: only a stop ends them in time.
@@ -310,7 +311,7 @@ def test_workers_of_a_killed_driver_stop_and_leave_their_trials_to_the_next_run(
     os.kill(process.pid, signal.SIGKILL)  # the driver alone: nobody tells the workers
     process.communicate(timeout=30)
     deadline = time.monotonic() + 60
-    while any(_alive(pid) for pid in workers):
+    while any(alive(pid) for pid in workers):
         assert time.monotonic() < deadline, "the orphaned workers still train"
         time.sleep(0.2)
     trials = trials_of(folder, "orphans")
@@ -353,3 +354,22 @@ def test_workers_that_keep_dying_at_start_stop_the_driver(write_space, results):
     deaths = [line for line in lines if " died (exit code 1)" in line]
     assert MAX_BARREN_DEATHS <= len(deaths) <= MAX_BARREN_DEATHS + 1  # + one stopped then
     assert not [t for t in trials_of(folder, "barren") if t.state != TrialState.WAITING]
+
+
+def test_temporary_files_of_killed_writers_are_removed_when_the_sweep_runs(smoke, tmp_path):
+    results = tmp_path / "results"
+    shutil.copytree(smoke, results / "smoke")
+    folder = results / "smoke"
+    gone = subprocess.Popen(["true"])
+    gone.wait()  # a pid that no longer runs: a writer killed mid-write
+    tag = f"{socket.gethostname()}-pid"
+    stale = [folder / "live" / f".w.json.{tag}{gone.pid}.abc.tmp",
+             folder / "trials" / f".9.{tag}{gone.pid}.def.tmp"]  # fmt: skip
+    stale[0].parent.mkdir(exist_ok=True)
+    stale[0].write_text("{")
+    stale[1].mkdir()
+    (stale[1] / "scores.npy").write_bytes(b"half")
+    writing = folder / "trials" / f".8.{tag}{os.getpid()}.ghi.tmp"  # a live writer's
+    writing.mkdir()
+    assert main(["run", "smoke", "--results", str(results)]) == 0
+    assert not [p for p in stale if p.exists()] and writing.is_dir()

@@ -61,8 +61,8 @@ def test_a_run_on_a_damaged_journal_repairs_it_and_never_appends_behind_it(smoke
 
     # A run sets it aside first, then works on a journal of records only.
     assert main(["run", "smoke", "--results", str(results)]) == 0
-    out = capsys.readouterr().out
-    assert f"{path}: lines 6, " in out and "set aside in" in out
+    err = capsys.readouterr().err
+    assert err.startswith(f"sweeper: warning: {path}: lines 6, ") and "set aside in" in err
     repaired = path.read_bytes().splitlines(keepends=True)
     assert repaired[:before] == lines  # every record kept, in order
     aside = (path.parent / DAMAGED_FILE).read_bytes()
@@ -77,20 +77,37 @@ def test_a_run_on_a_damaged_journal_repairs_it_and_never_appends_behind_it(smoke
     assert capsys.readouterr().err == ""
 
 
-def test_a_journal_that_cannot_be_read_or_replayed_is_one_line(smoke, tmp_path, capsys):
+def test_records_optuna_cannot_replay_are_read_around_and_set_aside(smoke, tmp_path, capsys):
     results = tmp_path / "results"
     shutil.copytree(smoke, results / "smoke")
     path = results / "smoke" / JOURNAL_FILE
-    path.write_bytes(path.read_bytes() + b'{"op_code": 5}\n')  # an op code without its fields
+    lines = path.read_bytes().splitlines(keepends=True)
+    # An op code without its fields, and one Optuna does not know, among real records.
+    forged = [b'{"op_code": 5}\n', b'{"op_code": 99}\n']
+    path.write_bytes(b"".join([*lines[:9], forged[0], *lines[9:], forged[1]]))
+    assert main(["report", "smoke", "--results", str(results)]) == 0
+    out, err = capsys.readouterr()
+    assert "4/4 trials finished" in out
+    assert err.count("\n") == 1 and f"{path}: lines 10, {len(lines) + 2} are not" in err
+    assert main(["run", "smoke", "--results", str(results)]) == 0
+    assert "set aside in" in capsys.readouterr().err
+    assert path.read_bytes().splitlines(keepends=True)[: len(lines)] == lines
+    aside = (path.parent / DAMAGED_FILE).read_bytes()
+    assert all(line in aside for line in forged)
+    assert main(["report", "smoke", "--results", str(results)]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_a_journal_that_cannot_be_read_is_one_line(smoke, tmp_path, capsys):
+    results = tmp_path / "results"
+    shutil.copytree(smoke, results / "smoke")
+    path = results / "smoke" / JOURNAL_FILE
+    path.unlink()
+    path.mkdir()  # not a file at all
     for command in (["report", "smoke"], ["run", "smoke"]):
         assert main([*command, "--results", str(results)]) == 2
         err = capsys.readouterr().err
-        assert err.count("\n") == 1 and f"{path}: a record Optuna cannot replay" in err
-    path.unlink()
-    path.mkdir()  # not a file at all
-    assert main(["report", "smoke", "--results", str(results)]) == 2
-    err = capsys.readouterr().err
-    assert err.count("\n") == 1 and f"{path}: cannot read the journal (Is a directory)" in err
+        assert err.count("\n") == 1 and f"{path}: cannot read the journal (Is a directory)" in err
 
 
 HOLD = """

@@ -152,6 +152,15 @@ def test_extends_names_a_file_that_is_not_a_space_and_never_shows_it(write_space
     )
 
 
+def test_extends_never_shows_the_keys_of_a_mapping_that_is_not_a_space(write_space, capsys):
+    write_space("root:$6$saltsalt$HASHxyz:19000:0:99999:7:::\n", name="shadow")  # key: value
+    path = write_space("extends: shadow\nagent: dqn\n")
+    assert main(["plan", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"sweeper: error: {path}: extends: {path.parent / 'shadow.yaml'} is not a "
+                   "search space (it has keys no space has)\n")  # fmt: skip
+
+
 @pytest.mark.parametrize(
     ("text", "key"),
     [
