@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -28,6 +29,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from agents.config import show
 from sweeper import artifacts
 from sweeper.artifacts import DamagedFile
 from sweeper.progress import format_duration
@@ -69,9 +71,9 @@ def _run_record(entry: Any, path: Path, index: int) -> RunRecord:
         record = RunRecord(**entry)
     except TypeError as error:  # not an object, or not a RunRecord's fields
         raise DamagedFile(path, f"entry {index}: not a run record ({error})") from None
-    if type(record.seconds) not in (int, float):
-        raise DamagedFile(path, f"entry {index}: seconds: expected a number, "
-                                f"got {record.seconds!r}")  # fmt: skip
+    if type(record.seconds) not in (int, float) or not 0 <= record.seconds < math.inf:
+        raise DamagedFile(path, f"entry {index}: seconds: expected a number of seconds, "
+                                f"got {show(record.seconds)}")  # fmt: skip
     return record
 
 

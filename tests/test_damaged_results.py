@@ -102,10 +102,13 @@ def edited(**changes: object) -> Callable[[Path], None]:
     return edit
 
 
-def seconds_as_text(path: Path) -> None:
-    runs = json.loads(path.read_text())
-    runs[0]["seconds"] = "long"
-    path.write_text(json.dumps(runs))
+def seconds_as(value: object) -> Callable[[Path], None]:
+    def edit(path: Path) -> None:  # the first run's seconds (json writes nan as NaN)
+        runs = json.loads(path.read_text())
+        runs[0]["seconds"] = value
+        path.write_text(json.dumps(runs))
+
+    return edit
 
 
 REPLAY_CASES = [
@@ -230,8 +233,12 @@ RUNS_CASES = [
     pytest.param(json_file({"seconds": 1}), "expected an array, got an object", id="object"),
     pytest.param(json_file([{"seconds": 1}]), "entry 0: not a run record (", id="few-fields"),
     pytest.param(json_file(["a run"]), "entry 0: not a run record (", id="string"),
-    pytest.param(seconds_as_text, "entry 0: seconds: expected a number, got 'long'",
-                 id="seconds-text"),
+    pytest.param(seconds_as("long"), "entry 0: seconds: expected a number of seconds, "
+                 "got 'long'", id="seconds-text"),
+    pytest.param(seconds_as(float("nan")), "entry 0: seconds: expected a number of seconds, "
+                 "got nan", id="seconds-nan"),
+    pytest.param(seconds_as(-5), "entry 0: seconds: expected a number of seconds, got -5",
+                 id="seconds-negative"),
 ]  # fmt: skip
 
 
