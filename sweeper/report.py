@@ -9,7 +9,6 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial
 
-from agents.config import show
 from sweeper import artifacts
 from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
 from sweeper.history import read_runs, runs_summary
@@ -57,7 +56,7 @@ def resolve_sweep(results_root: Path, name: str | None) -> Path:
             raise ValueError(f"no sweeps in {results_root}; run one with `sweeper run SPACE`")
         return sweeps[0]
     if not NAME_PATTERN.match(name):
-        raise ValueError(f"sweep: expected the name of a sweep in {results_root}, got {show(name)} "
+        raise ValueError(f"sweep: expected the name of a sweep in {results_root}, got {name!r} "
                          "(--results reads sweeps in another folder)")  # fmt: skip
     folder = results_root / name
     if not (folder / SWEEP_RECORD).is_file():
