@@ -105,7 +105,11 @@ def test_a_killed_worker_is_replaced_and_its_trials_retried(write_space, results
     assert "died (exit code -9)" in out and "queued for a retry" in out
     trials = assert_exact(folder, "kill_worker", planned=8)
     dead = [t for t in trials if t.state == TrialState.FAIL]
-    assert dead and all(t.user_attrs["worker"].endswith(f":{victim}") for t in dead)
+    # A trial the kill caught between study.ask() and its stamp has no worker yet
+    # (and never started); every other one was the victim's.
+    assert dead and all(t.user_attrs["worker"].endswith(f":{victim}") for t in dead
+                        if "worker" in t.user_attrs)  # fmt: skip
+    assert all("claimed" not in t.user_attrs for t in dead if "worker" not in t.user_attrs)
     retries = {t.user_attrs["retry_of"]: t for t in trials if "retry_of" in t.user_attrs}
     started = [t for t in dead if t.user_attrs.get("claimed")]  # not those killed mid-claim
     assert started
