@@ -68,9 +68,9 @@ def _row_values(spec: dict[str, Any]) -> list[dict[str, Any]]:
     if spec.get("mix"):
         import optuna
 
-        from sweeper.phases import Phase
+        from sweeper.results.study import SEARCH
+        from sweeper.run.phases import Phase
         from sweeper.space import load_space
-        from sweeper.study import SEARCH
 
         space = load_space("random_dqn")
         phase = Phase(SEARCH, space, ROOT / "results")
@@ -213,7 +213,7 @@ def main() -> int:
         "config": CONFIG,
         "rows": {row: {**ROWS[row], **result} for row, result in results.items()},
     }
-    from sweeper.artifacts import write_json_atomic
+    from sweeper.results.artifacts import write_json_atomic
 
     write_json_atomic(args.out, payload)
     print(f"\nwritten to {args.out}")

@@ -23,27 +23,12 @@ from sqlalchemy.exc import SAWarning
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
 from agents.base import use_one_core
 from agents.config import config_to_dict, show
-from sweeper import artifacts
-from sweeper.artifacts import ResultsError, trial_dir
-from sweeper.driver import (
-    DEFAULT_POPULATION,
-    ResultsUnwritable,
-    SweepMismatch,
-    SweepStopped,
-    check_writable,
-    default_workers,
-    run_sweep,
-    sweep_dir,
-)
-from sweeper.export import FORMATS, compare, compare_title, render
-from sweeper.leaderboard import params_text
-from sweeper.locks import DriverBusy
-from sweeper.page import PAGE, write_page
-from sweeper.phases import Phase
-from sweeper.plots import plot_sweep, plot_trial
-from sweeper.plots import summary as plot_summary
-from sweeper.replay import ReplayError, replay
-from sweeper.report import (
+from sweeper.reports.export import FORMATS, compare, compare_title, render
+from sweeper.reports.page import PAGE, write_page
+from sweeper.reports.plots import plot_sweep, plot_trial
+from sweeper.reports.plots import summary as plot_summary
+from sweeper.reports.replay import ReplayError, replay
+from sweeper.reports.report import (
     SweepView,
     find_sweeps,
     format_table,
@@ -54,16 +39,11 @@ from sweeper.report import (
     space_from_storage,
     status_line,
 )
-from sweeper.seeding import MAX_SEED, derive_seed
-from sweeper.space import (
-    MAX_EVAL_EPISODES,
-    MAX_TRIALS,
-    NAME_PATTERN,
-    SpaceError,
-    available_spaces,
-    load_space,
-)
-from sweeper.study import (
+from sweeper.results import artifacts
+from sweeper.results.artifacts import ResultsError, trial_dir
+from sweeper.results.leaderboard import params_text
+from sweeper.results.locks import DriverBusy
+from sweeper.results.study import (
     RERUNS,
     SEARCH,
     StorageMismatch,
@@ -72,8 +52,28 @@ from sweeper.study import (
     redact,
     secrets_of,
 )
-from sweeper.trial import TrialSpec, run_trial
-from sweeper.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, work_sweep
+from sweeper.run.driver import (
+    DEFAULT_POPULATION,
+    ResultsUnwritable,
+    SweepMismatch,
+    SweepStopped,
+    check_writable,
+    default_workers,
+    run_sweep,
+    sweep_dir,
+)
+from sweeper.run.phases import Phase
+from sweeper.run.trial import TrialSpec, run_trial
+from sweeper.run.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, work_sweep
+from sweeper.space import (
+    MAX_EVAL_EPISODES,
+    MAX_TRIALS,
+    NAME_PATTERN,
+    SpaceError,
+    available_spaces,
+    load_space,
+)
+from sweeper.space.seeding import MAX_SEED, derive_seed
 
 EXIT_BAD_INPUT = 2
 

@@ -18,7 +18,7 @@ from agents.linear_sarsa import Features, LinearSarsaConfig, sarsa_update
 from agents.nets import StackedMLP
 from agents.tabular import Discretizer, TabularConfig, td_update
 from sweeper.cli import main
-from sweeper.replay import replay
+from sweeper.reports.replay import replay
 from tests.test_sweep import trials_of
 
 TINY_COMPARISON = """\

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from optuna.trial import TrialState
 
-from sweeper.claims import MAX_ATTEMPTS, claim_batch, counts_towards_plan, quota_left, settle
-from sweeper.driver import create_studies, prepare_sweep, stopped_message
-from sweeper.phases import Phase
+from sweeper.results.study import RERUNS, SEARCH
+from sweeper.run.claims import MAX_ATTEMPTS, claim_batch, counts_towards_plan, quota_left, settle
+from sweeper.run.driver import create_studies, prepare_sweep, stopped_message
+from sweeper.run.phases import Phase
 from sweeper.space import load_space
-from sweeper.study import RERUNS, SEARCH
 
 SPACE = """\
 agent: dqn

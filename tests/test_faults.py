@@ -17,20 +17,20 @@ import optuna
 import pytest
 from optuna.trial import TrialState
 
-from sweeper.claims import GRACE_S, alive, recover_stale
 from sweeper.cli import main
-from sweeper.driver import (
+from sweeper.results.history import read_runs
+from sweeper.results.study import JOURNAL_FILE, RERUNS, SEARCH, open_storage
+from sweeper.run.claims import GRACE_S, alive, recover_stale
+from sweeper.run.driver import (
     MAX_BARREN_DEATHS,
     Supervisor,
     SweepStopped,
     create_studies,
     prepare_sweep,
 )
-from sweeper.history import read_runs
-from sweeper.phases import Phase
+from sweeper.run.phases import Phase
+from sweeper.run.worker import WorkerJob
 from sweeper.space import load_space
-from sweeper.study import JOURNAL_FILE, RERUNS, SEARCH, open_storage
-from sweeper.worker import WorkerJob
 from tests.conftest import SWEEPER, run_env
 from tests.test_sweep import SLOW_SPACE, trials_of
 
@@ -183,7 +183,7 @@ def test_stale_trials_of_a_silent_worker_are_recovered(write_space, results):
     phase = Phase(SEARCH, space, folder)
     create_studies([phase, Phase(RERUNS, space, folder)])
     study = phase.open_study()
-    from sweeper.claims import claim_batch
+    from sweeper.run.claims import claim_batch
 
     ((trial, _),) = claim_batch(study, phase, size=1)
     with phase.lock():
@@ -285,7 +285,7 @@ def test_a_journal_append_that_fails_half_way_is_taken_back(tmp_path, monkeypatc
 
 
 def test_a_zombie_worker_counts_as_dead():
-    from sweeper.claims import alive
+    from sweeper.run.claims import alive
 
     child = subprocess.Popen(["sleep", "0"])  # exits at once; unreaped, it is a zombie
     deadline = time.monotonic() + 10

@@ -12,9 +12,9 @@ import optuna
 from optuna.storages import JournalStorage
 from optuna.storages.journal import JournalFileBackend
 
-from sweeper import journal
 from sweeper.cli import main
-from sweeper.journal import DAMAGED_FILE, JOURNAL_FILE
+from sweeper.results import journal
+from sweeper.results.journal import DAMAGED_FILE, JOURNAL_FILE
 
 RECORD = b'{"op_code":0,"worker_id":"w","study_name":"s","directions":[1]}\n'
 
@@ -113,7 +113,7 @@ def test_a_journal_that_cannot_be_read_is_one_line(smoke, tmp_path, capsys):
 HOLD = """
 import sys, time
 from pathlib import Path
-from sweeper.journal import journal_lock
+from sweeper.results.journal import journal_lock
 lock = journal_lock(Path(sys.argv[1]))
 lock.acquire()
 print("held", flush=True)

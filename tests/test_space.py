@@ -10,9 +10,9 @@ import optuna
 import pytest
 
 from sweeper.cli import main
-from sweeper.phases import Phase, quiet_sampler
+from sweeper.results.study import SEARCH
+from sweeper.run.phases import Phase, quiet_sampler
 from sweeper.space import SpaceError, available_spaces, load_space, parse_space
-from sweeper.study import SEARCH
 from tests.conftest import SWEEPER, run_env
 
 BAD_SPACES = sorted((Path(__file__).parent / "bad_spaces").glob("*.yaml"))

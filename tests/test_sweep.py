@@ -18,17 +18,17 @@ from optuna.trial import TrialState
 from agents import EnvSpec, make_config
 from agents.dqn import policy_from_weights
 from agents.evaluation import evaluate
-from sweeper.artifacts import load_weights
 from sweeper.cli import main
-from sweeper.driver import create_studies, prepare_sweep
-from sweeper.history import read_runs
-from sweeper.locks import driver_lock
-from sweeper.phases import Phase
-from sweeper.progress import LiveStatus, format_duration
-from sweeper.report import load_sweep, render_report
+from sweeper.reports.report import load_sweep, render_report
+from sweeper.results.artifacts import load_weights
+from sweeper.results.history import read_runs
+from sweeper.results.locks import driver_lock
+from sweeper.results.study import RERUNS, SEARCH, open_storage, study_name
+from sweeper.run.driver import create_studies, prepare_sweep
+from sweeper.run.phases import Phase
+from sweeper.run.progress import LiveStatus, format_duration
+from sweeper.run.worker import Heartbeat, WorkerJob, work_phase
 from sweeper.space import load_space
-from sweeper.study import RERUNS, SEARCH, open_storage, study_name
-from sweeper.worker import Heartbeat, WorkerJob, work_phase
 from tests.conftest import SWEEPER, run_env
 
 TRIAL_FILES = {"scores.npy", "losses.npy", "eval.npy", "config.json", "result.json", "weights.pt"}
@@ -272,7 +272,7 @@ def test_rdb_storage_is_recorded_and_reused(results, tmp_path, capsys):
 def test_storage_passwords_are_never_written(results, capsys, monkeypatch):
     url = "postgresql://sweeper:hunter2@db.example:5432/sweeps?password=hunter2"
     space = load_space("smoke")
-    monkeypatch.setattr("sweeper.driver.open_storage", lambda *_: None)  # as if it answered
+    monkeypatch.setattr("sweeper.run.driver.open_storage", lambda *_: None)  # as if it answered
     folder, _ = prepare_sweep(space, results, url)
     record = (folder / "sweep.json").read_text()
     assert "hunter2" not in record

@@ -16,9 +16,11 @@ import pandas as pd
 import pytest
 
 from sweeper.cli import main
-from sweeper.page import PAGE
-from sweeper.plots import SUMMARY_PLOTS, moving_average
-from sweeper.progress import (
+from sweeper.reports.page import PAGE
+from sweeper.reports.plots import SUMMARY_PLOTS, moving_average
+from sweeper.reports.report import load_sweep
+from sweeper.results.study import SEARCH
+from sweeper.run.progress import (
     EtaClock,
     LiveStatus,
     ProgressDisplay,
@@ -26,8 +28,6 @@ from sweeper.progress import (
     read_live,
     worker_line,
 )
-from sweeper.report import load_sweep
-from sweeper.study import SEARCH
 from tests.conftest import ROOT, SWEEPER, run_env
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

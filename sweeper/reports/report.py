@@ -9,13 +9,10 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial
 
-from sweeper import artifacts
-from sweeper.driver import LEADERBOARD_CSV, SWEEP_RECORD
-from sweeper.history import read_runs, runs_summary
-from sweeper.leaderboard import leaderboard, search_table
-from sweeper.progress import Standing, standing
-from sweeper.space import NAME_PATTERN, SearchSpace, parse_space
-from sweeper.study import (
+from sweeper.results import artifacts
+from sweeper.results.history import read_runs, runs_summary
+from sweeper.results.leaderboard import leaderboard, search_table
+from sweeper.results.study import (
     RERUNS,
     SEARCH,
     open_storage,
@@ -24,6 +21,9 @@ from sweeper.study import (
     resolve_storage,
     study_name,
 )
+from sweeper.run.driver import LEADERBOARD_CSV, SWEEP_RECORD
+from sweeper.run.progress import Standing, standing
+from sweeper.space import NAME_PATTERN, SearchSpace, parse_space
 
 
 @dataclass

@@ -19,7 +19,7 @@ import numpy as np
 from agents import Budget, EnvSpec, Reporter, RunResult, get_agent, make_config
 from agents.config import config_to_dict
 from agents.evaluation import evaluate
-from sweeper import artifacts
+from sweeper.results import artifacts
 
 # Stop reasons that end a trial as PRUNED in the study: its score is not comparable.
 PRUNED_REASONS = ("pruned", "diverged")

@@ -35,10 +35,10 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from sweeper import artifacts
-from sweeper.leaderboard import completed, leaderboard, params_text
-from sweeper.report import SweepView
-from sweeper.study import RERUNS, SEARCH
+from sweeper.reports.report import SweepView
+from sweeper.results import artifacts
+from sweeper.results.leaderboard import completed, leaderboard, params_text
+from sweeper.results.study import RERUNS, SEARCH
 
 WINDOW = 100
 DPI = 100

@@ -14,8 +14,14 @@ from typing import Any
 
 import pandas as pd
 
-from sweeper.leaderboard import completed, leaderboard
-from sweeper.report import SweepView, format_table, is_score_column, reruns_done, status_line
+from sweeper.reports.report import (
+    SweepView,
+    format_table,
+    is_score_column,
+    reruns_done,
+    status_line,
+)
+from sweeper.results.leaderboard import completed, leaderboard
 
 FORMATS = ("table", "markdown", "csv", "json")
 

@@ -26,23 +26,12 @@ import pandas as pd
 from optuna.trial import TrialState
 
 from agents import get_agent
-from sweeper import artifacts, journal
-from sweeper.claims import (
-    alive,
-    counts_towards_plan,
-    even_quota,
-    finished_in_plan,
-    recover_dead,
-    recover_worker,
-)
-from sweeper.history import RunLog
-from sweeper.journal import JOURNAL_FILE
-from sweeper.leaderboard import leaderboard
-from sweeper.locks import CLAIM_LOCK, DRIVER_LOCK, driver_lock
-from sweeper.phases import Phase
-from sweeper.progress import LIVE_DIR, WORKER_LOG, ProgressDisplay, live_path, standing
-from sweeper.space import SearchSpace
-from sweeper.study import (
+from sweeper.results import artifacts, journal
+from sweeper.results.history import RunLog
+from sweeper.results.journal import JOURNAL_FILE
+from sweeper.results.leaderboard import leaderboard
+from sweeper.results.locks import CLAIM_LOCK, DRIVER_LOCK, driver_lock
+from sweeper.results.study import (
     RERUNS,
     SEARCH,
     make_pruner,
@@ -51,7 +40,18 @@ from sweeper.study import (
     resolve_storage,
     storage_record,
 )
-from sweeper.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, unfinished, work_sweep
+from sweeper.run.claims import (
+    alive,
+    counts_towards_plan,
+    even_quota,
+    finished_in_plan,
+    recover_dead,
+    recover_worker,
+)
+from sweeper.run.phases import Phase
+from sweeper.run.progress import LIVE_DIR, WORKER_LOG, ProgressDisplay, live_path, standing
+from sweeper.run.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, unfinished, work_sweep
+from sweeper.space import SearchSpace
 
 SWEEP_RECORD = "sweep.json"
 # Trials one worker trains side by side (agents that support populations).
@@ -155,7 +155,7 @@ def warn(message: str) -> None:
 
 def repair_storage(folder: Path, storage_url: str | None, log: Callable[[str], None]) -> None:
     """Set aside what damaged the sweep's journal before anything appends to it
-    (``sweeper.journal``). Under the driver lock."""
+    (``sweeper.results.journal``). Under the driver lock."""
     if storage_url is not None:
         return
     found = journal.repair(folder / JOURNAL_FILE)

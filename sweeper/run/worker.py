@@ -29,9 +29,11 @@ import optuna
 from optuna.trial import TrialState
 
 from agents.base import use_one_core
-from sweeper import journal
-from sweeper.artifacts import trial_dir
-from sweeper.claims import (
+from sweeper.results import journal
+from sweeper.results.artifacts import trial_dir
+from sweeper.results.leaderboard import queue_reruns
+from sweeper.results.study import SEARCH
+from sweeper.run.claims import (
     HEARTBEAT_S,
     Claim,
     claim_batch,
@@ -39,11 +41,9 @@ from sweeper.claims import (
     settle,
     worker_id,
 )
-from sweeper.leaderboard import queue_reruns
-from sweeper.phases import Phase
-from sweeper.progress import LiveStatus, standing
-from sweeper.study import SEARCH
-from sweeper.trial import TrialOutcome, TrialSpec, run_trials
+from sweeper.run.phases import Phase
+from sweeper.run.progress import LiveStatus, standing
+from sweeper.run.trial import TrialOutcome, TrialSpec, run_trials
 
 REPORT_EVERY = 10  # episodes between intermediate values sent to the study
 # Replay memory one worker's population may take; a batch stops growing there.

@@ -40,7 +40,7 @@ from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
 from agents.base import env_dims
 from agents.config import clip, coerce, describe, field_types, show
 
-SPACES_DIR = Path(__file__).resolve().parent.parent / "search_spaces"
+SPACES_DIR = Path(__file__).resolve().parents[2] / "search_spaces"
 SAMPLERS = ("random", "grid", "tpe")
 PRUNERS = ("none", "median")
 OBJECTIVES = ("eval", "train_last100")

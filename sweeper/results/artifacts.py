@@ -18,10 +18,10 @@ Layout of ``results/<sweep>/``::
         weights.pt             trained weights (a state_dict)
     reruns/<number>/           one leaderboard re-run, same files
     leaderboard.csv            the top configurations over several seeds
-    runs.json                  every `sweeper run` of the sweep: its wall time (sweeper.history)
-    plots/                     PNGs (sweeper.plots); report.html (sweeper.html)
+    runs.json                  every `sweeper run` of the sweep: its wall time (sweeper.results.history)
+    plots/                     PNGs (sweeper.reports.plots); report.html (sweeper.html)
     videos/                    MP4s of `sweeper replay --video`
-    live/<worker>.json         what each running worker trains now (sweeper.progress)
+    live/<worker>.json         what each running worker trains now (sweeper.run.progress)
 
 Reading goes through here too (``read_json``, ``read_array``, ``load_weights``),
 so a file that is damaged or was tampered with gives one ``DamagedFile`` error

@@ -38,8 +38,8 @@ from typing import Any
 from optuna.storages import JournalStorage
 from optuna.storages.journal import BaseJournalBackend, JournalFileBackend
 
-from sweeper.artifacts import DamagedFile, write_file_atomic
-from sweeper.locks import FlockLock, locked
+from sweeper.results.artifacts import DamagedFile, write_file_atomic
+from sweeper.results.locks import FlockLock, locked
 
 JOURNAL_FILE = "journal.log"
 DAMAGED_FILE = "journal.damaged.log"

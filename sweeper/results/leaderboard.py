@@ -18,8 +18,7 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial, TrialState
 
-from sweeper import seeding
-from sweeper.space import SearchSpace
+from sweeper.space import SearchSpace, seeding
 
 
 @dataclass(frozen=True)

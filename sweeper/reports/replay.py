@@ -5,7 +5,7 @@ evaluation was, so a deterministic policy replays the returns of its
 ``eval.npy``. With a video folder, Gymnasium's ``RecordVideo`` writes one MP4
 per episode (seed 001's inference step); the files are made in a temporary
 folder and moved into place when complete. Every file of the trial is read
-and checked before anything is played or filmed (``sweeper.artifacts``).
+and checked before anything is played or filmed (``sweeper.results.artifacts``).
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ from agents import ConfigError, EnvSpec, get_agent, make_config
 from agents.base import AgentSpec, Policy
 from agents.config import show
 from agents.rollout import act_one
-from sweeper import artifacts
-from sweeper.artifacts import DamagedFile
-from sweeper.seeding import MAX_SEED
+from sweeper.results import artifacts
+from sweeper.results.artifacts import DamagedFile
 from sweeper.space import MAX_EVAL_EPISODES
+from sweeper.space.seeding import MAX_SEED
 
 
 class ReplayError(ValueError):

@@ -18,12 +18,12 @@ from typing import Any
 import pandas as pd
 from optuna.trial import FrozenTrial
 
-from sweeper import artifacts
-from sweeper.export import format_cell
-from sweeper.leaderboard import params_text
-from sweeper.plots import SUMMARY_PLOTS, PlotSet
-from sweeper.report import SweepView, result_table, status_line
-from sweeper.study import SEARCH
+from sweeper.reports.export import format_cell
+from sweeper.reports.plots import SUMMARY_PLOTS, PlotSet
+from sweeper.reports.report import SweepView, result_table, status_line
+from sweeper.results import artifacts
+from sweeper.results.leaderboard import params_text
+from sweeper.results.study import SEARCH
 
 PAGE = "report.html"
 

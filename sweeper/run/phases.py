@@ -11,11 +11,17 @@ import numpy as np
 import optuna
 
 from agents.replay import replay_bytes
-from sweeper import seeding
-from sweeper.locks import sweep_lock
-from sweeper.space import SearchSpace
-from sweeper.study import RERUNS, SEARCH, make_pruner, make_sampler, open_storage, study_name
-from sweeper.trial import TrialSpec
+from sweeper.results.locks import sweep_lock
+from sweeper.results.study import (
+    RERUNS,
+    SEARCH,
+    make_pruner,
+    make_sampler,
+    open_storage,
+    study_name,
+)
+from sweeper.run.trial import TrialSpec
+from sweeper.space import SearchSpace, seeding
 
 
 @dataclass(frozen=True)

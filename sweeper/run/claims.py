@@ -30,8 +30,8 @@ from pathlib import Path
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from sweeper.phases import Phase, quiet_sampler
-from sweeper.trial import TrialSpec
+from sweeper.run.phases import Phase, quiet_sampler
+from sweeper.run.trial import TrialSpec
 
 Claim = tuple[optuna.Trial, TrialSpec]
 # How often a worker stamps the trials it runs, and how long a RUNNING trial

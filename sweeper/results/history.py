@@ -30,9 +30,9 @@ from pathlib import Path
 from typing import Any
 
 from agents.config import show
-from sweeper import artifacts
-from sweeper.artifacts import DamagedFile
-from sweeper.progress import format_duration
+from sweeper.results import artifacts
+from sweeper.results.artifacts import DamagedFile
+from sweeper.run.progress import format_duration
 
 RUNS_JSON = "runs.json"
 BEAT_S = 30.0

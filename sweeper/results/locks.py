@@ -6,7 +6,7 @@ lock, so workers on any number of machines share it; otherwise it is a
 ``flock`` on a file in the sweep's folder (one machine). ``driver_lock``
 marks a running ``sweeper run`` on this machine. Both are released by the
 kernel or the server when their process dies, and so is ``FlockLock``, the
-lock the journal file takes for each append (``sweeper.journal``).
+lock the journal file takes for each append (``sweeper.results.journal``).
 """
 
 from __future__ import annotations

@@ -23,9 +23,9 @@ from typing import Any
 from optuna.trial import FrozenTrial, TrialState
 
 from agents import Budget
-from sweeper import artifacts
-from sweeper.claims import counts_towards_plan
-from sweeper.leaderboard import params_text
+from sweeper.results import artifacts
+from sweeper.results.leaderboard import params_text
+from sweeper.run.claims import counts_towards_plan
 
 LIVE_DIR = "live"
 WORKER_LOG = "workers.log"
