@@ -19,9 +19,10 @@ from agents.base import (
     Reporter,
     RunResult,
 )
-from agents.config import ConfigError, build_config
+from agents.config import build_config
+from agents.schema import ConfigError
 
-# The default budget of a DQN run: long enough for seed 001's Configuration-3
+# The default budget of a DQN run: long enough for Gülsøy's Configuration-3
 # to solve LunarLander-v3 (see README, "Budgets").
 DQN_BUDGET = Budget(max_steps=600_000)
 
@@ -42,7 +43,7 @@ AGENTS: dict[str, AgentSpec] = {
             "dqn",
             dqn.DQNConfig,
             dqn.train,
-            "Deep Q-network (seeds 001, 002, 004)",
+            "Deep Q-network (Gülsøy, Kancharla, Diallo & Chupik)",
             train_population=dqn.train_population,
             default_budget=DQN_BUDGET,
             load_policy=dqn.load_policy,
@@ -52,7 +53,7 @@ AGENTS: dict[str, AgentSpec] = {
             "ddqn",
             dqn.DQNConfig,
             dqn.train,
-            "Double DQN (seeds 003, 004)",
+            "Double DQN (Powered Landing, Diallo & Chupik)",
             train_population=dqn.train_population,
             defaults={"double": True},
             default_budget=DQN_BUDGET,
@@ -60,31 +61,32 @@ AGENTS: dict[str, AgentSpec] = {
             needs=FLAT_DISCRETE,
         ),
         AgentSpec("random", random_agent.RandomConfig, random_agent.train,
-                  "uniform random actions (seed 000)", default_budget=PLAY_BUDGET,
+                  "uniform random actions (Slides 2019)", default_budget=PLAY_BUDGET,
                   load_policy=random_agent.load_policy, learns=False,
                   needs=ANY_DISCRETE),
         AgentSpec("heuristic_gym", heuristics.GymHeuristicConfig, heuristics.train_gym,
-                  "Gymnasium's hand-written controller (seed 003)", default_budget=PLAY_BUDGET,
+                  "Gymnasium's hand-written controller (Powered Landing)",
+                  default_budget=PLAY_BUDGET,
                   load_policy=heuristics.load_gym, learns=False,
                   needs=LUNAR_LANDER),
         AgentSpec("heuristic_value", heuristics.ValueHeuristicConfig, heuristics.train_value,
-                  "value-function heuristic (seed 004)", default_budget=PLAY_BUDGET,
+                  "value-function heuristic (Diallo & Chupik)", default_budget=PLAY_BUDGET,
                   load_policy=heuristics.load_value, learns=False,
                   needs=LUNAR_LANDER),
         AgentSpec("sarsa_tabular", tabular.TabularConfig, tabular.train_sarsa,
-                  "SARSA on a binned state (seed 000)",
+                  "SARSA on a binned state (Slides 2019)",
                   default_budget=Budget(max_episodes=20_000), load_policy=tabular.load_policy,
                   needs=LUNAR_LANDER),
         AgentSpec("qlearning_tabular", tabular.TabularConfig, tabular.train_qlearning,
-                  "Q-learning on a binned state (seeds 003, 004)",
+                  "Q-learning on a binned state (Powered Landing, Diallo & Chupik)",
                   default_budget=Budget(max_episodes=20_000), load_policy=tabular.load_policy,
                   needs=LUNAR_LANDER),
         AgentSpec("sarsa_linear", linear_sarsa.LinearSarsaConfig, linear_sarsa.train,
-                  "semi-gradient SARSA, linear features (seed 000)",
+                  "semi-gradient SARSA, linear features (Slides 2019)",
                   default_budget=Budget(max_episodes=10_000),
                   load_policy=linear_sarsa.load_policy, needs=LUNAR_LANDER),
         AgentSpec("mcts", mcts.MCTSConfig, mcts.train,
-                  "online tree search, heuristic leaf values (seed 004)",
+                  "online tree search, heuristic leaf values (Diallo & Chupik)",
                   default_budget=Budget(max_episodes=1), load_policy=mcts.load_policy,
                   learns=False, needs=LUNAR_LANDER),
     )

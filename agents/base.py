@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -22,7 +23,7 @@ import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
-from agents.config import ConfigError, clip
+from agents.schema import ConfigError, clip
 
 DEFAULT_ENV_ID = "LunarLander-v3"
 
@@ -145,7 +146,7 @@ class Budget:
     """How long one run may train. Whichever limit is reached first ends it.
 
     ``stop_above`` / ``stop_below`` end the run early once the mean return of
-    the last ``window`` training episodes crosses them (seed 002 stopped at
+    the last ``window`` training episodes crosses them (Kancharla stopped at
     200 and -700 over 100 episodes). The window must be full before they apply.
     """
 
@@ -245,15 +246,8 @@ def use_one_core() -> None:
     threadpool_limits(1)
 
 
-# Why a run ended. "pruned" and "diverged" end a trial as PRUNED in the study.
-STOP_REASONS = (
-    "max_steps",
-    "max_episodes",
-    "stop_above",
-    "stop_below",
-    "pruned",
-    "diverged",
-)
+# The episodes a run's progress is the mean of, for its reporter and ``last100_mean``.
+PROGRESS_WINDOW = 100
 
 
 @dataclass
@@ -276,7 +270,39 @@ class RunResult:
     def last100_mean(self) -> float:
         if len(self.scores) == 0:
             return math.nan
-        return float(np.mean(self.scores[-100:]))
+        return float(np.mean(self.scores[-PROGRESS_WINDOW:]))
+
+
+class EpisodeLog:
+    """What every agent records as an episode ends: its return (and, for learners,
+    its mean loss), then the mean of the last ``PROGRESS_WINDOW`` returns reported.
+    ``scores`` is what a ``Budget`` reads to decide whether the run stops."""
+
+    def __init__(self, reporter: Reporter | None = None, *, learns: bool = True) -> None:
+        self.reporter = reporter or NullReporter()
+        self.scores: list[float] = []
+        self.losses: list[float] | None = [] if learns else None
+
+    def end_episode(self, total: float, steps: int, loss: float = math.nan) -> None:
+        self.scores.append(float(total))
+        if self.losses is not None:
+            self.losses.append(float(loss))
+        recent = float(np.mean(self.scores[-PROGRESS_WINDOW:]))
+        self.reporter.report(recent, len(self.scores), int(steps))
+
+    def after_step(self, budget: Budget, steps: int, ended: bool) -> str | None:
+        """Why the run stops after this env step (``Budget.after_step``), or None."""
+        return budget.after_step(steps, self.scores, ended, self.reporter)
+
+    def result(self, steps: int, reason: str, start: float, policy: Policy,
+               weights: dict[str, torch.Tensor] | None = None) -> RunResult:  # fmt: skip
+        """The run's ``RunResult``; ``start`` is its ``time.perf_counter()`` at the start."""
+        return RunResult(
+            scores=np.asarray(self.scores, dtype=np.float64),
+            losses=None if self.losses is None else np.asarray(self.losses, dtype=np.float64),
+            steps=steps, stop_reason=reason, wall_time_s=time.perf_counter() - start,
+            policy=policy, weights=weights,
+        )  # fmt: skip
 
 
 TrainFn = Callable[..., RunResult]

@@ -1,55 +1,23 @@
-"""Typed, validated construction of agent configs from untyped mappings.
+"""Agent configs: frozen dataclasses, built from untyped mappings through ``agents.schema``.
 
-YAML files and ``--set key=value`` flags both arrive here. Each value is checked
-against the field's annotation once, at the edge; unknown keys are an error.
-Numeric strings are accepted for numeric fields because PyYAML reads ``1e-4``
-(no decimal point) as a string, a trap every user falls into once.
+YAML files and ``--set key=value`` flags both arrive here. A config dataclass
+declares plain annotations (``lr: float = 1e-4``); each given value is
+validated against its field's annotation by the schema layer (numeric strings
+read as numbers, booleans strict, no NaN), unknown keys are refused, and the
+dataclass's own ``__post_init__`` checks ranges and relations (``check_range``).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-import reprlib
-import types
+import functools
 import typing
 from collections.abc import Mapping
-from typing import Any, Literal
+from typing import Any, ClassVar
 
-# How much of a value an error message shows: enough to recognise it, never a dump.
-SHOWN_CHARS = 72
+from pydantic import BaseModel, ConfigDict, Field, create_model
 
-# A repr that stops early: a few items and levels of any nested value, so even a
-# structure of millions of items (a YAML alias bomb) is never rendered whole.
-_SHORT_REPR = reprlib.Repr()
-_SHORT_REPR.maxlevel = 3
-_SHORT_REPR.maxstring = _SHORT_REPR.maxother = SHOWN_CHARS
-_SHORT_REPR.maxlong = SHOWN_CHARS // 2
-for _name in ("maxlist", "maxtuple", "maxdict", "maxset", "maxfrozenset", "maxdeque"):
-    setattr(_SHORT_REPR, _name, 8)
-
-
-def clip(text: str, limit: int = SHOWN_CHARS) -> str:
-    """``text`` cut to ``limit`` characters, with "..." where it was cut."""
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def show(value: Any) -> str:
-    """A short excerpt of ``value``'s repr, for error messages: the one place a
-    user's value is put into a message, so none can print more than a line."""
-    try:
-        return clip(_SHORT_REPR.repr(value))
-    except ValueError:  # holds an int too long for str() (sys.get_int_max_str_digits)
-        return f"{type(value).__name__} too large to show"
-
-
-class ConfigError(ValueError):
-    """A bad config value. ``key`` names the offending field."""
-
-    def __init__(self, key: str, message: str) -> None:
-        super().__init__(f"{key}: {message}")
-        self.key = key
-        self.message = message
+from agents.schema import ConfigError, schema_type, show, validate
 
 
 def field_types(config_type: type) -> dict[str, Any]:
@@ -58,90 +26,29 @@ def field_types(config_type: type) -> dict[str, Any]:
     return {f.name: hints[f.name] for f in dataclasses.fields(config_type)}
 
 
-def describe(annotation: Any) -> str:
-    """A short human name for an annotation, for error messages."""
-    origin = typing.get_origin(annotation)
-    if origin is Literal:
-        return "one of " + ", ".join(show(v) for v in typing.get_args(annotation))
-    if origin is tuple:
-        item = typing.get_args(annotation)[0]
-        plural = {int: "integers", float: "numbers", bool: "booleans", str: "strings"}
-        return f"a list of {plural.get(item, describe(item))}"
-    if origin in (typing.Union, types.UnionType):
-        return " or ".join(describe(a) for a in typing.get_args(annotation))
-    if annotation is type(None):
-        return "null"
-    return {int: "an integer", float: "a number", bool: "true or false", str: "a string"}.get(
-        annotation, str(annotation)
+class ConfigValues(BaseModel):
+    """Some of a config's values, typed; what ``values_model`` builds on."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    unknown_key: ClassVar[str] = "unknown key"
+
+
+@functools.cache
+def values_model(config_type: type) -> type[ConfigValues]:
+    """The schema of ``config_type``'s values: each field at its schema type, all optional."""
+    types_ = field_types(config_type)
+    fields = {name: (schema_type(kind), Field(default=None)) for name, kind in types_.items()}
+    model = create_model(f"{config_type.__name__}Values", __base__=ConfigValues, **fields)
+    model.unknown_key = (
+        f"unknown hyperparameter of {config_type.__name__}; known: {', '.join(sorted(types_))}"
     )
+    return model
 
 
-def coerce(annotation: Any, value: Any) -> Any:
-    """``value`` converted to ``annotation``, or ValueError saying what was expected."""
-    origin = typing.get_origin(annotation)
-    if origin is Literal:
-        allowed = typing.get_args(annotation)
-        if value in allowed:
-            return value
-        raise ValueError(f"expected {describe(annotation)}, got {show(value)}")
-    if origin in (typing.Union, types.UnionType):
-        for option in typing.get_args(annotation):
-            try:
-                return coerce(option, value)
-            except ValueError:
-                continue
-        raise ValueError(f"expected {describe(annotation)}, got {show(value)}")
-    if origin is tuple:
-        if not isinstance(value, list | tuple):
-            raise ValueError(f"expected {describe(annotation)}, got {show(value)}")
-        (item,) = typing.get_args(annotation)[:1]
-        return tuple(coerce(item, v) for v in value)
-    if annotation is type(None):
-        if value is None:
-            return None
-        raise ValueError(f"expected null, got {show(value)}")
-    if annotation is bool:
-        if isinstance(value, bool):
-            return value
-        raise ValueError(f"expected true or false, got {show(value)}")
-    if annotation is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value  # exact, however large (a float() of it could overflow)
-        number = _as_number(value)
-        if number is None or not math.isfinite(number) or number != int(number):
-            raise ValueError(f"expected an integer, got {show(value)}")
-        return int(number)
-    if annotation is float:
-        number = _as_number(value)
-        if number is None:
-            raise ValueError(f"expected a number, got {show(value)}")
-        # NaN passes every range check (each comparison is false) and inf breaks
-        # the arithmetic, so no float field, from a file or --set, may be either.
-        try:
-            number = float(number)
-        except OverflowError:  # an integer beyond any float
-            number = math.inf
-        if not math.isfinite(number):
-            raise ValueError(f"expected a finite number, got {show(value)}")
-        return number
-    if annotation is str:
-        if isinstance(value, str):
-            return value
-        raise ValueError(f"expected a string, got {show(value)}")
-    raise TypeError(f"unsupported config annotation {annotation!r}")
-
-
-def _as_number(value: Any) -> float | int | None:
-    if isinstance(value, bool):
-        return None
-    if isinstance(value, int | float):
-        return value
-    if isinstance(value, str):
-        try:
-            return float(value.strip())
-        except ValueError:
-            return None
-    return None
+def config_values(config_type: type, values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` typed as ``config_type`` declares them; ``ConfigError`` naming the key."""
+    typed = validate(values_model(config_type), dict(values))
+    return {key: getattr(typed, key) for key in values}
 
 
 def build_config(config_type: type, values: Mapping[str, Any]) -> Any:
@@ -151,18 +58,9 @@ def build_config(config_type: type, values: Mapping[str, Any]) -> Any:
     >>> build_config(DQNConfig, {"lr": "5e-4"}).lr
     0.0005
     """
-    types_ = field_types(config_type)
-    converted: dict[str, Any] = {}
-    for key, value in values.items():
-        if key not in types_:
-            known = ", ".join(sorted(types_))
-            raise ConfigError(key, f"unknown key for {config_type.__name__}; known keys: {known}")
-        try:
-            converted[key] = coerce(types_[key], value)
-        except ValueError as error:
-            raise ConfigError(key, str(error)) from None
+    typed = config_values(config_type, values)
     try:
-        return config_type(**converted)
+        return config_type(**typed)
     except ConfigError:
         raise
     except ValueError as error:

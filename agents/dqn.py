@@ -1,14 +1,14 @@
 """Deep Q-learning with experience replay and a target network; Double DQN by a flag.
 
-Follows seeds 001, 002 and 004 (Algorithm 1 of each): an epsilon-greedy
+Follows Gülsøy, Kancharla and Diallo & Chupik (Algorithm 1 of each): an epsilon-greedy
 behaviour policy, transitions stored in a replay ring, one gradient step on a
 uniform minibatch every ``train_every`` env steps once ``learning_starts``
 transitions are stored, and a target network moved towards the online one by
 Polyak averaging every ``target_update_interval`` env steps (``tau = 1`` is
 the hard copy "every C steps reset Q^ = Q"; the defaults, ``tau = 1e-3`` every
-4 steps, are the soft update seed 001's code base and seed 004's DDQN use).
+4 steps, are the soft update Gülsøy's code base and Diallo & Chupik's DDQN use).
 
-``double = True`` is Double DQN (van Hasselt 2015, seeds 003/004): the online
+``double = True`` is Double DQN (van Hasselt 2015, Powered Landing, Diallo & Chupik): the online
 network picks the next action and the target network evaluates it.
 
 The trainer runs a *population*: K agents stepped together, their networks
@@ -19,6 +19,7 @@ trajectory depends only on its own config and seed.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -29,11 +30,12 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult
-from agents.config import ConfigError, check_range
+from agents.base import Budget, EnvSpec, EpisodeLog, Reporter, RunResult
+from agents.config import check_range
 from agents.nets import StackedAdam, StackedMLP
 from agents.replay import ReplayRing, replay_bytes
 from agents.schedules import EpsilonSchedule
+from agents.schema import ConfigError
 
 # What the stacked learner keeps per network parameter (``_Group``): float32
 # weights, their gradient, Adam's two moments and the target network's copy.
@@ -46,10 +48,10 @@ ACTIVATION_COPIES = 3
 
 @dataclass(frozen=True)
 class DQNConfig:
-    """Hyperparameters of DQN / Double DQN. Defaults follow seed 001."""
+    """Hyperparameters of DQN / Double DQN. Defaults follow Gülsøy."""
 
     lr: float = 1e-4
-    """Adam learning rate (seed 001's default 1e-4)."""
+    """Adam learning rate (Gülsøy's default 1e-4)."""
     gamma: float = 0.99
     """Discount factor."""
     batch_size: int = 64
@@ -57,15 +59,15 @@ class DQNConfig:
     hidden_size: int = 64
     """Width of every hidden layer."""
     layers: int = 2
-    """Number of hidden layers (seed 001: a 3-layer MLP, i.e. 2 hidden)."""
+    """Number of hidden layers (Gülsøy: a 3-layer MLP, i.e. 2 hidden)."""
     hidden_sizes: tuple[int, ...] = ()
-    """Explicit hidden widths; when set, overrides hidden_size x layers (seed 002: 125, 100)."""
+    """Explicit hidden widths; when set, overrides hidden_size x layers (Kancharla: 125, 100)."""
     buffer_size: int = 100_000
     """Replay capacity in transitions; the oldest are overwritten."""
     learning_starts: int = 1_000
     """Transitions stored before the first gradient step (at least one batch)."""
     train_every: int = 4
-    """Env steps between gradient steps (seed 001: every 4 steps)."""
+    """Env steps between gradient steps (Gülsøy: every 4 steps)."""
     target_update_interval: int = 4
     """Env steps between target-network updates."""
     tau: float = 1e-3
@@ -81,7 +83,7 @@ class DQNConfig:
     epsilon_min: float = 0.01
     """Exploration floor."""
     epsilon_decay: float = 0.995
-    """Per-episode factor of the exponential schedule (seeds 001/002)."""
+    """Per-episode factor of the exponential schedule (Gülsøy, Kancharla)."""
     epsilon_decay_steps: int = 100_000
     """Env steps of the linear schedule."""
 
@@ -206,7 +208,7 @@ def train_population(
     early stop, pruning, divergence) leaves its group at once and
     ``on_finish(k, result)`` is called, while the others go on.
     """
-    return _Population(configs, seeds, env, budget, reporters, on_finish).run()
+    return Population(configs, seeds, env, budget, reporters, on_finish).run()
 
 
 class _Group:
@@ -334,8 +336,14 @@ class _Group:
         self._bind()
 
 
-class _Population:
-    """K agents trained in lockstep: one env step of every live agent per tick."""
+class Population:
+    """K agents trained in lockstep: one env step of every live agent per tick.
+
+    ``train_population`` runs one to the end. To look at agents while they train
+    (``bench/checkpoints.py`` evaluates them every 100k steps), drive it with
+    ``step()`` while ``running``, reading ``steps[k]`` and ``greedy_policy(k)``;
+    ``results[k]`` is agent k's ``RunResult`` once it has finished.
+    """
 
     def __init__(self, configs, seeds, env: EnvSpec, budget: Budget, reporters,
                  on_finish: FinishCallback | None = None) -> None:  # fmt: skip
@@ -343,7 +351,7 @@ class _Population:
             raise ValueError("need one seed per config and at least one config")
         self.configs, self.budget = list(configs), budget
         self.on_finish = on_finish
-        self.reporters = [r or NullReporter() for r in (reporters or [None] * len(configs))]
+        self.logs = [EpisodeLog(r) for r in (reporters or [None] * len(configs))]
         self.envs = [env.make() for _ in configs]
         space, obs_space = self.envs[0].action_space, self.envs[0].observation_space
         if not isinstance(space, gym.spaces.Discrete) or len(obs_space.shape or ()) != 1:
@@ -383,16 +391,29 @@ class _Population:
         self.episode_return = np.zeros(agents)
         self.loss_sum = np.zeros(agents)
         self.loss_count = np.zeros(agents, dtype=np.int64)
-        self.scores: list[list[float]] = [[] for _ in configs]
-        self.losses: list[list[float]] = [[] for _ in configs]
         self.stop_reason: list[str | None] = [None] * agents
         self.diverged = np.zeros(agents, dtype=bool)
         self.start = time.perf_counter()
         self.results: list[RunResult | None] = [None] * agents
 
+    @property
+    def running(self) -> bool:
+        """Whether any agent is still training."""
+        return bool(self.active.any())
+
+    def step(self) -> None:
+        """One env step (and its learning) of every agent still training."""
+        self.tick(np.flatnonzero(self.active))
+
+    def greedy_policy(self, k: int) -> GreedyQPolicy:
+        """Agent ``k``'s greedy policy at its current weights (a copy: training goes on)."""
+        group = self.groups[self.group_of[k]]
+        params, _ = group.snapshot(int(k))
+        return GreedyQPolicy(group.net, params)
+
     def run(self) -> list[RunResult]:
-        while self.active.any():
-            self.tick(np.flatnonzero(self.active))
+        while self.running:
+            self.step()
         results = [r for r in self.results if r is not None]
         assert len(results) == len(self.configs)
         return results
@@ -440,9 +461,7 @@ class _Population:
             reason = (
                 "diverged"
                 if self.diverged[k]
-                else self.budget.after_step(
-                    int(self.steps[k]), self.scores[k], bool(ended[k]), self.reporters[k]
-                )
+                else self.logs[k].after_step(self.budget, int(self.steps[k]), bool(ended[k]))
             )
             if reason is not None:
                 self.stop_reason[k] = reason
@@ -458,7 +477,8 @@ class _Population:
                 actions[group.members] = group.greedy(self.obs)
         for k in live:
             if self.linear[k]:
-                self.epsilon[k] = self.schedules[k].value(len(self.scores[k]), int(self.steps[k]))
+                self.epsilon[k] = self.schedules[k].value(len(self.logs[k].scores),
+                                                          int(self.steps[k]))  # fmt: skip
             rng = self.rngs[k]
             if rng.random() < self.epsilon[k]:
                 actions[k] = rng.integers(self.n_actions)
@@ -471,30 +491,21 @@ class _Population:
         self.loss_count[due[finite]] += 1
 
     def end_episode(self, k: int) -> None:
-        scores = self.scores[k]
-        scores.append(float(self.episode_return[k]))
-        count = self.loss_count[k]
-        self.losses[k].append(self.loss_sum[k] / count if count else float("nan"))
+        count, steps = self.loss_count[k], int(self.steps[k])
+        loss = self.loss_sum[k] / count if count else math.nan
+        self.logs[k].end_episode(self.episode_return[k], steps, loss)
         self.episode_return[k] = self.loss_sum[k] = self.loss_count[k] = 0
         if not self.linear[k]:
-            self.epsilon[k] = self.schedules[k].value(len(scores), int(self.steps[k]))
-        self.reporters[k].report(float(np.mean(scores[-100:])), len(scores), int(self.steps[k]))
+            self.epsilon[k] = self.schedules[k].value(len(self.logs[k].scores), steps)
 
     def finish(self, agents: np.ndarray) -> None:
         """Take finished agents out: snapshot their results, shrink their groups."""
-        wall_time = time.perf_counter() - self.start
         for k in agents:
             group = self.groups[self.group_of[k]]
             params, weights = group.snapshot(int(k))
-            self.results[k] = RunResult(
-                scores=np.asarray(self.scores[k], dtype=np.float64),
-                losses=np.asarray(self.losses[k], dtype=np.float64),
-                steps=int(self.steps[k]),
-                stop_reason=str(self.stop_reason[k]),
-                wall_time_s=wall_time,
-                policy=GreedyQPolicy(group.net, params),
-                weights=weights,
-            )
+            self.results[k] = self.logs[k].result(int(self.steps[k]), str(self.stop_reason[k]),
+                                                  self.start, GreedyQPolicy(group.net, params),
+                                                  weights)  # fmt: skip
             self.active[k] = False
             self.envs[k].close()
         for g, group in enumerate(self.groups):

@@ -1,7 +1,7 @@
 """Hand-written LunarLander controllers, run through the same trial path as learners.
 
-``heuristic_gym`` is Gymnasium's own ``lunar_lander.heuristic`` (seed 003's
-heuristic). ``heuristic_value`` is seed 004's value-function heuristic: a
+``heuristic_gym`` is Gymnasium's own ``lunar_lander.heuristic`` (Powered Landing's
+heuristic). ``heuristic_value`` is Diallo & Chupik's value-function heuristic: a
 target angle
 
     theta_t = clamp(angle_from_x * x + vx, -angle_limit, angle_limit)
@@ -14,7 +14,7 @@ and one value per action,
     V3 = -angle_gain * (theta_t - theta) + spin_gain * omega     (right engine)
 
 taking the largest, and doing nothing once either leg touches the ground.
-Seed 004's constants are the defaults; ``grid_heuristic`` searches around them.
+Diallo & Chupik's constants are the defaults; ``grid_heuristic`` searches around them.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ class GymHeuristicConfig:
 
 @dataclass(frozen=True)
 class ValueHeuristicConfig:
-    """Seed 004's value-function heuristic; defaults are the paper's constants."""
+    """Diallo & Chupik's value-function heuristic; defaults are the paper's constants."""
 
     angle_from_x: float = 0.15
     """Target angle per unit of horizontal offset."""
@@ -116,5 +116,5 @@ def train_gym(config: GymHeuristicConfig, env: EnvSpec, seed: int, budget: Budge
 
 def train_value(config: ValueHeuristicConfig, env: EnvSpec, seed: int, budget: Budget,
                 reporter: Reporter | None = None) -> RunResult:  # fmt: skip
-    """Play seed 004's value heuristic for the budget (nothing to learn)."""
+    """Play Diallo & Chupik's value heuristic for the budget (nothing to learn)."""
     return play(ValueHeuristicPolicy(config), env, seed, budget, reporter)

@@ -1,6 +1,6 @@
-"""Episodic semi-gradient SARSA with linear function approximation (seed 000).
+"""Episodic semi-gradient SARSA with linear function approximation (Slides 2019).
 
-    q(s, a, w) = w_a . x(s)                                   (seed 000, eq. 1)
+    q(s, a, w) = w_a . x(s)                                   (Slides 2019, eq. 1)
     grad_w q(s, a, w) = x(s)                                   (eq. 2)
     w_a <- w_a + alpha [R + gamma q(S', A', w) - q(S, A, w)] x(S)   (eq. 3)
 
@@ -8,7 +8,7 @@ with no bootstrap from a true terminal state. The features x(s) are built
 from the state scaled to [0, 1] per dimension (clipped to fixed ranges), the
 two leg flags and a bias:
 
-- ``raw``: the scaled state itself (seed 000's choice; 9 features);
+- ``raw``: the scaled state itself (Slides 2019's choice; 9 features);
 - ``polynomial``: every monomial of the scaled state up to ``degree``;
 - ``rbf``: ``rbf_count`` Gaussian bumps of width ``rbf_width`` at centres
   drawn once from the run's seed, over the six continuous dimensions;
@@ -28,9 +28,10 @@ from typing import Literal
 import numpy as np
 import torch
 
-from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult, format_bytes
-from agents.config import ConfigError, check_range
+from agents.base import Budget, EnvSpec, EpisodeLog, Reporter, RunResult, format_bytes
+from agents.config import check_range
 from agents.schedules import EpsilonSchedule
+from agents.schema import ConfigError
 
 # Ranges each continuous dimension is scaled from (and clipped to).
 LOW = np.array([-1.0, -0.1, -1.5, -1.5, -0.8, -1.5])
@@ -39,12 +40,12 @@ HIGH = np.array([1.0, 1.5, 1.5, 0.5, 0.8, 1.5])
 
 @dataclass(frozen=True)
 class LinearSarsaConfig:
-    """Hyperparameters of linear SARSA. Defaults follow seed 000's best run."""
+    """Hyperparameters of linear SARSA. Defaults follow Slides 2019's best run."""
 
     alpha: float = 0.1
-    """Step size (seed 000's best: 0.1)."""
+    """Step size (Slides 2019's best: 0.1)."""
     gamma: float = 0.9
-    """Discount factor (seed 000's best: 0.9)."""
+    """Discount factor (Slides 2019's best: 0.9)."""
     features: Literal["raw", "polynomial", "rbf", "tile"] = "raw"
     """Feature construction (see the module docstring)."""
     degree: int = 2
@@ -167,7 +168,7 @@ def load_policy(config: LinearSarsaConfig, weights: dict[str, torch.Tensor], env
 def sarsa_update(weights: np.ndarray, x: tuple[np.ndarray, np.ndarray], action: int,
                  reward: float, next_q: float, terminated: bool, alpha: float,
                  gamma: float) -> float:  # fmt: skip
-    """Seed 000's eq. 3 in place: w_a += alpha * delta * x(s). Returns delta."""
+    """Slides 2019's eq. 3 in place: w_a += alpha * delta * x(s). Returns delta."""
     index, values = x
     q = float(values @ weights[index, action])
     delta = reward + (0.0 if terminated else gamma * next_q) - q
@@ -178,7 +179,6 @@ def sarsa_update(weights: np.ndarray, x: tuple[np.ndarray, np.ndarray], action: 
 def train(config: LinearSarsaConfig, env: EnvSpec, seed: int, budget: Budget,
           reporter: Reporter | None = None) -> RunResult:  # fmt: skip
     """Linear semi-gradient SARSA for the budget."""
-    reporter = reporter or NullReporter()
     start = time.perf_counter()
     instance = env.make()
     n_actions = int(instance.action_space.n)
@@ -195,12 +195,11 @@ def train(config: LinearSarsaConfig, env: EnvSpec, seed: int, budget: Budget,
         action = int(rng.integers(n_actions)) if rng.random() < epsilon else int(q.argmax())
         return action, float(q[action])
 
-    scores: list[float] = []
-    losses: list[float] = []
+    log = EpisodeLog(reporter)
     steps, reason = 0, None
     obs, _ = instance.reset(seed=seed)
     while reason is None:
-        epsilon = schedule.value(len(scores), steps)
+        epsilon = schedule.value(len(log.scores), steps)
         x = features(obs)
         action, _ = choose(x, epsilon)
         total, squared, updates, ended = 0.0, 0.0, 0, False
@@ -220,21 +219,11 @@ def train(config: LinearSarsaConfig, env: EnvSpec, seed: int, budget: Budget,
                 reason = "diverged"
                 break
             if ended:
-                scores.append(total)
-                losses.append(squared / updates)
-                reporter.report(float(np.mean(scores[-100:])), len(scores), steps)
+                log.end_episode(total, steps, squared / updates)
                 obs, _ = instance.reset()
-            reason = budget.after_step(steps, scores, ended, reporter)
+            reason = log.after_step(budget, steps, ended)
     instance.close()
     saved = {"weights": torch.from_numpy(weights)}
     if config.features == "rbf":
         saved["centers"] = torch.from_numpy(features.centers)
-    return RunResult(
-        scores=np.asarray(scores, dtype=np.float64),
-        losses=np.asarray(losses, dtype=np.float64),
-        steps=steps,
-        stop_reason=reason,
-        wall_time_s=time.perf_counter() - start,
-        policy=policy,
-        weights=saved,
-    )
+    return log.result(steps, reason, start, policy, weights=saved)

@@ -1,10 +1,10 @@
-"""Online Monte Carlo tree search with heuristic leaf values (seed 004).
+"""Online Monte Carlo tree search with heuristic leaf values (Diallo & Chupik).
 
 At every real step a tree is grown from the current state, in a model env
 restored from a snapshot of the real one (``agents.lander_state``). Each
 simulation descends by UCB,
 
-    a = argmax_a  Q(s, a) + c * sqrt(ln N(s) / N(s, a))         (seed 004, eq. 6)
+    a = argmax_a  Q(s, a) + c * sqrt(ln N(s) / N(s, a))         (Diallo & Chupik, eq. 6)
 
 expands one untried action by stepping the model, values the new leaf with
 a heuristic instead of a random rollout, and backs the return up the path,
@@ -12,14 +12,14 @@ a heuristic instead of a random rollout, and backs the return up the path,
     Q(s, a) <- mean of  r + gamma * V(s')                        (eq. 7)
 
 After the per-action budget (a number of simulations, or milliseconds as
-seed 004's 40 ms) the root action with the highest Q is played.
+Diallo & Chupik's 40 ms) the root action with the highest Q is played.
 
-Leaf values (``leaf``): ``heuristic_value`` is the largest of seed 004's
+Leaf values (``leaf``): ``heuristic_value`` is the largest of Diallo & Chupik's
 heuristic action values at the leaf, times ``leaf_scale``, as the paper
 describes; ``heuristic_rollout`` is the discounted return of following that
 heuristic for ``rollout_steps`` steps in the model (a heuristic rollout).
 
-Differences from seed 004: the paper does not say how its tree expanded or
+Differences from Diallo & Chupik: the paper does not say how its tree expanded or
 valued leaves beyond "assigned values from the heuristic"; one action is
 expanded per simulation here (standard UCT), and the millisecond budget is
 optional because it makes results depend on the machine: the default budget
@@ -45,18 +45,18 @@ from agents.rollout import play
 
 @dataclass(frozen=True)
 class MCTSConfig:
-    """Hyperparameters of heuristic-guided MCTS. Defaults follow seed 004 where it says."""
+    """Hyperparameters of heuristic-guided MCTS. Defaults follow Diallo & Chupik where it says."""
 
     c: float = 600.0
-    """UCB exploration constant (seed 004: 600)."""
+    """UCB exploration constant (Diallo & Chupik: 600)."""
     max_depth: int = 100
-    """Deepest level of the tree below the root (seed 004: 100)."""
+    """Deepest level of the tree below the root (Diallo & Chupik: 100)."""
     per_action: Literal["simulations", "ms"] = "simulations"
     """Budget of each decision: a number of simulations (deterministic) or wall time."""
     simulations: int = 50
     """Simulations per action when per_action is simulations."""
     time_ms: float = 40.0
-    """Milliseconds per action when per_action is ms (seed 004: 40)."""
+    """Milliseconds per action when per_action is ms (Diallo & Chupik: 40)."""
     gamma: float = 0.99
     """Discount of the backed-up returns."""
     leaf: Literal["heuristic_value", "heuristic_rollout"] = "heuristic_value"
@@ -174,7 +174,7 @@ class MCTSPolicy:
 
 
 def heuristic_values(policy: ValueHeuristicPolicy, obs: np.ndarray) -> np.ndarray:
-    """Seed 004's four action values at one observation."""
+    """Diallo & Chupik's four action values at one observation."""
     return policy.values(np.asarray(obs)[None])[0]
 
 

@@ -1,4 +1,4 @@
-"""Uniform random actions: the baseline every method must beat (seed 000: about -175)."""
+"""Uniform random actions: the baseline every method must beat (Slides 2019: about -175)."""
 
 from __future__ import annotations
 

@@ -12,7 +12,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from agents.base import Budget, EnvSpec, NullReporter, Policy, Reporter, RunResult
+from agents.base import Budget, EnvSpec, EpisodeLog, Policy, Reporter, RunResult
 
 
 def act_one(policy: Policy, env: gym.Env, obs: np.ndarray) -> int:
@@ -31,11 +31,10 @@ def play(
     reporter: Reporter | None = None,
 ) -> RunResult:
     """Run ``policy`` for ``budget`` in one env seeded with ``seed``."""
-    reporter = reporter or NullReporter()
     start = time.perf_counter()
+    log = EpisodeLog(reporter, learns=False)
     instance = env.make()
     obs, _ = instance.reset(seed=seed)
-    scores: list[float] = []
     steps, total = 0, 0.0
     reason = None
     while reason is None:
@@ -45,17 +44,9 @@ def play(
         total += float(reward)
         ended = terminated or truncated
         if ended:
-            scores.append(total)
+            log.end_episode(total, steps)
             total = 0.0
             obs, _ = instance.reset()
-            reporter.report(float(np.mean(scores[-100:])), len(scores), steps)
-        reason = budget.after_step(steps, scores, ended, reporter)
+        reason = log.after_step(budget, steps, ended)
     instance.close()
-    return RunResult(
-        scores=np.asarray(scores, dtype=np.float64),
-        losses=None,
-        steps=steps,
-        stop_reason=reason,
-        wall_time_s=time.perf_counter() - start,
-        policy=policy,
-    )
+    return log.result(steps, reason, start, policy)

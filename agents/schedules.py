@@ -1,12 +1,12 @@
 """Exploration schedules.
 
-``exponential`` follows seeds 001 and 002: epsilon starts at ``start`` and is
+``exponential`` follows Gülsøy and Kancharla: epsilon starts at ``start`` and is
 multiplied by ``decay`` after every finished episode, never going below
-``minimum`` (seed 002: "if the minimum of 0.01 is reached, the decay ceases").
+``minimum`` (Kancharla: "if the minimum of 0.01 is reached, the decay ceases").
 ``linear`` goes from ``start`` to ``minimum`` over ``decay_steps`` env steps, as
 Stable-Baselines3 and CleanRL do. ``constant`` stays at ``start``.
 ``piecewise`` interpolates linearly between (episode, epsilon) knots and holds
-the last value (seed 000's discretised SARSA).
+the last value (Slides 2019's discretised SARSA).
 """
 
 from __future__ import annotations

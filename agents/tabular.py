@@ -1,8 +1,8 @@
 """Tabular Q-learning and SARSA on a binned LunarLander state.
 
-Seed 000 trained SARSA on a discretised state (gamma 0.95, alpha 0.2, a
-piecewise-linear epsilon, 20k episodes); seeds 003 and 004 tried tabular
-Q-learning, and seed 004's ran out of memory at 40 GB because its table was
+Slides 2019 trained SARSA on a discretised state (gamma 0.95, alpha 0.2, a
+piecewise-linear epsilon, 20k episodes); Powered Landing and Diallo & Chupik tried tabular
+Q-learning, and Diallo & Chupik's ran out of memory at 40 GB because its table was
 a dictionary that grew with every new state. Here the table is one dense,
 preallocated array sized from the bins: the six continuous dimensions
 (x, y, vx, vy, angle, angular velocity) are each clipped to a range and cut
@@ -27,9 +27,10 @@ from typing import Literal
 import numpy as np
 import torch
 
-from agents.base import Budget, EnvSpec, NullReporter, Reporter, RunResult, format_bytes
-from agents.config import ConfigError, check_range
+from agents.base import Budget, EnvSpec, EpisodeLog, Reporter, RunResult, format_bytes
+from agents.config import check_range
 from agents.schedules import EpsilonSchedule, check_knots
+from agents.schema import ConfigError
 
 DIMENSIONS = ("x", "y", "vx", "vy", "angle", "omega")
 BYTES_PER_VALUE = 8  # float64 table
@@ -37,7 +38,7 @@ BYTES_PER_VALUE = 8  # float64 table
 
 @dataclass(frozen=True)
 class TabularConfig:
-    """Hyperparameters of tabular SARSA / Q-learning. Defaults follow seed 000."""
+    """Hyperparameters of tabular SARSA / Q-learning. Defaults follow Slides 2019."""
 
     alpha: float = 0.2
     """Step size."""
@@ -67,7 +68,7 @@ class TabularConfig:
     epsilon_min: float = 0.01
     epsilon_decay: float = 0.999
     epsilon_episodes: tuple[float, ...] = (0.0, 5000.0, 15000.0)
-    """Piecewise knots: episodes (seed 000 used a piecewise-linear schedule)."""
+    """Piecewise knots: episodes (Slides 2019 used a piecewise-linear schedule)."""
     epsilon_values: tuple[float, ...] = (1.0, 0.1, 0.01)
     """Piecewise knots: epsilon at those episodes (held after the last)."""
     memory_limit_gib: float = 2.0
@@ -175,7 +176,6 @@ def train_qlearning(
 
 def _train(config: TabularConfig, env: EnvSpec, seed: int, budget: Budget,
            reporter: Reporter | None, sarsa: bool) -> RunResult:  # fmt: skip
-    reporter = reporter or NullReporter()
     start = time.perf_counter()
     instance = env.make()
     n_actions = int(instance.action_space.n)
@@ -189,12 +189,11 @@ def _train(config: TabularConfig, env: EnvSpec, seed: int, budget: Budget,
             return int(rng.integers(n_actions))
         return int(table[cell].argmax())
 
-    scores: list[float] = []
-    losses: list[float] = []
+    log = EpisodeLog(reporter)
     steps, reason = 0, None
     obs, _ = instance.reset(seed=seed)
     while reason is None:
-        epsilon = schedule.value(len(scores), steps)
+        epsilon = schedule.value(len(log.scores), steps)
         cell = discretizer.cell(obs)
         action = choose(cell, epsilon)
         total, squared, updates, ended = 0.0, 0.0, 0, False
@@ -212,18 +211,9 @@ def _train(config: TabularConfig, env: EnvSpec, seed: int, budget: Budget,
             updates += 1
             cell, action = next_cell, next_action
             if ended:
-                scores.append(total)
-                losses.append(squared / updates)
-                reporter.report(float(np.mean(scores[-100:])), len(scores), steps)
+                log.end_episode(total, steps, squared / updates)
                 obs, _ = instance.reset()
-            reason = budget.after_step(steps, scores, ended, reporter)
+            reason = log.after_step(budget, steps, ended)
     instance.close()
-    return RunResult(
-        scores=np.asarray(scores, dtype=np.float64),
-        losses=np.asarray(losses, dtype=np.float64),
-        steps=steps,
-        stop_reason=reason,
-        wall_time_s=time.perf_counter() - start,
-        policy=GreedyTablePolicy(table, discretizer),
-        weights={"q_table": torch.from_numpy(table)},
-    )
+    return log.result(steps, reason, start, GreedyTablePolicy(table, discretizer),
+                      weights={"q_table": torch.from_numpy(table)})  # fmt: skip

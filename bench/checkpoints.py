@@ -16,13 +16,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents import Budget, EnvSpec, make_config
 from agents.base import use_one_core
-from agents.dqn import GreedyQPolicy, _Population
+from agents.dqn import Population
 from agents.evaluation import evaluate
 from sweeper.cli import parse_assignments
 
@@ -40,18 +38,16 @@ def main() -> int:
     seeds = [int(s) for s in args.seeds.split(",")]
     config = make_config("dqn", parse_assignments(args.values, "--set"))
     env = EnvSpec()
-    population = _Population([config] * len(seeds), seeds, env, Budget(max_steps=args.steps),
+    population = Population([config] * len(seeds), seeds, env, Budget(max_steps=args.steps),
                              None)  # fmt: skip
     marks = list(range(args.every, args.steps, args.every))
     curves: dict[int, list[str]] = {s: [] for s in seeds}
     start = time.perf_counter()
-    while population.active.any():
-        population.tick(np.flatnonzero(population.active))
+    while population.running:
+        population.step()
         if marks and population.steps[0] >= marks[0]:
-            group = population.groups[0]
-            for row, seed in enumerate(seeds):
-                policy = GreedyQPolicy(group.net, group.online[row : row + 1])
-                score = evaluate(policy, env, 100, EVAL_SEED).mean()
+            for k, seed in enumerate(seeds):
+                score = evaluate(population.greedy_policy(k), env, 100, EVAL_SEED).mean()
                 curves[seed].append(f"{marks[0] // 1000}k:{score:.0f}")
             marks.pop(0)
     for k, seed in enumerate(seeds):

@@ -27,7 +27,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-# Seed 001's Configuration-3 and the settings every row shares.
+# Gülsøy's Configuration-3 and the settings every row shares.
 CONFIG = {"lr": 5e-4, "gamma": 0.99, "batch_size": 128, "hidden_size": 128,
           "buffer_size": 100_000, "learning_starts": 1000, "train_every": 4,
           "target_update_interval": 4, "tau": 1e-3}  # fmt: skip
@@ -38,7 +38,7 @@ ROWS: dict[str, dict[str, Any]] = {
     "k32-h64": {"what": "K=32, hidden 64, batch 64", "agents": 32, "hidden": 64},
     "k8-h128": {"what": "K=8, hidden 128, batch 128", "agents": 8, "hidden": 128},
     "k32-h128": {"what": "K=32, hidden 128, batch 128", "agents": 32, "hidden": 128},
-    "k32-mix": {"what": "K=32, seed 001's space mix (random_dqn slots 0-31)", "agents": 32,
+    "k32-mix": {"what": "K=32, Gülsøy's space mix (random_dqn slots 0-31)", "agents": 32,
                 "mix": True},
     "k128-mix": {"what": "K=128, the mix at random_dqn's default population", "agents": 128,
                  "mix": True},
@@ -140,12 +140,12 @@ def split(row: str, steps: int) -> dict[str, float]:
         setattr(owner, method, wrapper)
 
     timed(wrappers.TimeLimit, "step", "env step (Gymnasium)")
-    timed(dqn._Population, "choose_actions", "acting (forward + epsilon)")
+    timed(dqn.Population, "choose_actions", "acting (forward + epsilon)")
     timed(ReplayRing, "add", "replay add")
     timed(ReplayRing, "sample", "replay sample")
     timed(dqn._Group, "learn", "learning (incl. replay sample)")
     timed(dqn._Group, "update_target", "target update")
-    timed(dqn._Population, "tick", "whole tick")
+    timed(dqn.Population, "tick", "whole tick")
     result = measure(row, steps)
     per_step = {part: seconds / result["env_steps"] * 1e6 for part, seconds in spent.items()}
     per_step["whole run"] = result["seconds"] / result["env_steps"] * 1e6

@@ -2,7 +2,7 @@
 # evaluated on the same 100 episodes, then each re-run over 5 seeds: one
 # table puts them side by side (`sweeper report compare_agents`).
 description: All agents at their best-known settings, side by side
-source: seeds 000-004
+source: all five source documents
 sampler: grid
 seed: 5
 eval_episodes: 100

@@ -1,9 +1,9 @@
-# Seed 004 (Diallo, Chupik et al.): a 2^4 grid for DQN, 2000 episodes a run.
+# Diallo & Chupik: a 2^4 grid for DQN, 2000 episodes a run.
 # The paper's DQN follows its Algorithm 1 ("every C steps reset Q^ = Q"): a
 # hard target copy. C and the network are not given; we use C = 1000 env steps
-# and two hidden layers of 64 (seed 003's network).
-description: Seed 004's 2^4 grid for DQN, no wind
-source: seed 004
+# and two hidden layers of 64 (Powered Landing's network).
+description: Diallo & Chupik's 2^4 grid for DQN, no wind
+source: Diallo & Chupik
 agent: dqn
 env:
   id: LunarLander-v3

@@ -1,11 +1,11 @@
-# Seed 002 (Kancharla): a grid over the exploration schedule, learning rate and
+# Kancharla: a grid over the exploration schedule, learning rate and
 # discount, 4 x 3 x 4 x 4 = 192 runs of at most 400 episodes, each stopped early
 # once the mean of the last 100 episodes exceeds 200 or falls below -700. The
 # score is that mean, as in the paper. Network 8-125-100-4, batch 64 from the
 # last 100k transitions, epsilon floor 0.01. The target network is copied every
 # 1000 env steps (the paper gives no interval).
-description: Seed 002's 192-point grid over epsilon, epsilon decay, lr and gamma
-source: seed 002
+description: Kancharla's 192-point grid over epsilon, epsilon decay, lr and gamma
+source: Kancharla
 agent: dqn
 sampler: grid
 seed: 2

@@ -1,9 +1,9 @@
-# Seed 004's value-function heuristic, on a grid around the paper's constants
+# Diallo & Chupik's value-function heuristic, on a grid around the paper's constants
 # (0.15, 0.4, 4, 3, 12, 0.5, 0.15), each point evaluated on the same 100
-# episodes; seed 004 reports 231.56 (SEM 1.69) over 1000 episodes without
+# episodes; Diallo & Chupik reports 231.56 (SEM 1.69) over 1000 episodes without
 # wind for its chosen constants.
-description: Grid around seed 004's value-function heuristic constants
-source: seed 004
+description: Grid around Diallo & Chupik's value-function heuristic constants
+source: Diallo & Chupik
 agent: heuristic_value
 sampler: grid
 seed: 4

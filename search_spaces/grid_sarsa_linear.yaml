@@ -1,8 +1,8 @@
-# Seed 000's episodic semi-gradient SARSA with linear function approximation
+# Slides 2019's episodic semi-gradient SARSA with linear function approximation
 # (best: alpha 0.1, gamma 0.9, exponential epsilon decay, -126.9 over the last
 # 100 of 10k episodes), with each feature construction.
 description: Linear SARSA over raw, polynomial, RBF and tile-coded features
-source: seed 000
+source: Slides 2019
 agent: sarsa_linear
 sampler: grid
 seed: 0

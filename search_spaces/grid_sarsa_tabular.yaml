@@ -1,8 +1,8 @@
-# Seed 000's SARSA on a discretised state: 20,000 episodes, gamma 0.95,
+# Slides 2019's SARSA on a discretised state: 20,000 episodes, gamma 0.95,
 # alpha 0.2 and a piecewise-linear epsilon were its final settings; this grid
 # puts them beside a smaller step size and a longer horizon.
-description: Tabular SARSA on a binned state (seed 000's settings and neighbours)
-source: seed 000
+description: Tabular SARSA on a binned state (Slides 2019's settings and neighbours)
+source: Slides 2019
 agent: sarsa_tabular
 sampler: grid
 seed: 0

@@ -1,8 +1,8 @@
-# Seed 003's heuristic: Gymnasium's own hand-written controller
+# Powered Landing's heuristic: Gymnasium's own hand-written controller
 # (gymnasium.envs.box2d.lunar_lander.heuristic). Deterministic: the score
 # varies only with the episodes it meets; evaluated over 1000 of them.
 description: Gymnasium's hand-written LunarLander controller
-source: seed 003
+source: Powered Landing
 agent: heuristic_gym
 sampler: random
 trials: 1

@@ -1,7 +1,7 @@
-# Seed 000's baseline: uniform random actions (about -175 over 100 to 10k episodes).
+# Slides 2019's baseline: uniform random actions (about -175 over 100 to 10k episodes).
 # No hyperparameters: the trials are five seeds of the same agent.
 description: Uniform random actions, the baseline every method must beat
-source: seed 000
+source: Slides 2019
 agent: random
 sampler: random
 trials: 5

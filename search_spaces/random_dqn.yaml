@@ -1,9 +1,9 @@
-# Seed 001 (Gülsøy): random search over four DQN hyperparameters,
+# Gülsøy: random search over four DQN hyperparameters,
 # 20 experiments x 20 trials = 400 configurations, then the 15 most promising
 # re-run over 5 seeds (the paper's Table I). Trials are labelled the paper's
 # way: "exp 13 trial 10".
-description: Seed 001's random search over DQN hyperparameters (Table I)
-source: seed 001
+description: Gülsøy's random search over DQN hyperparameters (Table I)
+source: Gülsøy
 agent: dqn
 sampler: random
 experiments: 20
@@ -14,7 +14,7 @@ seed: 1
 budget:
   max_steps: 600000
 eval_episodes: 100
-# Seed 001's fixed settings: epsilon 1.0 x0.995 per episode down to 0.01, a
+# Gülsøy's fixed settings: epsilon 1.0 x0.995 per episode down to 0.01, a
 # gradient step every 4 env steps, 2 hidden layers, replay of 100k transitions.
 fixed:
   epsilon_start: 1.0

@@ -2,7 +2,7 @@
 # searched, the exploration schedule and the replay size included. Parallel
 # workers use TPE's constant liar, so they do not sample the same point.
 description: TPE over DQN's learning rate, discount, sizes, exploration and replay
-source: seeds 001, 002, 004 (their parameters, searched continuously)
+source: Gülsøy, Kancharla, Diallo & Chupik (their parameters, searched continuously)
 agent: dqn
 sampler: tpe
 trials: 100

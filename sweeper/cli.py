@@ -22,7 +22,8 @@ from sqlalchemy.exc import SAWarning
 
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
 from agents.base import use_one_core
-from agents.config import config_to_dict, show
+from agents.config import config_to_dict
+from agents.schema import Positive, bounded, show, validate
 from sweeper.reports.export import FORMATS, compare, compare_title, render
 from sweeper.reports.page import PAGE, write_page
 from sweeper.reports.plots import plot_sweep, plot_trial
@@ -40,7 +41,9 @@ from sweeper.reports.report import (
     status_line,
 )
 from sweeper.results import artifacts
-from sweeper.results.artifacts import ResultsError, trial_dir
+from sweeper.results.artifacts import ResultsError
+from sweeper.results.folder import ResultsUnwritable, SweepMismatch, check_writable
+from sweeper.results.layout import VIDEOS_DIR, sweep_dir, trial_dir
 from sweeper.results.leaderboard import params_text
 from sweeper.results.locks import DriverBusy
 from sweeper.results.study import (
@@ -52,26 +55,29 @@ from sweeper.results.study import (
     redact,
     secrets_of,
 )
-from sweeper.run.driver import (
-    DEFAULT_POPULATION,
-    ResultsUnwritable,
-    SweepMismatch,
-    SweepStopped,
-    check_writable,
-    default_workers,
-    run_sweep,
-    sweep_dir,
-)
-from sweeper.run.phases import Phase
+from sweeper.run.driver import default_workers, run_sweep
+from sweeper.run.supervisor import SweepStopped
 from sweeper.run.trial import TrialSpec, run_trial
-from sweeper.run.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, work_sweep
+from sweeper.run.worker import (
+    DEFAULT_POPULATION,
+    EXIT_DISK,
+    EXIT_INTERRUPTED,
+    work_sweep,
+    worker_job,
+)
 from sweeper.space import (
-    MAX_EVAL_EPISODES,
-    MAX_TRIALS,
-    NAME_PATTERN,
     SpaceError,
     available_spaces,
+    build_env,
     load_space,
+)
+from sweeper.space.schema import (
+    EnvDocument,
+    EvalEpisodes,
+    Population,
+    Seed,
+    SweepName,
+    Workers,
 )
 from sweeper.space.seeding import MAX_SEED, derive_seed
 
@@ -186,7 +192,7 @@ def build_parser() -> argparse.ArgumentParser:
         "report",
         help="print a sweep's leaderboard",
         description="Print the leaderboard of a sweep in the shape of "
-        "seed 001's Table I (or its single-seed search scores before "
+        "Gülsøy's Table I (or its single-seed search scores before "
         "the re-runs exist).",
     )
     report.add_argument("sweep", nargs="?", help="sweep name (default: the most recent)")
@@ -335,14 +341,9 @@ def _results_flags(parser: argparse.ArgumentParser, *, storage: bool) -> None:
 def cmd_run(args: argparse.Namespace) -> int:
     space = load_space(args.space)
     if args.name is not None:
-        if not NAME_PATTERN.match(args.name):
-            raise UsageError(
-                f"--name: expected letters, digits, '_', '-' or '.', got {args.name!r}"
-            )
-        space = dataclasses.replace(space, name=args.name)
-    check_counts(
-        ("--workers", args.workers, MAX_WORKERS), ("--population", args.population, MAX_TRIALS)
-    )
+        space = dataclasses.replace(space, name=flag(SweepName, args.name, "--name"))
+    flag(Workers, args.workers, "--workers")
+    flag(Population, args.population, "--population")
     try:
         sweep_dir(args.results, space.name)
     except ValueError as error:
@@ -362,16 +363,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-# Local worker processes: each is one core's work, and beyond a few per core
-# they only compete (and each loads torch: about 300 MB).
-MAX_WORKERS = 4 * (os.cpu_count() or 1)
-
-
-def check_counts(*flags: tuple[str, int | None, int]) -> None:
-    """Each (flag, value, most) given must be from 1 to its most."""
-    for flag, value, most in flags:
-        if value is not None and not 1 <= value <= most:
-            raise UsageError(f"{flag}: expected an integer from 1 to {most}, got {show(value)}")
+def flag(kind: Any, value: Any, name: str) -> Any:
+    """A flag's value validated by the schema layer (``sweeper.space.schema``), as a
+    space's would be; None stays None (not given). ``UsageError`` naming the flag."""
+    if value is None:
+        return None
+    try:
+        return validate(kind, value)
+    except ConfigError as error:
+        raise UsageError(f"{name}: {error.message}") from None
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -398,8 +398,7 @@ def _open_sweep(args: argparse.Namespace, name: str | None) -> SweepView:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    if args.top is not None and args.top < 1:
-        raise UsageError(f"--top: expected a positive integer, got {args.top}")
+    flag(Positive, args.top, "--top")
     if args.format not in FORMATS:
         raise UsageError(f"--format: expected one of {', '.join(FORMATS)}, got {args.format!r}")
     view = _open_sweep(args, args.sweep)
@@ -430,18 +429,14 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    if not 1 <= args.episodes <= MAX_EVAL_EPISODES:
-        raise UsageError(f"--episodes: expected an integer from 1 to {MAX_EVAL_EPISODES}, "
-                         f"got {show(args.episodes)}")  # fmt: skip
-    if args.seed is not None and not 0 <= args.seed <= MAX_SEED - args.episodes:
-        raise UsageError(f"--seed: expected an integer from 0 to {MAX_SEED - args.episodes}, "
-                         f"got {show(args.seed)}")  # fmt: skip
+    flag(EvalEpisodes, args.episodes, "--episodes")
+    flag(bounded(0, MAX_SEED - args.episodes), args.seed, "--seed")  # one seed per episode
     given = Path(args.sweep)
     if args.trial is None and (given / "config.json").is_file():
         # One trial's folder (`sweeper train --out`), anywhere: read as given, but
         # its videos stay under it, symlinks resolved, like a sweep's in its results.
         folder = given
-        video_dir = artifacts.inside(given, given / "videos") if args.video else None
+        video_dir = artifacts.inside(given, given / VIDEOS_DIR) if args.video else None
     else:
         if args.trial is None:
             raise UsageError("--trial: expected a trial number (see `sweeper report`)")
@@ -455,7 +450,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
             raise UsageError(f"--trial {args.trial}: {folder} does not exist (not finished, "
                              "pruned before its files, or run on another machine)")  # fmt: skip
         videos = f"{'rerun' if args.rerun else 'trial'}-{args.trial}"
-        video_dir = artifacts.sweep_path(sweep, "videos", videos) if args.video else None
+        video_dir = artifacts.sweep_path(sweep, VIDEOS_DIR, videos) if args.video else None
     try:
         result = replay(folder, args.episodes, video_dir, args.seed)
     except ReplayError as error:
@@ -473,21 +468,15 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_worker(args: argparse.Namespace) -> int:
-    check_counts(("--population", args.population, MAX_TRIALS))
-    if not NAME_PATTERN.match(args.sweep):
-        raise UsageError(f"sweep: expected a sweep name, got {args.sweep!r}")
+    flag(Population, args.population, "--population")
+    flag(SweepName, args.sweep, "sweep")
     try:
         space = space_from_storage(args.sweep, args.storage)
     except ValueError as error:
         raise UsageError(f"--storage: {error}") from None
     folder = sweep_dir(args.results, space.name)
     check_writable(folder)
-    population = args.population or DEFAULT_POPULATION[space.sampler]
-    job = WorkerJob(
-        Phase(SEARCH, space, folder, args.storage),
-        Phase(RERUNS, space, folder, args.storage),
-        population=population,
-    )
+    job = worker_job(space, folder, args.storage, args.population)
     print(f"worker joining sweep {space.name} on {redact(args.storage)}; artifacts in {folder}")
     code = work_sweep(job)
     if code == 0:
@@ -515,6 +504,10 @@ def parse_assignments(items: list[str], flag: str) -> dict[str, Any]:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    flag(Positive, args.steps, "--steps")
+    flag(Positive, args.episodes, "--episodes")
+    flag(Seed, args.seed, "--seed")  # the run seed seeds torch and numpy as it is
+    flag(EvalEpisodes, args.eval_episodes, "--eval-episodes")
     try:
         spec_agent = get_agent(args.agent)
     except ValueError as error:
@@ -524,37 +517,13 @@ def cmd_train(args: argparse.Namespace) -> int:
         config = make_config(args.agent, values)
     except ConfigError as error:
         raise UsageError(f"--set {error.key}: {error.message}") from None
-    try:
-        env = EnvSpec(args.env, parse_assignments(args.env_values, "--env-set"))
-    except ConfigError as error:
-        raise UsageError(
-            f"--env-set {error.key.removeprefix('kwargs.')}: {error.message}"
-        ) from None
-    try:
-        instance = env.make()
-    except Exception as error:
-        raise UsageError(f"--env {args.env}: {error}") from None
-    problem = spec_agent.env_problem(args.env, instance)  # the rule `plan` applies to env:
-    instance.close()
-    if problem:
-        raise UsageError(f"--env {args.env}: {problem}")
-    problem = spec_agent.memory_problem(config, env.dims())
+    env, dims = train_env(args)
+    problem = spec_agent.memory_problem(config, dims)
     if problem:
         raise UsageError(f"--set: {problem}")
-    for flag, value in (("--steps", args.steps), ("--episodes", args.episodes)):
-        if value is not None and value < 1:
-            raise UsageError(f"{flag}: expected a positive integer, got {value}")
     default = spec_agent.default_budget
     steps = args.steps if args.steps is not None else (None if args.episodes else default.max_steps)
-    try:
-        budget = Budget(max_steps=steps, max_episodes=args.episodes or default.max_episodes)
-    except ValueError as error:
-        raise UsageError(f"--steps/--episodes: {error}") from None
-    if not 0 <= args.seed <= MAX_SEED:  # the run seed seeds torch and numpy as it is
-        raise UsageError(f"--seed: expected an integer from 0 to {MAX_SEED}, got {show(args.seed)}")
-    if not 1 <= args.eval_episodes <= MAX_EVAL_EPISODES:
-        raise UsageError(f"--eval-episodes: expected an integer from 1 to {MAX_EVAL_EPISODES}, "
-                         f"got {show(args.eval_episodes)}")  # fmt: skip
+    budget = Budget(max_steps=steps, max_episodes=args.episodes or default.max_episodes)
     spec = TrialSpec(
         agent=args.agent,
         values=config_to_dict(config),
@@ -588,6 +557,18 @@ def cmd_train(args: argparse.Namespace) -> int:
         return 1
     print(f"greedy evaluation mean over {args.eval_episodes} episodes: {result['eval_mean']:.2f}")
     return 0
+
+
+def train_env(args: argparse.Namespace) -> tuple[EnvSpec, tuple[int, int]]:
+    """``--env`` and ``--env-set``, checked by the rule a space's ``env:`` is checked by."""
+    kwargs = parse_assignments(args.env_values, "--env-set")
+    try:
+        return build_env(validate(EnvDocument, {"id": args.env, "kwargs": kwargs}), (args.agent,))
+    except ConfigError as error:
+        if error.key.startswith("env.kwargs."):
+            raise UsageError(f"--env-set {error.key.removeprefix('env.kwargs.')}: "
+                             f"{error.message}") from None  # fmt: skip
+        raise UsageError(f"--env {args.env}: {error.message}") from None
 
 
 def check_train_out(out: Path) -> None:

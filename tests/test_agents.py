@@ -10,12 +10,13 @@ from optuna.trial import TrialState
 
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
 from agents.base import format_bytes, machine_memory
-from agents.config import field_types, show
+from agents.config import field_types
 from agents.dqn import DQNConfig
 from agents.evaluation import evaluate
 from agents.heuristics import ValueHeuristicConfig, ValueHeuristicPolicy
 from agents.linear_sarsa import Features, LinearSarsaConfig, sarsa_update
 from agents.nets import StackedMLP
+from agents.schema import show
 from agents.tabular import Discretizer, TabularConfig, td_update
 from sweeper.cli import main
 from sweeper.reports.replay import replay

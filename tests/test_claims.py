@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from optuna.trial import TrialState
 
+from sweeper.results.folder import prepare_sweep
+from sweeper.results.standing import counts_towards_plan
 from sweeper.results.study import RERUNS, SEARCH
-from sweeper.run.claims import MAX_ATTEMPTS, claim_batch, counts_towards_plan, quota_left, settle
-from sweeper.run.driver import create_studies, prepare_sweep, stopped_message
+from sweeper.run.claims import MAX_ATTEMPTS, claim_batch, quota_left, settle
+from sweeper.run.driver import create_studies, stopped_message
 from sweeper.run.phases import Phase
 from sweeper.space import load_space
 

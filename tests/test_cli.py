@@ -65,13 +65,16 @@ def test_train_ddqn_on_a_windy_lander(tmp_path, capsys):
     ("args", "message"),
     [
         (["--set", "lr=abc"], "--set lr: expected a number, got 'abc'"),
-        (["--set", "learning_rate=0.1"], "--set learning_rate: unknown key for DQNConfig"),
+        (
+            ["--set", "learning_rate=0.1"],
+            "--set learning_rate: unknown hyperparameter of DQNConfig",
+        ),
         (["--set", "gamma=2"], "--set gamma: expected a value >= 0.0 and <= 1.0, got 2.0"),
         (["--set", "lr"], "--set 'lr': expected KEY=VALUE"),
         (["--steps", "0"], "--steps: expected a positive integer, got 0"),
         (["--env", "NoSuchEnv-v0"], "--env NoSuchEnv-v0:"),
         (["--env-set", "enable_wnd=true"], "--env LunarLander-v3:"),
-        (["--eval-episodes", "0"], "--eval-episodes: expected an integer from 1 to 10000, got 0"),
+        (["--eval-episodes", "0"], "--eval-episodes: expected a positive integer, got 0"),
     ],
 )
 def test_bad_train_flags_are_one_line_and_exit_2(args, message, tmp_path, capsys):
@@ -94,9 +97,9 @@ def test_report_unknown_sweep_names_the_existing_ones(results, capsys):
 
 def test_bad_run_flags(results, capsys):
     assert main(["run", "smoke", "--results", str(results), "--workers", "0"]) == 2
-    assert "--workers: expected an integer from 1 to " in capsys.readouterr().err
+    assert "--workers: expected a positive integer, got 0" in capsys.readouterr().err
     assert main(["run", "smoke", "--results", str(results), "--population", "0"]) == 2
-    assert "--population: expected an integer from 1 to 100000, got 0" in capsys.readouterr().err
+    assert "--population: expected a positive integer, got 0" in capsys.readouterr().err
     assert main(["run", "smoke", "--results", str(results), "--name", "../x"]) == 2
     assert "--name: expected letters" in capsys.readouterr().err
     assert list(results.iterdir()) == []
@@ -175,12 +178,12 @@ def test_set_values_are_read_without_yaml_aliases(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--seed", "99999999999999999999"], "--seed: expected an integer from 0 to 4294967295"),
+        (["--seed", "99999999999999999999"], "--seed: expected at most 4294967295"),
         (["--episodes", "0"], "--episodes: expected a positive integer, got 0"),
         (["--set", "lr=0.001", "--set", "lr=0.002"], "--set 'lr': given twice"),
         (["--env-set", "enable_wind=true", "--env-set", "wind_power=.nan"],
          "--env-set wind_power: expected a finite number, got nan"),
-        (["--eval-episodes", "100000"], "--eval-episodes: expected an integer from 1 to 10000"),
+        (["--eval-episodes", "100000"], "--eval-episodes: expected at most 10000"),
     ],
 )  # fmt: skip
 def test_train_refuses_bad_flags_before_training(args, message, tmp_path, capsys):
@@ -215,9 +218,12 @@ def test_train_never_replaces_what_is_at_its_out_path(kind, tmp_path, capsys):
     [
         (["run", "smoke", "--results", ""], "run: argument --results: expected a folder"),
         (["run", "smoke", "--workers", "abc"], "run: argument --workers: invalid int value"),
-        (["run", "smoke", "--workers", "100000"], "--workers: expected an integer from 1 to"),
-        (["run", "smoke", "--population", "100000000"], "--population: expected an integer"),
-        (["replay", "smoke", "--trial", "0", "--seed", "-1"], "--seed: expected an integer"),
+        (["run", "smoke", "--workers", "100000"], "--workers: expected at most"),
+        (["run", "smoke", "--population", "100000000"], "--population: expected at most 100000"),
+        (
+            ["replay", "smoke", "--trial", "0", "--seed", "-1"],
+            "--seed: expected a non-negative integer",
+        ),
         (["bogus"], "argument COMMAND: invalid choice: 'bogus'"),
         ([], "the following arguments are required: COMMAND"),
     ],

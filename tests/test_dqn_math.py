@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from agents import Budget, EnvSpec, make_config
-from agents.dqn import _Population, next_state_value, td_loss, td_target
+from agents.dqn import Population, next_state_value, td_loss, td_target
 from agents.nets import StackedAdam, StackedMLP
 
 
@@ -183,11 +183,11 @@ gym.register("AlternatingTest-v0", entry_point=AlternatingEnv, max_episode_steps
 
 def test_truncation_is_stored_as_non_terminal_and_termination_as_terminal():
     config = make_config("dqn", {"learning_starts": 10_000, "buffer_size": 1000})
-    population = _Population(
+    population = Population(
         [config], [0], EnvSpec("AlternatingTest-v0"), Budget(max_episodes=6), None
     )
-    population.run()
-    assert population.scores[0] == [3.0, 5.0, 3.0, 5.0, 3.0, 5.0]
+    (result,) = population.run()
+    assert result.scores.tolist() == [3.0, 5.0, 3.0, 5.0, 3.0, 5.0]
     size = int(population.replay.size[0])
     terminated = population.replay.terminated[population.replay.segment(0)][:size].tolist()
     # Only the last transition of each terminating episode is terminal; the

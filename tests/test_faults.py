@@ -18,17 +18,14 @@ import pytest
 from optuna.trial import TrialState
 
 from sweeper.cli import main
+from sweeper.results.folder import prepare_sweep
 from sweeper.results.history import read_runs
-from sweeper.results.study import JOURNAL_FILE, RERUNS, SEARCH, open_storage
+from sweeper.results.layout import JOURNAL_FILE
+from sweeper.results.study import RERUNS, SEARCH, open_storage
 from sweeper.run.claims import GRACE_S, alive, recover_stale
-from sweeper.run.driver import (
-    MAX_BARREN_DEATHS,
-    Supervisor,
-    SweepStopped,
-    create_studies,
-    prepare_sweep,
-)
+from sweeper.run.driver import create_studies
 from sweeper.run.phases import Phase
+from sweeper.run.supervisor import MAX_BARREN_DEATHS, Supervisor, SweepStopped
 from sweeper.run.worker import WorkerJob
 from sweeper.space import load_space
 from tests.conftest import SWEEPER, run_env

@@ -14,7 +14,7 @@ from optuna.storages.journal import JournalFileBackend
 
 from sweeper.cli import main
 from sweeper.results import journal
-from sweeper.results.journal import DAMAGED_FILE, JOURNAL_FILE
+from sweeper.results.layout import DAMAGED_FILE, JOURNAL_FILE
 
 RECORD = b'{"op_code":0,"worker_id":"w","study_name":"s","directions":[1]}\n'
 

@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 from optuna.trial import TrialState
 
-from sweeper.run.claims import counts_towards_plan
+from sweeper.results.standing import counts_towards_plan
 from tests.conftest import SWEEPER, run_env
 from tests.postgres import PASSWORD, PostgresUnavailable, start_server
 from tests.test_sweep import SLOW_SPACE

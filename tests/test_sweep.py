@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -21,13 +22,20 @@ from agents.evaluation import evaluate
 from sweeper.cli import main
 from sweeper.reports.report import load_sweep, render_report
 from sweeper.results.artifacts import load_weights
-from sweeper.results.history import read_runs
+from sweeper.results.folder import prepare_sweep
+from sweeper.results.history import format_duration, read_runs
 from sweeper.results.locks import driver_lock
 from sweeper.results.study import RERUNS, SEARCH, open_storage, study_name
-from sweeper.run.driver import create_studies, prepare_sweep
+from sweeper.run.driver import create_studies
 from sweeper.run.phases import Phase
-from sweeper.run.progress import LiveStatus, format_duration
-from sweeper.run.worker import Heartbeat, WorkerJob, work_phase
+from sweeper.run.progress import LiveStatus
+from sweeper.run.worker import (
+    DEFAULT_POPULATION,
+    Heartbeat,
+    WorkerJob,
+    work_phase,
+    worker_job,
+)
 from sweeper.space import load_space
 from tests.conftest import SWEEPER, run_env
 
@@ -272,10 +280,49 @@ def test_rdb_storage_is_recorded_and_reused(results, tmp_path, capsys):
 def test_storage_passwords_are_never_written(results, capsys, monkeypatch):
     url = "postgresql://sweeper:hunter2@db.example:5432/sweeps?password=hunter2"
     space = load_space("smoke")
-    monkeypatch.setattr("sweeper.run.driver.open_storage", lambda *_: None)  # as if it answered
+    monkeypatch.setattr("sweeper.results.folder.open_storage", lambda *_: None)  # as if it answered
     folder, _ = prepare_sweep(space, results, url)
     record = (folder / "sweep.json").read_text()
     assert "hunter2" not in record
     assert "postgresql://sweeper:***@db.example:5432/sweeps?password=***" in record
     assert main(["report", "smoke", "--results", str(results)]) == 2
     assert "pass --storage with the full URL" in capsys.readouterr().err
+
+
+def test_one_rule_sizes_every_worker_population(write_space):
+    """``sweeper run`` and ``sweeper worker`` size a worker's population by one rule:
+    by sampler for agents that train populations, one for those that cannot."""
+    dqn = load_space("random_dqn")
+    tabular = load_space(str(write_space(TABULAR_SPACE)))
+    assert worker_job(dqn, Path("x"), None).population == DEFAULT_POPULATION["random"]
+    assert worker_job(dqn, Path("x"), None, population=5).population == 5
+    assert worker_job(tabular, Path("x"), None).population == 1
+    assert worker_job(tabular, Path("x"), None, population=8).population == 1
+
+
+TABULAR_SPACE = """
+agent: qlearning_tabular
+trials: 3
+seed: 4
+budget: {max_episodes: 3}
+eval_episodes: 2
+leaderboard: {top: 0}
+"""
+
+
+def test_a_worker_on_a_tabular_sweep_claims_one_trial_at_a_time(write_space, tmp_path):
+    """A remote worker (``sweeper worker``) on a sweep of an agent that trains one
+    run at a time claims one trial, finishes it, then claims the next: it never
+    holds trials it is not training."""
+    space = load_space(str(write_space(TABULAR_SPACE)))
+    results = tmp_path / "results"
+    url = f"sqlite:///{tmp_path / 'sweep.db'}"
+    folder, url = prepare_sweep(space, results, url)
+    job = worker_job(space, folder, url)
+    create_studies([job.search, job.reruns])
+    assert main(["worker", space.name, "--storage", url, "--results", str(results)]) == 0
+    trials = optuna.load_study(study_name=space.name, storage=url).get_trials()
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 3
+    ordered = sorted(trials, key=lambda t: t.datetime_start)
+    for done, claimed_next in itertools.pairwise(ordered):
+        assert claimed_next.datetime_start >= done.datetime_complete

@@ -19,12 +19,12 @@ from sweeper.cli import main
 from sweeper.reports.page import PAGE
 from sweeper.reports.plots import SUMMARY_PLOTS, moving_average
 from sweeper.reports.report import load_sweep
+from sweeper.results.standing import Standing
 from sweeper.results.study import SEARCH
 from sweeper.run.progress import (
     EtaClock,
     LiveStatus,
     ProgressDisplay,
-    Standing,
     read_live,
     worker_line,
 )

@@ -68,7 +68,7 @@ def config_scores(view: SweepView) -> pd.DataFrame:
     From the leaderboard once its re-runs are done (Score: the mean over
     seeds); before, from the search (Score: the mean of the trials that drew
     those parameters, usually one)."""
-    names = [p.name for p in view.space.params]
+    names = [p.name for p in view.space.hyperparameters]
     if reruns_done(view):
         board = leaderboard(view.search, view.reruns, view.space)
         return board[[*names, "Average", "Std", "Runs"]].rename(columns={"Average": "Score"})

@@ -21,11 +21,10 @@ from optuna.trial import FrozenTrial
 from sweeper.reports.export import format_cell
 from sweeper.reports.plots import SUMMARY_PLOTS, PlotSet
 from sweeper.reports.report import SweepView, result_table, status_line
-from sweeper.results import artifacts
+from sweeper.results import artifacts, layout
+from sweeper.results.layout import PAGE
 from sweeper.results.leaderboard import params_text
 from sweeper.results.study import SEARCH
-
-PAGE = "report.html"
 
 STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1200px; color: #222; }
@@ -68,8 +67,8 @@ def _image(path: Path) -> str:
 
 
 def _trial_row(view: SweepView, trial: FrozenTrial) -> dict[str, Any]:
-    picture = Path(artifacts.PLOTS_DIR) / artifacts.TRIALS_DIR[SEARCH] / f"{trial.number}.png"
-    folder = Path(artifacts.TRIALS_DIR[SEARCH]) / str(trial.number)
+    picture = Path(layout.PLOTS_DIR) / layout.TRIALS_DIR[SEARCH] / f"{trial.number}.png"
+    folder = Path(layout.TRIALS_DIR[SEARCH]) / str(trial.number)
     links = []
     if (view.folder / picture).exists():
         links.append(f'<a href="{picture.as_posix()}">curves</a>')

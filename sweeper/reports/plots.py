@@ -2,7 +2,7 @@
 
     trials/<n>.png      one search trial: reward per episode, its 100-episode
                         moving average and the solved line; the TD loss below
-                        (seed 001's figures 3-20)
+                        (Gülsøy's figures 3-20)
     reruns/<n>.png      the same for one leaderboard re-run
     leaderboard.png     each configuration's run scores, their mean and std
     top_curves.png      the moving averages of the best trials, overlaid
@@ -36,7 +36,7 @@ import optuna
 from optuna.trial import TrialState
 
 from sweeper.reports.report import SweepView
-from sweeper.results import artifacts
+from sweeper.results import artifacts, layout
 from sweeper.results.leaderboard import completed, leaderboard, params_text
 from sweeper.results.study import RERUNS, SEARCH
 
@@ -67,7 +67,7 @@ def moving_average(values: np.ndarray, window: int = WINDOW) -> np.ndarray:
 
 def picture_path(view: SweepView, *parts: str) -> Path:
     """``<sweep>/plots/<parts>``, never outside the results folder (``artifacts.sweep_path``)."""
-    return artifacts.sweep_path(view.folder, artifacts.PLOTS_DIR, *parts)
+    return artifacts.sweep_path(view.folder, layout.PLOTS_DIR, *parts)
 
 
 def _save(fig: plt.Figure, path: Path) -> None:
@@ -137,10 +137,10 @@ def plot_trials(view: SweepView, plots: PlotSet) -> None:
     threshold = view.space.solved_threshold
     for kind, trials in ((SEARCH, view.search), (RERUNS, view.reruns)):
         for trial in trials:
-            source = artifacts.trial_dir(view.folder, kind, trial.number)
+            source = layout.trial_dir(view.folder, kind, trial.number)
             if not (source / "result.json").exists():
                 continue  # not finished, or its files live on another machine
-            path = picture_path(view, artifacts.TRIALS_DIR[kind], f"{trial.number}.png")
+            path = picture_path(view, layout.TRIALS_DIR[kind], f"{trial.number}.png")
             if path.exists() and path.stat().st_mtime >= (source / "result.json").stat().st_mtime:
                 plots.kept += 1
                 continue
@@ -186,7 +186,7 @@ def plot_top_curves(view: SweepView, path: Path) -> str | None:
     best = sorted(completed(view.search), key=lambda t: (-t.value, t.number))[:top]
     curves = []
     for trial in best:
-        scores_file = artifacts.trial_dir(view.folder, SEARCH, trial.number) / "scores.npy"
+        scores_file = layout.trial_dir(view.folder, SEARCH, trial.number) / "scores.npy"
         if scores_file.exists():
             curves.append((trial, artifacts.read_array(scores_file)))
     if not curves:
@@ -217,7 +217,7 @@ def plot_param_effects(view: SweepView, path: Path) -> str | None:
     names = sorted({name for t in trials for name in t.params})
     if not trials or not names:
         return "no finished trials with searched parameters"
-    log_scale = {p.name for p in view.space.params if p.log}
+    log_scale = {p.name for p in view.space.hyperparameters if p.log}
     columns = min(3, len(names))
     rows = math.ceil(len(names) / columns)
     fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.4 * rows), squeeze=False)

@@ -3,7 +3,7 @@
 Episode ``i`` is reset with the trial's evaluation seed plus ``i``, as its
 evaluation was, so a deterministic policy replays the returns of its
 ``eval.npy``. With a video folder, Gymnasium's ``RecordVideo`` writes one MP4
-per episode (seed 001's inference step); the files are made in a temporary
+per episode (Gülsøy's inference step); the files are made in a temporary
 folder and moved into place when complete. Every file of the trial is read
 and checked before anything is played or filmed (``sweeper.results.artifacts``).
 """
@@ -21,8 +21,8 @@ import numpy as np
 
 from agents import ConfigError, EnvSpec, get_agent, make_config
 from agents.base import AgentSpec, Policy
-from agents.config import show
 from agents.rollout import act_one
+from agents.schema import show
 from sweeper.results import artifacts
 from sweeper.results.artifacts import DamagedFile
 from sweeper.space import MAX_EVAL_EPISODES

@@ -9,9 +9,10 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial
 
-from sweeper.results import artifacts
+from sweeper.results import artifacts, layout
 from sweeper.results.history import read_runs, runs_summary
 from sweeper.results.leaderboard import leaderboard, search_table
+from sweeper.results.standing import Standing, standing
 from sweeper.results.study import (
     RERUNS,
     SEARCH,
@@ -21,15 +22,13 @@ from sweeper.results.study import (
     resolve_storage,
     study_name,
 )
-from sweeper.run.driver import LEADERBOARD_CSV, SWEEP_RECORD
-from sweeper.run.progress import Standing, standing
-from sweeper.space import NAME_PATTERN, SearchSpace, parse_space
+from sweeper.space import NAME_PATTERN, Space, parse_space
 
 
 @dataclass
 class SweepView:
     folder: Path
-    space: SearchSpace
+    space: Space
     search: list[FrozenTrial]
     reruns: list[FrozenTrial]
 
@@ -38,7 +37,7 @@ def find_sweeps(results_root: Path) -> list[Path]:
     """Sweep folders under ``results_root``, most recently changed first."""
     if not results_root.is_dir():
         return []
-    found = [p.parent for p in results_root.glob(f"*/{SWEEP_RECORD}")]
+    found = [p.parent for p in results_root.glob(f"*/{layout.SWEEP_RECORD}")]
     return sorted(found, key=lambda p: p.stat().st_mtime, reverse=True)
 
 
@@ -59,7 +58,7 @@ def resolve_sweep(results_root: Path, name: str | None) -> Path:
         raise ValueError(f"sweep: expected the name of a sweep in {results_root}, got {name!r} "
                          "(--results reads sweeps in another folder)")  # fmt: skip
     folder = results_root / name
-    if not (folder / SWEEP_RECORD).is_file():
+    if not (folder / layout.SWEEP_RECORD).is_file():
         known = ", ".join(p.name for p in sweeps) or "none"
         raise ValueError(f"unknown sweep {name!r} in {results_root}; existing sweeps: {known}")
     return folder
@@ -68,7 +67,7 @@ def resolve_sweep(results_root: Path, name: str | None) -> Path:
 def load_sweep(folder: Path, storage_url: str | None = None) -> SweepView:
     """A sweep from its folder's record, or, for a folder this machine does not
     have, from the storage alone (the search study records the space)."""
-    record_path = folder / SWEEP_RECORD
+    record_path = folder / layout.SWEEP_RECORD
     if record_path.is_file():
         record = artifacts.read_json(record_path)
         space = parse_space(record["space"], source=str(record_path), default_name=folder.name)
@@ -89,7 +88,7 @@ def load_sweep(folder: Path, storage_url: str | None = None) -> SweepView:
     return SweepView(folder, space, trials(SEARCH), trials(RERUNS))
 
 
-def space_from_storage(name: str, storage_url: str) -> SearchSpace:
+def space_from_storage(name: str, storage_url: str) -> Space:
     """The resolved space a sweep recorded in its search study."""
     source = f"{redact(storage_url)} (study {name})"
     try:
@@ -163,7 +162,7 @@ def result_table(view: SweepView, top: int | None = None) -> tuple[str, pd.DataF
 
 
 def render_report(view: SweepView, top: int | None = None) -> str:
-    """The leaderboard in the shape of seed 001's Table I, or the search scores before it."""
+    """The leaderboard in the shape of Gülsøy's Table I, or the search scores before it."""
     space = view.space
     top = top or space.leaderboard_top or 10
     lines = [status_line(view)]
@@ -179,7 +178,7 @@ def render_report(view: SweepView, top: int | None = None) -> str:
             f"Solved = Average >= {space.solved_threshold})"
         )
         lines.append(format_table(board))
-        csv = view.folder / LEADERBOARD_CSV
+        csv = view.folder / layout.LEADERBOARD_CSV
         if csv.exists():
             lines.append(f"\nsaved as {csv}")
     else:
@@ -197,7 +196,7 @@ def render_report(view: SweepView, top: int | None = None) -> str:
                 "search finishes. Single-seed search scores so far:"
             )
         lines.append(format_table(search_table(view.search, space, top)))
-    plots = view.folder / artifacts.PLOTS_DIR
+    plots = view.folder / layout.PLOTS_DIR
     if plots.is_dir():
         lines.append(f"plots: {plots}/ (redraw with `sweeper plot {space.name}`)")
     else:

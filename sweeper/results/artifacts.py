@@ -5,23 +5,7 @@ so ``trials/<number>/`` either holds every file of a finished trial or does
 not exist; single files (the leaderboard, sweep.json) go through a temporary
 file and ``os.replace``. A crash mid-write never leaves half a result.
 
-Layout of ``results/<sweep>/``::
-
-    sweep.json                 the resolved space the sweep was created from
-    journal.log                Optuna journal storage (default storage)
-    trials/<number>/           one search trial
-        scores.npy             return of every training episode
-        losses.npy             mean TD loss of every episode (NaN: no update)
-        eval.npy               returns of the greedy evaluation episodes
-        config.json            resolved config, params, seed, env, budget
-        result.json            objective, stop reason, steps, wall time
-        weights.pt             trained weights (a state_dict)
-    reruns/<number>/           one leaderboard re-run, same files
-    leaderboard.csv            the top configurations over several seeds
-    runs.json                  every `sweeper run` of the sweep: its wall time (sweeper.results.history)
-    plots/                     PNGs (sweeper.reports.plots); report.html (sweeper.html)
-    videos/                    MP4s of `sweeper replay --video`
-    live/<worker>.json         what each running worker trains now (sweeper.run.progress)
+The folder's layout (what is where) is ``sweeper.results.layout``.
 
 Reading goes through here too (``read_json``, ``read_array``, ``load_weights``),
 so a file that is damaged or was tampered with gives one ``DamagedFile`` error
@@ -51,9 +35,6 @@ from typing import Any
 
 import numpy as np
 import torch
-
-TRIALS_DIR = {"search": "trials", "reruns": "reruns"}
-PLOTS_DIR = "plots"
 
 
 class ResultsError(ValueError):
@@ -198,10 +179,6 @@ def set_aside(path: Path, tag: str) -> Path:
         target = path.with_name(f"{path.name}.{tag}-{n}")
     path.rename(target)
     return target
-
-
-def trial_dir(sweep_dir: Path, phase: str, number: int) -> Path:
-    return sweep_path(sweep_dir, TRIALS_DIR[phase], str(number))
 
 
 @contextlib.contextmanager

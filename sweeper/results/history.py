@@ -29,12 +29,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.config import show
+from agents.schema import show
 from sweeper.results import artifacts
 from sweeper.results.artifacts import DamagedFile
-from sweeper.run.progress import format_duration
+from sweeper.results.layout import RUNS_JSON
 
-RUNS_JSON = "runs.json"
 BEAT_S = 30.0
 FIRST_BEAT_S = 1.0
 
@@ -149,3 +148,12 @@ def runs_summary(runs: list[RunRecord]) -> str | None:
     if unseen:
         text += f"; {unseen} ended unseen (killed, or running now): counted to its last beat"
     return text
+
+
+def format_duration(seconds: float) -> str:
+    seconds = int(seconds)
+    if seconds >= 3600:
+        return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+    if seconds >= 60:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds}s"

@@ -39,18 +39,13 @@ from optuna.storages import JournalStorage
 from optuna.storages.journal import BaseJournalBackend, JournalFileBackend
 
 from sweeper.results.artifacts import DamagedFile, write_file_atomic
+from sweeper.results.layout import DAMAGED_FILE, JOURNAL_LOCK, JOURNAL_RESERVE
 from sweeper.results.locks import FlockLock, locked
-
-JOURNAL_FILE = "journal.log"
-DAMAGED_FILE = "journal.damaged.log"
-
-
-LOCK_FILE = ".journal.lock"
 
 
 def journal_lock(path: Path) -> FlockLock:
     """The lock every process takes to append to (or repair) the journal at ``path``."""
-    return FlockLock(path.with_name(LOCK_FILE))
+    return FlockLock(path.with_name(JOURNAL_LOCK))
 
 
 class UndoableJournalFile(JournalFileBackend):
@@ -199,14 +194,13 @@ def repair(path: Path) -> Scan | None:
 # interrupted (no attempt spent); that takes a few journal appends, which a
 # full disk refuses. The first process that meets the full disk frees this
 # file, and the appends fit; the next run keeps the room again.
-RESERVE_FILE = ".journal-reserve"
 RESERVE_BYTES = 8 * 2**20
 
 
 def keep_reserve(folder: Path) -> None:
     """Hold ``RESERVE_BYTES`` on the journal's disk (best effort: a disk that cannot
     spare it was refused before, by the driver's free-space check)."""
-    path = folder / RESERVE_FILE
+    path = folder / JOURNAL_RESERVE
     with contextlib.suppress(OSError):
         fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o600)
         try:
@@ -219,7 +213,7 @@ def release_reserve(folder: Path) -> bool:
     """Free the reserve, so that the journal can take its last records; whether
     there was one."""
     try:
-        (folder / RESERVE_FILE).unlink()
+        (folder / JOURNAL_RESERVE).unlink()
     except OSError:
         return False
     return True

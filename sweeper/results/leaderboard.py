@@ -2,7 +2,7 @@
 
 Single-seed scores are noisy, so after the search the top N *distinct*
 configurations (ranked by their best search score) are re-trained with
-``seeds`` new seeds each, as seed 001 did for its Table I. The re-runs are
+``seeds`` new seeds each, as Gülsøy did for its Table I. The re-runs are
 trials of a second study, queued once, so any worker on any machine can take
 them, each exactly once, and an interrupted leaderboard phase resumes.
 """
@@ -18,7 +18,7 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial, TrialState
 
-from sweeper.space import SearchSpace, seeding
+from sweeper.space import Space, seeding
 
 
 @dataclass(frozen=True)
@@ -48,7 +48,7 @@ def distinct_configs(trials: list[FrozenTrial]) -> list[Candidate]:
     return sorted(candidates, key=lambda c: (-c.best.value, c.best.number))
 
 
-def queue_reruns(rerun_study: optuna.Study, search_study: optuna.Study, space: SearchSpace) -> int:
+def queue_reruns(rerun_study: optuna.Study, search_study: optuna.Study, space: Space) -> int:
     """Queue the re-runs of the top configurations, once. Call under the sweep lock.
 
     Returns how many were queued (0 if they already were)."""
@@ -79,12 +79,12 @@ def params_text(params: dict[str, Any]) -> str:
                      for k, v in params.items())  # fmt: skip
 
 
-def param_names(space: SearchSpace) -> list[str]:
-    return [p.name for p in space.params]
+def param_names(space: Space) -> list[str]:
+    return [p.name for p in space.hyperparameters]
 
 
 def leaderboard(
-    search_trials: list[FrozenTrial], rerun_trials: list[FrozenTrial], space: SearchSpace
+    search_trials: list[FrozenTrial], rerun_trials: list[FrozenTrial], space: Space
 ) -> pd.DataFrame:
     """One row per configuration: rank, parameters, Run 1..Run S, Average, Std, Solved.
 
@@ -133,7 +133,7 @@ def leaderboard(
 
 
 def _row_start(
-    rank: int, trial: FrozenTrial, source: FrozenTrial | None, space: SearchSpace
+    rank: int, trial: FrozenTrial, source: FrozenTrial | None, space: Space
 ) -> dict[str, Any]:
     row: dict[str, Any] = {"Conf.": rank}
     row["Search trial"] = (
@@ -146,7 +146,7 @@ def _row_start(
     return row
 
 
-def search_table(search_trials: list[FrozenTrial], space: SearchSpace, top: int) -> pd.DataFrame:
+def search_table(search_trials: list[FrozenTrial], space: Space, top: int) -> pd.DataFrame:
     """The best single-seed search trials, for before the re-runs exist."""
     rows = []
     for trial in sorted(completed(search_trials), key=lambda t: (-t.value, t.number))[:top]:

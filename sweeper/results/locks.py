@@ -20,8 +20,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-CLAIM_LOCK = ".claim.lock"
-DRIVER_LOCK = ".driver.lock"
+from sweeper.results.layout import CLAIM_LOCK, DRIVER_LOCK
 
 
 class FlockLock:

@@ -15,7 +15,8 @@ from optuna.storages import BaseStorage, RDBStorage
 from sqlalchemy.engine import URL, make_url
 from sqlalchemy.exc import ArgumentError
 
-from sweeper.results.journal import JOURNAL_FILE, open_journal, read_around
+from sweeper.results.journal import open_journal, read_around
+from sweeper.results.layout import JOURNAL_FILE
 
 SEARCH, RERUNS = "search", "reruns"
 

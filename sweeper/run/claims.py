@@ -30,6 +30,7 @@ from pathlib import Path
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
+from sweeper.results.standing import counts_towards_plan
 from sweeper.run.phases import Phase, quiet_sampler
 from sweeper.run.trial import TrialSpec
 
@@ -44,18 +45,6 @@ CARRIED = ("slot", "seed", "label", "source_trial", "rank", "run", "retry_of", "
 
 def worker_id() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
-
-
-def counts_towards_plan(trial: FrozenTrial) -> bool:
-    """Whether a trial takes one of the planned slots."""
-    if trial.state == TrialState.FAIL:
-        return trial.user_attrs.get("counted", True)
-    return True
-
-
-def finished_in_plan(trial: FrozenTrial) -> bool:
-    """Whether a trial is one of the planned slots and has finished (any end state)."""
-    return trial.state.is_finished() and counts_towards_plan(trial)
 
 
 def claim_batch(

@@ -21,7 +21,7 @@ from sweeper.results.study import (
     study_name,
 )
 from sweeper.run.trial import TrialSpec
-from sweeper.space import SearchSpace, seeding
+from sweeper.space import Space, seeding
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class Phase:
     """One study of a sweep: the search itself, or the leaderboard re-runs."""
 
     kind: str  # SEARCH or RERUNS
-    space: SearchSpace
+    space: Space
     sweep_dir: Path
     storage_url: str | None = None
 

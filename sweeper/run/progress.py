@@ -15,27 +15,19 @@ import math
 import os
 import sys
 import time
-from collections import Counter
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from optuna.trial import FrozenTrial, TrialState
-
 from agents import Budget
 from sweeper.results import artifacts
+from sweeper.results.history import format_duration
+from sweeper.results.layout import LIVE_DIR, WORKER_LOG, live_path
 from sweeper.results.leaderboard import params_text
-from sweeper.run.claims import counts_towards_plan
+from sweeper.results.standing import Standing, fraction_done, standing
 
-LIVE_DIR = "live"
-WORKER_LOG = "workers.log"
 LIVE_EVERY_S = 2.0
 STALE_S = 120.0  # a live file not rewritten for this long belongs to a dead worker
 PLAIN_EVERY_S = float(os.environ.get("SWEEPER_PROGRESS_S", "60"))
-
-
-def live_path(folder: Path, worker: str) -> Path:
-    return folder / LIVE_DIR / (worker.replace(":", "-").replace("/", "-") + ".json")
 
 
 class LiveStatus:
@@ -100,16 +92,6 @@ def read_live(folder: Path, now: float | None = None) -> list[dict[str, Any]]:
     return records
 
 
-def fraction_done(entry: dict[str, Any]) -> float:
-    """How far through its budget a trial is, 0..1 (whichever limit is nearer)."""
-    parts = [
-        entry[done] / entry[limit]
-        for done, limit in (("steps", "max_steps"), ("episodes", "max_episodes"))
-        if entry.get(limit)
-    ]
-    return min(1.0, max(parts, default=0.0))
-
-
 def worker_line(record: dict[str, Any]) -> str:
     """One line per worker: its trials, their episodes, last-100 means, progress."""
     trials = record["trials"]
@@ -133,55 +115,6 @@ def worker_line(record: dict[str, Any]) -> str:
         line += (f", last-100 mean {average:.1f} on average, best {best:.1f} "
                  f"(#{best_trial['number']})")  # fmt: skip
     return line + f", {done:.0%} of budget"
-
-
-@dataclass
-class Standing:
-    """Where one phase of a sweep stands."""
-
-    phase: str
-    planned: int
-    finished: int
-    running: int
-    pruned: int
-    pruned_reasons: Counter[str]  # stop reason -> pruned trials
-    failed: int
-    best: FrozenTrial | None
-    done_units: float  # finished trials plus the budget fraction of running ones
-
-    @property
-    def complete(self) -> bool:
-        """Some trials were planned and every one of them has finished."""
-        return self.planned > 0 and self.finished == self.planned
-
-
-def standing(phase: str, planned: int, trials: list[FrozenTrial],
-             live: list[dict[str, Any]]) -> Standing:  # fmt: skip
-    counted = [t for t in trials if counts_towards_plan(t)]
-    finished = [t for t in counted if t.state.is_finished()]
-    complete = [t for t in finished if t.state == TrialState.COMPLETE and t.value is not None]
-    pruned = [t for t in finished if t.state == TrialState.PRUNED]
-    running = [e for r in live if r.get("phase") == phase for e in r["trials"]]
-    return Standing(
-        phase=phase,
-        planned=planned or len(counted),
-        finished=len(finished),
-        running=sum(1 for t in trials if t.state == TrialState.RUNNING),
-        pruned=len(pruned),
-        pruned_reasons=Counter(t.user_attrs.get("stop_reason", "pruned") for t in pruned),
-        failed=sum(1 for t in finished if t.state == TrialState.FAIL),
-        best=max(complete, key=lambda t: t.value, default=None),
-        done_units=len(finished) + sum(fraction_done(e) for e in running),
-    )
-
-
-def format_duration(seconds: float) -> str:
-    seconds = int(seconds)
-    if seconds >= 3600:
-        return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
-    if seconds >= 60:
-        return f"{seconds // 60}m{seconds % 60:02d}s"
-    return f"{seconds}s"
 
 
 def summary_line(s: Standing, eta_s: float | None) -> str:

@@ -23,16 +23,19 @@ import threading
 import time
 import traceback
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import optuna
 from optuna.trial import TrialState
 
+from agents import get_agent
 from agents.base import use_one_core
 from sweeper.results import journal
-from sweeper.results.artifacts import trial_dir
+from sweeper.results.layout import trial_dir
 from sweeper.results.leaderboard import queue_reruns
-from sweeper.results.study import SEARCH
+from sweeper.results.standing import standing
+from sweeper.results.study import RERUNS, SEARCH
 from sweeper.run.claims import (
     HEARTBEAT_S,
     Claim,
@@ -42,9 +45,14 @@ from sweeper.run.claims import (
     worker_id,
 )
 from sweeper.run.phases import Phase
-from sweeper.run.progress import LiveStatus, standing
+from sweeper.run.progress import LiveStatus
 from sweeper.run.trial import TrialOutcome, TrialSpec, run_trials
+from sweeper.space import Space
 
+# Trials one worker trains side by side (agents that support populations).
+# 32 is where throughput stops growing (docs/PERFORMANCE.md: the K=128 mix is
+# no faster); TPE learns from finished trials, so it gets smaller populations.
+DEFAULT_POPULATION = {"random": 32, "grid": 32, "tpe": 16}
 REPORT_EVERY = 10  # episodes between intermediate values sent to the study
 # Replay memory one worker's population may take; a batch stops growing there.
 DEFAULT_POPULATION_MEMORY = 4 * 2**30
@@ -84,6 +92,27 @@ class WorkerJob:
     memory_limit: int = DEFAULT_POPULATION_MEMORY
     log_file: str | None = None  # where its output goes; None: the driver's stdout
     driver: int | None = None  # pid of the driver that started it; None: on its own
+
+
+def worker_job(
+    space: Space,
+    folder: Path,
+    storage_url: str | None,
+    population: int | None = None,
+    **settings: Any,
+) -> WorkerJob:
+    """What a worker of this sweep does, for ``sweeper run``'s workers and
+    ``sweeper worker``'s alike: both phases, up to ``population`` trials at once
+    (default: by sampler, ``DEFAULT_POPULATION``). Agents that train one run at a
+    time claim one at a time: a worker holding 32 tabular trials would train them
+    one after another while no other worker could take any. ``settings`` are the
+    rest of ``WorkerJob`` (quotas, log file)."""
+    population = population or DEFAULT_POPULATION[space.sampler]
+    if not all(get_agent(agent).train_population for agent in space.agents):
+        population = 1
+    return WorkerJob(Phase(SEARCH, space, folder, storage_url),
+                     Phase(RERUNS, space, folder, storage_url),
+                     population=population, **settings)  # fmt: skip
 
 
 class StopFlag:

@@ -1,0 +1,105 @@
+"""A sweep's folder made and kept sound: created with its record, checked
+against the space, probed for room, its journal repaired before use.
+
+What is where in it is ``sweeper.results.layout``; this is what ``sweeper run``
+and ``sweeper worker`` do to the folder before any trial runs.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from sweeper.results import artifacts, journal
+from sweeper.results.layout import DAMAGED_FILE, JOURNAL_FILE, RUN_WRITES, SWEEP_RECORD, sweep_dir
+from sweeper.results.study import open_storage, resolve_storage, storage_record
+from sweeper.space import Space
+
+
+class SweepMismatch(ValueError):
+    """The results folder holds a sweep made from a different space."""
+
+
+class ResultsUnwritable(ValueError):
+    """The results folder cannot take the sweep's files."""
+
+
+MIN_FREE_BYTES = 200 * 2**20
+
+
+def check_writable(folder: Path) -> None:
+    """Fail before any training if ``folder`` cannot be written or is nearly full."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".write-test"
+        artifacts.write_file_atomic(probe, b"ok")
+        probe.unlink()
+    except OSError as error:
+        raise ResultsUnwritable(
+            f"{folder}: cannot write results there ({error.strerror or error})"
+        ) from None
+    free = shutil.disk_usage(folder).free
+    if free < MIN_FREE_BYTES:
+        raise ResultsUnwritable(
+            f"{folder}: only {free / 2**20:.0f} MiB free, {MIN_FREE_BYTES / 2**20:.0f} MiB needed"
+        )
+
+
+def prepare_sweep(
+    space: Space, results_root: Path, storage_url: str | None
+) -> tuple[Path, str | None]:
+    """Create the sweep's folder and record, or check that an existing one matches
+    (same space, same storage). Returns the folder and the storage URL to use.
+
+    Nothing is written before every check has passed and a storage URL has
+    answered: a sweep refused, or one whose database is down, leaves no folder
+    behind that a later run would have to be told about."""
+    folder = sweep_dir(results_root, space.name)
+    for part in RUN_WRITES:  # a symlink in the sweep's folder must not take a write elsewhere
+        artifacts.sweep_path(folder, part)
+    resolved = json.loads(json.dumps(space.to_dict()))
+    record_path = folder / SWEEP_RECORD
+    record = artifacts.read_json(record_path) if record_path.exists() else None
+    if record is not None:
+        storage_url = resolve_storage(record["storage"], storage_url, folder)
+        recorded = record["space"]
+        if recorded != resolved:
+            changed = sorted(
+                k for k in set(recorded) | set(resolved) if recorded.get(k) != resolved.get(k)
+            )
+            raise SweepMismatch(
+                f"{folder} holds a sweep of a different space ({', '.join(changed)} changed); "
+                "use --name to start a new sweep"
+            )
+    if storage_url is not None:
+        open_storage(storage_url, folder)  # connects: a storage that does not answer stops here
+    check_writable(folder)
+    if record is None:
+        artifacts.write_json_atomic(
+            record_path,
+            {
+                "space": resolved,
+                "source_file": space.source_file,
+                "storage": storage_record(storage_url),
+            },
+        )
+    return folder, storage_url
+
+
+def warn(message: str) -> None:
+    print(f"sweeper: warning: {message}", file=sys.stderr)
+
+
+def repair_storage(folder: Path, storage_url: str | None, log: Callable[[str], None]) -> None:
+    """Set aside what damaged the sweep's journal before anything appends to it
+    (``sweeper.results.journal``). Under the driver lock."""
+    if storage_url is not None:
+        return
+    found = journal.repair(folder / JOURNAL_FILE)
+    if found is not None:
+        aside = found.path.with_name(DAMAGED_FILE)
+        log(f"{found.path}: {found.where()} (damaged); set aside in {aside}, "
+            f"{len(found.records)} records kept")  # fmt: skip

@@ -1,0 +1,74 @@
+"""The results folder's layout: every name in it, and the paths built from them.
+
+The one place that says what is where, for the code that runs a sweep and the
+code that reads it back alike. ``results/<sweep>/`` holds::
+
+    sweep.json                 the resolved space the sweep was created from
+    journal.log                Optuna journal storage (the default storage)
+    journal.damaged.log        lines of a damaged journal, set aside (sweeper.results.journal)
+    trials/<number>/           one search trial (files: sweeper.results.artifacts)
+        scores.npy             return of every training episode
+        losses.npy             mean TD loss of every episode (NaN: no update)
+        eval.npy               returns of the greedy evaluation episodes
+        config.json            resolved config, params, seed, env, budget
+        result.json            objective, stop reason, steps, wall time
+        weights.pt             trained weights (a state_dict)
+    reruns/<number>/           one leaderboard re-run, same files
+    leaderboard.csv            the top configurations over several seeds
+    runs.json                  every `sweeper run` of the sweep: its wall time
+    plots/                     PNGs (sweeper.reports.plots)
+    report.html                one self-contained page (sweeper.reports.page)
+    videos/                    MP4s of `sweeper replay --video`
+    live/<worker>.json         what each running worker trains now (sweeper.run.progress)
+    workers.log                the workers' output while the live panel has the terminal
+    .driver.lock .claim.lock .journal.lock .journal-reserve   coordination (sweeper.results.locks)
+
+Every path a command writes goes through ``sweeper.results.artifacts.sweep_path``,
+which keeps it inside the results folder.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from sweeper.results.artifacts import sweep_path
+
+SWEEP_RECORD = "sweep.json"
+JOURNAL_FILE = "journal.log"
+DAMAGED_FILE = "journal.damaged.log"
+TRIALS_DIR = {"search": "trials", "reruns": "reruns"}  # by phase
+LEADERBOARD_CSV = "leaderboard.csv"
+RUNS_JSON = "runs.json"
+PLOTS_DIR = "plots"
+PAGE = "report.html"
+VIDEOS_DIR = "videos"
+LIVE_DIR = "live"
+WORKER_LOG = "workers.log"
+DRIVER_LOCK = ".driver.lock"
+CLAIM_LOCK = ".claim.lock"
+JOURNAL_LOCK = ".journal.lock"
+JOURNAL_RESERVE = ".journal-reserve"  # room kept for the journal's last words on a full disk
+
+# What a run writes in the sweep's folder (besides files it replaces atomically,
+# which replace a symlink rather than write through it).
+RUN_WRITES = (*TRIALS_DIR.values(), PLOTS_DIR, LIVE_DIR, WORKER_LOG, JOURNAL_FILE, DAMAGED_FILE,
+              JOURNAL_RESERVE, JOURNAL_LOCK, CLAIM_LOCK, DRIVER_LOCK)  # fmt: skip
+
+
+def sweep_dir(results_root: Path, name: str) -> Path:
+    """``results_root/name``, refusing names that would land outside it."""
+    root = results_root.resolve()
+    target = (root / name).resolve()
+    if target.parent != root:
+        raise ValueError(f"sweep name {name!r} would write outside {results_root}")
+    return target
+
+
+def trial_dir(sweep: Path, phase: str, number: int) -> Path:
+    """The folder of trial ``number`` of ``phase`` (search or re-runs)."""
+    return sweep_path(sweep, TRIALS_DIR[phase], str(number))
+
+
+def live_path(sweep: Path, worker: str) -> Path:
+    """The live status file of ``worker`` (``host:pid``)."""
+    return sweep / LIVE_DIR / (worker.replace(":", "-").replace("/", "-") + ".json")

@@ -1,0 +1,75 @@
+"""Where a sweep stands: which trials count towards its plan, and how many have finished.
+
+The rule a running sweep keeps to (claims, the driver's counts, the live panel)
+and the one a report reads back, in one place.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass
+from typing import Any
+
+from optuna.trial import FrozenTrial, TrialState
+
+
+def counts_towards_plan(trial: FrozenTrial) -> bool:
+    """Whether a trial takes one of the planned slots."""
+    if trial.state == TrialState.FAIL:
+        return trial.user_attrs.get("counted", True)
+    return True
+
+
+def finished_in_plan(trial: FrozenTrial) -> bool:
+    """Whether a trial is one of the planned slots and has finished (any end state)."""
+    return trial.state.is_finished() and counts_towards_plan(trial)
+
+
+@dataclass
+class Standing:
+    """Where one phase of a sweep stands."""
+
+    phase: str
+    planned: int
+    finished: int
+    running: int
+    pruned: int
+    pruned_reasons: Counter[str]  # stop reason -> pruned trials
+    failed: int
+    best: FrozenTrial | None
+    done_units: float  # finished trials plus the budget fraction of running ones
+
+    @property
+    def complete(self) -> bool:
+        """Some trials were planned and every one of them has finished."""
+        return self.planned > 0 and self.finished == self.planned
+
+
+def standing(phase: str, planned: int, trials: list[FrozenTrial],
+             live: list[dict[str, Any]]) -> Standing:  # fmt: skip
+    counted = [t for t in trials if counts_towards_plan(t)]
+    finished = [t for t in counted if t.state.is_finished()]
+    complete = [t for t in finished if t.state == TrialState.COMPLETE and t.value is not None]
+    pruned = [t for t in finished if t.state == TrialState.PRUNED]
+    running = [e for r in live if r.get("phase") == phase for e in r["trials"]]
+    return Standing(
+        phase=phase,
+        planned=planned or len(counted),
+        finished=len(finished),
+        running=sum(1 for t in trials if t.state == TrialState.RUNNING),
+        pruned=len(pruned),
+        pruned_reasons=Counter(t.user_attrs.get("stop_reason", "pruned") for t in pruned),
+        failed=sum(1 for t in finished if t.state == TrialState.FAIL),
+        best=max(complete, key=lambda t: t.value, default=None),
+        done_units=len(finished) + sum(fraction_done(e) for e in running),
+    )
+
+
+def fraction_done(entry: dict[str, Any]) -> float:
+    """How far through its budget a trial is, 0..1 (whichever limit is nearer)."""
+    parts = [
+        entry[done] / entry[limit]
+        for done, limit in (("steps", "max_steps"), ("episodes", "max_episodes"))
+        if entry.get(limit)
+    ]
+    return min(1.0, max(parts, default=0.0))

@@ -1,0 +1,202 @@
+"""A validated space, as the rest of the sweeper uses it: two kinds, one base.
+
+``SearchSpace`` searches one agent's hyperparameters; ``ComparisonSpace`` puts
+agents side by side, one grid point each. Both are a ``Space``: what a sweep
+needs of either (the searched parameters, a trial's setup, labels, re-runs,
+the resolved form that ``sweeper plan`` prints and a sweep records).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import optuna
+
+from agents import Budget, EnvSpec
+
+
+@dataclass(frozen=True)
+class Param:
+    """One searched hyperparameter: a list of choices, or an int/float range."""
+
+    name: str
+    choices: tuple[Any, ...] = ()
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    step: float | None = None
+    integer: bool = False
+
+    def suggest(self, trial: optuna.Trial) -> Any:
+        if self.choices:
+            return trial.suggest_categorical(self.name, list(self.choices))
+        if self.integer:
+            return trial.suggest_int(
+                self.name, int(self.low), int(self.high), step=int(self.step or 1), log=self.log
+            )
+        return trial.suggest_float(self.name, self.low, self.high, step=self.step, log=self.log)
+
+    def to_dict(self) -> dict[str, Any]:
+        if self.choices:
+            return {"choices": list(self.choices)}
+        out: dict[str, Any] = {"low": self.low, "high": self.high, "log": self.log}
+        if self.step is not None:
+            out["step"] = self.step
+        return out
+
+
+@dataclass(frozen=True)
+class Arm:
+    """One agent of a comparison, at its own settings and budget."""
+
+    fixed: dict[str, Any]
+    budget: Budget
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"fixed": dict(self.fixed), "budget": self.budget.to_dict()}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Space:
+    """What every validated space has. ``trials`` is the planned number of search trials."""
+
+    name: str
+    source_file: str
+    env: EnvSpec
+    sampler: str
+    trials: int
+    seed: int
+    objective: str = "eval"
+    eval_episodes: int = 100
+    pruner: str = "none"
+    leaderboard_top: int = 10
+    leaderboard_seeds: int = 5
+    description: str = ""
+    source: str = ""
+
+    @property
+    def searched(self) -> tuple[Param, ...]:
+        raise NotImplementedError
+
+    @property
+    def agents(self) -> tuple[str, ...]:
+        raise NotImplementedError
+
+    @property
+    def hyperparameters(self) -> tuple[Param, ...]:
+        """The searched hyperparameters of the agent, the columns of its tables (a
+        comparison has none: its rows differ by agent, named by their label)."""
+        return ()
+
+    def setup(self, params: Mapping[str, Any]) -> tuple[str, dict[str, Any], Budget]:
+        """(agent, config values, budget) of a trial with these searched values."""
+        raise NotImplementedError
+
+    def label(self, number: int, params: Mapping[str, Any] | None = None) -> str:
+        """How a trial is named in reports."""
+        return f"trial {number}"
+
+    def suggest(self, trial: optuna.Trial) -> dict[str, Any]:
+        """Ask the trial for a value of every searched parameter."""
+        return {p.name: p.suggest(trial) for p in self.searched}
+
+    def grid(self) -> dict[str, list[Any]]:
+        return {p.name: list(p.choices) for p in self.searched}
+
+    @property
+    def reruns(self) -> int:
+        return self.leaderboard_top * self.leaderboard_seeds
+
+    @property
+    def solved_threshold(self) -> float | None:
+        """The env's own 'solved' return (200 for LunarLander), if it declares one."""
+        threshold = gym.spec(self.env.id).reward_threshold
+        return None if threshold is None else float(threshold)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved space: what ``sweeper plan`` prints and a sweep records."""
+        raise NotImplementedError
+
+    def _head(self) -> dict[str, Any]:
+        return {"name": self.name, "env": self.env.to_dict(), "sampler": self.sampler,
+                "trials": self.trials, "seed": self.seed}  # fmt: skip
+
+    def _tail(self) -> dict[str, Any]:
+        return {"objective": self.objective, "eval_episodes": self.eval_episodes,
+                "pruner": self.pruner}  # fmt: skip
+
+    def _leaderboard(self) -> dict[str, Any]:
+        return {"leaderboard": {"top": self.leaderboard_top, "seeds": self.leaderboard_seeds}}
+
+
+@dataclass(frozen=True, kw_only=True)
+class SearchSpace(Space):
+    """A search over one agent's hyperparameters."""
+
+    agent: str
+    budget: Budget
+    fixed: dict[str, Any] = field(default_factory=dict)
+    params: tuple[Param, ...] = ()
+    trials_per_experiment: int | None = None
+
+    @property
+    def searched(self) -> tuple[Param, ...]:
+        return self.params
+
+    @property
+    def hyperparameters(self) -> tuple[Param, ...]:
+        return self.params
+
+    @property
+    def agents(self) -> tuple[str, ...]:
+        return (self.agent,)
+
+    def setup(self, params: Mapping[str, Any]) -> tuple[str, dict[str, Any], Budget]:
+        return self.agent, {**self.fixed, **params}, self.budget
+
+    def label(self, number: int, params: Mapping[str, Any] | None = None) -> str:
+        """Gülsøy counted 'experiment 13, trial 10'."""
+        if self.trials_per_experiment:
+            experiment, trial = divmod(number, self.trials_per_experiment)
+            return f"exp {experiment + 1} trial {trial + 1}"
+        return super().label(number, params)
+
+    def to_dict(self) -> dict[str, Any]:
+        head = self._head()
+        out = {"name": head.pop("name"), "agent": self.agent, **head,
+               "budget": self.budget.to_dict(), **self._tail(), "fixed": dict(self.fixed),
+               "params": {p.name: p.to_dict() for p in self.params},
+               **self._leaderboard()}  # fmt: skip
+        if self.trials_per_experiment:
+            out["experiments"] = self.trials // self.trials_per_experiment
+            out["trials_per_experiment"] = self.trials_per_experiment
+        return out
+
+
+@dataclass(frozen=True, kw_only=True)
+class ComparisonSpace(Space):
+    """Agents side by side, each at its own settings and budget: one trial per agent."""
+
+    arms: dict[str, Arm]
+
+    @property
+    def searched(self) -> tuple[Param, ...]:
+        return (Param("agent", choices=tuple(self.arms)),)
+
+    @property
+    def agents(self) -> tuple[str, ...]:
+        return tuple(self.arms)
+
+    def setup(self, params: Mapping[str, Any]) -> tuple[str, dict[str, Any], Budget]:
+        arm = self.arms[params["agent"]]
+        return params["agent"], dict(arm.fixed), arm.budget
+
+    def label(self, number: int, params: Mapping[str, Any] | None = None) -> str:
+        return str(params["agent"]) if params else super().label(number, params)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {**self._head(), **self._tail(), **self._leaderboard(),
+                "agents": {name: arm.to_dict() for name, arm in self.arms.items()}}  # fmt: skip

@@ -1,0 +1,258 @@
+"""The shape of a space file: one pydantic model per kind of space, every bound once.
+
+A space is a search (``agent:``, ``params:``) or a comparison of agents
+(``agents:``): a discriminated union of ``SearchDocument`` and
+``ComparisonDocument``, told apart by the ``agents`` key. What depends on the
+agent (which hyperparameters exist, their types, what the agent accepts) is
+checked after this, in ``sweeper.space``, through the same layer
+(``agents.schema``).
+
+The bounds of counts live here and nowhere else; the command line uses the
+same types (``Workers``, ``EvalEpisodes``, ``Seed``...). An Optuna study holds
+every trial in memory (and every worker loads them all to claim one), so a
+sweep has at most ``MAX_TRIALS`` search trials; the re-runs are a study too, so
+``MAX_LEADERBOARD_TOP`` x ``MAX_LEADERBOARD_SEEDS`` stays within it. Evaluation
+episodes are played in full and kept per trial; 10,000 is 100 times the usual.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from typing import Annotated, Any, ClassVar, Literal
+
+from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag, model_validator
+
+from agents import AGENTS, Budget, EnvSpec
+from agents.schema import (
+    Bool,
+    ConfigError,
+    Document,
+    Integer,
+    Number,
+    Positive,
+    Text,
+    bounded,
+    show,
+)
+from sweeper.space.seeding import MAX_SEED
+
+MAX_TRIALS = 100_000
+MAX_LEADERBOARD_TOP = 1_000
+MAX_LEADERBOARD_SEEDS = 100
+MAX_EVAL_EPISODES = 10_000
+# Local worker processes: each is one core's work, and beyond a few per core
+# they only compete (and each loads torch: about 300 MB).
+MAX_WORKERS = 4 * (os.cpu_count() or 1)
+
+SAMPLERS = ("random", "grid", "tpe")
+PRUNERS = ("none", "median")
+OBJECTIVES = ("eval", "train_last100")
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def _check_name(name: str) -> str:
+    if not NAME_PATTERN.match(name):
+        raise ConfigError("", "expected letters, digits, '_', '-' or '.', "
+                          f"not starting with '.' or '-', got {show(name)}")  # fmt: skip
+    return name
+
+
+# A sweep's name is a folder of the results and a study of the storage.
+SweepName = Annotated[Text, AfterValidator(_check_name)]
+Seed = bounded(0, MAX_SEED)
+Trials = bounded(1, MAX_TRIALS)
+EvalEpisodes = bounded(1, MAX_EVAL_EPISODES)
+Workers = bounded(1, MAX_WORKERS)
+Population = bounded(1, MAX_TRIALS)  # trials one worker trains side by side
+
+
+class BudgetDocument(Document):
+    """How long one trial trains (``agents.Budget``)."""
+
+    expected: ClassVar[str] = "max_steps and/or max_episodes"
+    max_steps: Positive | None = None
+    max_episodes: Positive | None = None
+    stop_above: Number | None = None
+    stop_below: Number | None = None
+    window: Positive = 100
+
+    @model_validator(mode="after")
+    def _limits(self) -> BudgetDocument:
+        if self.max_steps is None and self.max_episodes is None:
+            raise ConfigError("", f"expected {self.expected}")
+        above, below = self.stop_above, self.stop_below
+        if above is not None and below is not None and below >= above:
+            raise ConfigError("stop_below", f"must be below stop_above ({above}), got {below}")
+        return self
+
+    def budget(self) -> Budget:
+        return Budget(self.max_steps, self.max_episodes, self.stop_above, self.stop_below,
+                      self.window)  # fmt: skip
+
+
+class EnvDocument(Document):
+    """Which Gymnasium env, with which keyword arguments (``env: ID`` for none)."""
+
+    expected: ClassVar[str] = "an env id and its kwargs"
+    id: Text = EnvSpec().id
+    kwargs: dict[Text, Any] = Field(default_factory=dict)
+
+
+def _env_shorthand(value: Any) -> Any:
+    return {"id": value} if isinstance(value, str) else value
+
+
+class LeaderboardDocument(Document):
+    """How many of the best configurations are re-run, over how many seeds."""
+
+    top: bounded(0, MAX_LEADERBOARD_TOP) | None = None  # default: 10, or every agent compared
+    seeds: bounded(1, MAX_LEADERBOARD_SEEDS) = 5
+
+
+class ChoicesDocument(Document):
+    """A searched parameter's choices (``lr: [1e-3, 1e-4]`` is short for this)."""
+
+    choices: Annotated[list[Any], Field(min_length=1)]
+
+
+class RangeDocument(Document):
+    """A searched float parameter's range."""
+
+    low: Number
+    high: Number
+    log: Bool = False
+    step: Number | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> RangeDocument:
+        if self.low > self.high:
+            raise ConfigError("", f"low ({self.low}) must not exceed high ({self.high})")
+        if self.log and self.low <= 0:
+            raise ConfigError("low", f"a log-scale range needs low > 0, got {self.low}")
+        if self.step is not None and self.step <= 0:
+            raise ConfigError("step", f"expected a positive step, got {self.step}")
+        if self.step is not None and self.log:
+            raise ConfigError("step", "step cannot be combined with log: true")
+        return self
+
+
+class IntRangeDocument(RangeDocument):
+    """A searched integer parameter's range."""
+
+    low: Integer
+    high: Integer
+    step: Integer | None = None
+
+
+class SpaceDocument(Document):
+    """What every space has: its name, env, objective, seed and leaderboard."""
+
+    expected: ClassVar[str] = "a mapping of space keys"
+    name: SweepName | None = None  # default: the file's name
+    description: Text = ""
+    source: Text = ""
+    env: Annotated[EnvDocument, BeforeValidator(_env_shorthand)] = EnvDocument()
+    seed: Seed = 0
+    objective: Literal[OBJECTIVES] = "eval"
+    eval_episodes: bounded(0, MAX_EVAL_EPISODES) = 100
+    pruner: Literal[PRUNERS] = "none"
+    leaderboard: LeaderboardDocument = LeaderboardDocument()
+
+    @model_validator(mode="after")
+    def _evaluated(self) -> SpaceDocument:
+        if self.objective == "eval" and self.eval_episodes == 0:
+            raise ConfigError("eval_episodes", "expected a positive integer, got 0 "
+                              "(the eval objective is their mean)")  # fmt: skip
+        return self
+
+
+def _agent_name(name: str) -> str:
+    if name not in AGENTS:
+        raise ConfigError("", f"expected one of {', '.join(AGENTS)}, got {show(name)}")
+    return name
+
+
+AgentName = Annotated[Text, AfterValidator(_agent_name)]
+
+
+class SearchDocument(SpaceDocument):
+    """A search over one agent's hyperparameters (``agent:``, ``params:``)."""
+
+    agent: AgentName
+    sampler: Literal[SAMPLERS] = "random"
+    trials: Trials | None = None  # required, except by a grid (its size)
+    experiments: Positive | None = None  # Gülsøy counted trials per experiment
+    trials_per_experiment: Positive | None = None
+    budget: BudgetDocument
+    fixed: dict[Text, Any] = Field(default_factory=dict)
+    params: dict[Text, Any] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _trials(self) -> SearchDocument:
+        experiments, per = self.experiments, self.trials_per_experiment
+        if (experiments is None) != (per is None):
+            missing = "trials_per_experiment" if per is None else "experiments"
+            raise ConfigError(missing, "experiments and trials_per_experiment go together")
+        if experiments is not None and self.trials not in (None, experiments * per):
+            raise ConfigError("trials", "expected experiments x trials_per_experiment = "
+                              f"{experiments * per}, got {self.trials}")  # fmt: skip
+        for key in self.fixed.keys() & self.params.keys():
+            raise ConfigError(f"params.{key}", "also set under fixed; "
+                              "a parameter is either fixed or searched")  # fmt: skip
+        if self.sampler != "grid" and self.planned is None:
+            raise ConfigError("trials", f"missing; the {self.sampler} sampler needs a number "
+                              "of trials")  # fmt: skip
+        return self
+
+    @property
+    def planned(self) -> int | None:
+        """The trials asked for (``trials``, or experiments x trials per experiment)."""
+        if self.experiments is not None:
+            return self.experiments * self.trials_per_experiment
+        return self.trials
+
+
+class ArmDocument(Document):
+    """One agent of a comparison, at its own settings (and budget)."""
+
+    fixed: dict[Text, Any] = Field(default_factory=dict)
+    budget: BudgetDocument | None = None
+
+
+class ComparisonDocument(SpaceDocument):
+    """Agents side by side (``agents:``), one grid point each, on the same episodes."""
+
+    sampler: Literal["grid"] = "grid"
+    trials: Positive | None = None  # one per agent
+    budget: BudgetDocument | None = None  # for agents that give none
+    agents: Annotated[dict[Text, ArmDocument], Field(min_length=1)]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _per_agent(cls, data: Any) -> Any:
+        for key in ("agent", "params", "fixed"):
+            if isinstance(data, dict) and key in data:
+                raise ConfigError(key, "a comparison sets these per agent, under agents")
+        return data
+
+    @model_validator(mode="after")
+    def _one_trial_each(self) -> ComparisonDocument:
+        for agent in self.agents:
+            if agent not in AGENTS:
+                raise ConfigError(f"agents.{agent}", "unknown agent; expected one of "
+                                  f"{', '.join(AGENTS)}")  # fmt: skip
+        if self.trials is not None and self.trials != len(self.agents):
+            raise ConfigError("trials", "a comparison has one trial per agent "
+                              f"({len(self.agents)})")  # fmt: skip
+        return self
+
+
+def _kind(data: Any) -> str:
+    return ":comparison" if isinstance(data, dict) and "agents" in data else ":search"
+
+
+Space = Annotated[
+    Annotated[SearchDocument, Tag(":search")] | Annotated[ComparisonDocument, Tag(":comparison")],
+    Discriminator(_kind),
+]
