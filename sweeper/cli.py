@@ -15,7 +15,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, Literal, NoReturn
 
 import yaml
 from sqlalchemy.exc import SAWarning
@@ -399,8 +399,7 @@ def _open_sweep(args: argparse.Namespace, name: str | None) -> SweepView:
 
 def cmd_report(args: argparse.Namespace) -> int:
     flag(Positive, args.top, "--top")
-    if args.format not in FORMATS:
-        raise UsageError(f"--format: expected one of {', '.join(FORMATS)}, got {args.format!r}")
+    flag(Literal[FORMATS], args.format, "--format")
     view = _open_sweep(args, args.sweep)
     if args.compare is not None:
         try:

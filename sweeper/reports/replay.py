@@ -22,10 +22,11 @@ import numpy as np
 from agents import ConfigError, EnvSpec, get_agent, make_config
 from agents.base import AgentSpec, Policy
 from agents.rollout import act_one
-from agents.schema import show
+from agents.schema import bounded, validate
 from sweeper.results import artifacts
 from sweeper.results.artifacts import DamagedFile
-from sweeper.space import MAX_EVAL_EPISODES
+from sweeper.space import MAX_EVAL_EPISODES, build_env
+from sweeper.space.schema import EnvDocument
 from sweeper.space.seeding import MAX_SEED
 
 
@@ -75,21 +76,11 @@ def _trial_setup(record: dict[str, Any], path: Path) -> tuple[AgentSpec, Any, En
         raise DamagedFile(path, f"config.{error}") from None
     except ValueError as error:  # an unknown agent
         raise DamagedFile(path, str(error)) from None
-    try:
-        env = EnvSpec(**record["env"])
-        instance = env.make()
-    except Exception as error:  # gymnasium's errors, or keys EnvSpec does not take
-        raise DamagedFile(path, f"env: {artifacts.error_text(error)}") from None
-    try:
-        problem = agent.env_problem(env.id, instance)  # the rule `plan` applies
-    finally:
-        instance.close()
-    if problem:
-        raise DamagedFile(path, f"env: {problem}")
-    highest = MAX_SEED - MAX_EVAL_EPISODES  # episode i is seeded eval_seed + i
-    if not 0 <= record["eval_seed"] <= highest:
-        raise DamagedFile(path, f"eval_seed: expected an integer from 0 to {highest}, "
-                                f"got {show(record['eval_seed'])}")  # fmt: skip
+    try:  # the rules a space's env: and a replay's seeds are held to
+        env, _ = build_env(validate(EnvDocument, record["env"], "env"), (agent.name,))
+        validate(bounded(0, MAX_SEED - MAX_EVAL_EPISODES), record["eval_seed"], "eval_seed")
+    except ConfigError as error:
+        raise DamagedFile(path, str(error)) from None
     return agent, config, env
 
 

@@ -20,7 +20,7 @@ SPACES_DIR = Path(__file__).resolve().parents[2] / "search_spaces"
 # A space is a page of YAML (the shipped ones are under 3 KiB); a bigger file is
 # not one, and is refused before it is read into memory.
 MAX_SPACE_BYTES = 1 << 20
-# Every key a space may have at its top, of either kind (and ``extends``).
+# Every key a space may have at its top, of either kind (``extends`` is resolved first).
 TOP_KEYS = {*SearchDocument.model_fields, *ComparisonDocument.model_fields}
 
 
