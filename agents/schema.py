@@ -99,7 +99,7 @@ def _as_integer(value: Any) -> Any:
     number = _as_number(value)
     if isinstance(number, float) and math.isfinite(number) and number == int(number):
         return int(number)
-    return number
+    return value  # refused as it was given: '1e400', 1.5, 'big'
 
 
 def _as_float(value: Any) -> Any:
@@ -170,6 +170,9 @@ class Document(BaseModel):
     @classmethod
     def _unset_nothing(cls, data: Any) -> Any:
         if isinstance(data, dict):
+            for key in data:
+                if not isinstance(key, str):
+                    raise ConfigError("", f"keys must be strings, got {show(key)}")
             return {k: v for k, v in data.items() if v is not None}
         return data
 
@@ -202,6 +205,9 @@ def first_problem(error: ValidationError, kind: Any) -> tuple[str, str]:
     # An unknown key first: it is most often a misspelling of the key found missing.
     detail = next((p for p in problems if p["type"] == "extra_forbidden"), problems[0])
     loc = list(detail["loc"])
+    if loc[-1:] == ["[key]"]:  # a mapping's key, not its value, is wrong
+        where = _dotted([part for part in loc[:-2] if not _is_tag(part)])
+        return where, f"keys must be strings, got {show(detail.get('input'))}"
     cause = (detail.get("ctx") or {}).get("error")
     where = _dotted([part for part in loc if not _is_tag(part)])
     if isinstance(cause, ConfigError):  # one of ours, raised inside a validator
@@ -260,8 +266,8 @@ def describe(kind: Any) -> str:
     origin = typing.get_origin(kind)
     if origin is Literal:
         return "one of " + ", ".join(str(v) for v in typing.get_args(kind))
-    if origin in (typing.Union, types.UnionType):
-        return " or ".join(describe(a) for a in typing.get_args(kind))
+    if origin in (typing.Union, types.UnionType):  # None is "not given", not a choice
+        return " or ".join(describe(a) for a in typing.get_args(kind) if a is not type(None))
     if origin is tuple:
         item = describe(typing.get_args(kind)[0])
         plural = {"an integer": "integers", "a number": "numbers", "a string": "strings"}
@@ -297,6 +303,8 @@ def _message(detail: dict, field: Any) -> str:
         return f"unknown key; expected one of {known}" if known else "unknown key"
     if kind in ("dict_type", "model_type", "model_attributes_type"):
         return f"expected a mapping, got {got}"
+    if kind == "too_short" and isinstance(value, dict):
+        return f"expected a non-empty mapping, got {got}"
     if kind == "literal_error":
         allowed = detail["ctx"]["expected"].replace(" or ", ", ").replace("'", "")
         return f"expected one of {allowed}, got {got}"

@@ -1,0 +1,2 @@
+# expect: agents: expected a non-empty mapping, got dict {}
+agents: {}

@@ -1,0 +1,4 @@
+# expect: agents.ppo: unknown agent; expected one of dqn, ddqn, random
+agents:
+  random: {}
+  ppo: {}
