@@ -95,24 +95,20 @@ class WorkerJob:
 
 
 def worker_job(
-    space: Space,
-    folder: Path,
-    storage_url: str | None,
-    population: int | None = None,
-    **settings: Any,
+    space: Space, folder: Path, storage_url: str | None, population: int | None = None
 ) -> WorkerJob:
     """What a worker of this sweep does, for ``sweeper run``'s workers and
     ``sweeper worker``'s alike: both phases, up to ``population`` trials at once
     (default: by sampler, ``DEFAULT_POPULATION``). Agents that train one run at a
     time claim one at a time: a worker holding 32 tabular trials would train them
-    one after another while no other worker could take any. ``settings`` are the
-    rest of ``WorkerJob`` (quotas, log file)."""
+    one after another while no other worker could take any. The driver adds its
+    workers' quotas and log file (``dataclasses.replace``)."""
     population = population or DEFAULT_POPULATION[space.sampler]
     if not all(get_agent(agent).train_population for agent in space.agents):
         population = 1
     return WorkerJob(Phase(SEARCH, space, folder, storage_url),
                      Phase(RERUNS, space, folder, storage_url),
-                     population=population, **settings)  # fmt: skip
+                     population=population)  # fmt: skip
 
 
 class StopFlag:
