@@ -53,8 +53,15 @@ for _name in ("maxlist", "maxtuple", "maxdict", "maxset", "maxfrozenset", "maxde
 
 
 def clip(text: str, limit: int = SHOWN_CHARS) -> str:
-    """``text`` cut to ``limit`` characters, with "..." where it was cut."""
+    """``text`` on one printable line (control characters such as a newline or a
+    terminal escape written as ``\\n``, ``\\x1b``), cut to ``limit`` characters
+    with "..." where it was cut."""
+    text = text if text.isprintable() else "".join(_printable(c) for c in text)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _printable(char: str) -> str:
+    return char if char.isprintable() else repr(char)[1:-1]
 
 
 def show(value: Any) -> str:
@@ -96,6 +103,11 @@ def _as_number(value: Any) -> Any:
 
 def _as_integer(value: Any) -> Any:
     """A whole float or numeric string (``1e5``) as an int; anything else as it is."""
+    if isinstance(value, str):
+        try:
+            return int(value.strip())  # exact: 10000000000000001 is not a float's
+        except ValueError:
+            pass
     number = _as_number(value)
     if isinstance(number, float) and math.isfinite(number) and number == int(number):
         return int(number)
@@ -234,6 +246,9 @@ def _field_at(kind: Any, loc: list[Any]) -> Any:
         if _is_tag(part):
             kind = _tagged(kind, part)
             continue
+        if typing.get_origin(kind) is dict:  # any key of a mapping: its value type
+            kind = typing.get_args(kind)[1]
+            continue
         kind = _model_of(kind)
         if kind is None or not isinstance(part, str) or part not in kind.model_fields:
             return None
@@ -268,6 +283,8 @@ def describe(kind: Any) -> str:
         return "one of " + ", ".join(str(v) for v in typing.get_args(kind))
     if origin in (typing.Union, types.UnionType):  # None is "not given", not a choice
         return " or ".join(describe(a) for a in typing.get_args(kind) if a is not type(None))
+    if origin is list:
+        return "a list"
     if origin is tuple:
         item = describe(typing.get_args(kind)[0])
         plural = {"an integer": "integers", "a number": "numbers", "a string": "strings"}

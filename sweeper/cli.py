@@ -23,7 +23,7 @@ from sqlalchemy.exc import SAWarning
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
 from agents.base import use_one_core
 from agents.config import config_to_dict
-from agents.schema import Positive, bounded, show, validate
+from agents.schema import Positive, bounded, clip, show, validate
 from sweeper.reports.export import FORMATS, compare, compare_title, render
 from sweeper.reports.page import PAGE, write_page
 from sweeper.reports.plots import plot_sweep, plot_trial
@@ -82,6 +82,9 @@ from sweeper.space.schema import (
 from sweeper.space.seeding import MAX_SEED, derive_seed
 
 EXIT_BAD_INPUT = 2
+# An error is one line: control characters escaped, and never longer than this
+# (the longest real ones list an agent's hyperparameters, about 300 characters).
+MAX_ERROR_CHARS = 600
 
 
 class UsageError(ValueError):
@@ -101,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.handler(args)
     except (SpaceError, UsageError, SweepMismatch, StorageMismatch, StorageUrlError,
             ResultsUnwritable, ResultsError) as error:  # fmt: skip
-        print(f"sweeper: error: {error}", file=sys.stderr)
+        print(f"sweeper: error: {clip(str(error), MAX_ERROR_CHARS)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except SweepStopped as stopped:
         return stopped.code
@@ -138,13 +141,21 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         command = self.prog.removeprefix("sweeper").strip()  # "run", or "" for sweeper itself
         where = f"{command}: " if command else ""
+        message = clip(message, MAX_ERROR_CHARS)  # argparse quotes a bad value whole
         self.exit(EXIT_BAD_INPUT, f"sweeper: error: {where}{message} (see {self.prog} --help)\n")
+
+
+NAME_MAX = 255  # bytes in one file name, on Linux's and macOS's file systems
 
 
 def folder(value: str) -> Path:
     """A folder flag's value; an empty one would silently mean the current folder."""
     if not value.strip():
         raise argparse.ArgumentTypeError("expected a folder, got an empty string")
+    longest = max(len(os.fsencode(part)) for part in Path(value).parts)
+    if longest > NAME_MAX:
+        raise argparse.ArgumentTypeError(f"expected a folder, got a path with a name of "
+                                         f"{longest} bytes (at most {NAME_MAX})")  # fmt: skip
     return Path(value)
 
 
@@ -510,12 +521,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     try:
         spec_agent = get_agent(args.agent)
     except ValueError as error:
-        raise UsageError(f"agent: {error}") from None
+        raise UsageError(f"agent: {clip(str(error), 400)}") from None
     values = parse_assignments(args.values, "--set")
     try:
         config = make_config(args.agent, values)
     except ConfigError as error:
-        raise UsageError(f"--set {error.key}: {error.message}") from None
+        raise UsageError(f"--set {clip(error.key)}: {error.message}") from None
     env, dims = train_env(args)
     problem = spec_agent.memory_problem(config, dims)
     if problem:
@@ -564,10 +575,10 @@ def train_env(args: argparse.Namespace) -> tuple[EnvSpec, tuple[int, int]]:
     try:
         return build_env(validate(EnvDocument, {"id": args.env, "kwargs": kwargs}), (args.agent,))
     except ConfigError as error:
-        if error.key.startswith("env.kwargs."):
-            raise UsageError(f"--env-set {error.key.removeprefix('env.kwargs.')}: "
-                             f"{error.message}") from None  # fmt: skip
-        raise UsageError(f"--env {args.env}: {error.message}") from None
+        if error.key.startswith("env.kwargs"):  # a keyword, or the env refusing them
+            where = clip(error.key.removeprefix("env.kwargs").lstrip("."))
+            raise UsageError(f"--env-set {where}: {error.message}".replace(" : ", ": ")) from None
+        raise UsageError(f"--env {clip(args.env)}: {error.message}") from None
 
 
 def check_train_out(out: Path) -> None:

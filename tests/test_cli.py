@@ -73,7 +73,7 @@ def test_train_ddqn_on_a_windy_lander(tmp_path, capsys):
         (["--set", "lr"], "--set 'lr': expected KEY=VALUE"),
         (["--steps", "0"], "--steps: expected a positive integer, got 0"),
         (["--env", "NoSuchEnv-v0"], "--env NoSuchEnv-v0:"),
-        (["--env-set", "enable_wnd=true"], "--env LunarLander-v3:"),
+        (["--env-set", "enable_wnd=true"], "--env-set: LunarLander-v3 rejected them"),
         (["--eval-episodes", "0"], "--eval-episodes: expected a positive integer, got 0"),
     ],
 )
@@ -226,6 +226,15 @@ def test_train_never_replaces_what_is_at_its_out_path(kind, tmp_path, capsys):
         ),
         (["bogus"], "argument COMMAND: invalid choice: 'bogus'"),
         ([], "the following arguments are required: COMMAND"),
+        (["report", "--results", "r" * 300], "a path with a name of 300 bytes (at most 255)"),
+        (["report", "x" * 5000], "sweep: expected the name of a sweep in results, got 'xxx"),
+        (["plan", "x" * 300], "unknown search space"),
+        (["train", "dqn", "--set", "a\nb=1"], "--set a\\nb: unknown hyperparameter"),
+        (["train", "dqn", "--env-set", "gravity=abc"], "--env-set: LunarLander-v3 rejected them"),
+        (
+            ["run", "smoke", "--name", "n" * 300],
+            "--name: expected letters, digits, '_', '-' or '.' (at most 100)",
+        ),
     ],
 )
 def test_every_flag_error_is_one_line(argv, message, tmp_path, capsys, monkeypatch):

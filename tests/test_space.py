@@ -211,3 +211,16 @@ def test_the_machine_limit_covers_tabular_tables_within_their_own_limit(write_sp
         f"{path}: fixed: a trial would need 2.0 GiB of memory (Q-table 2.0 GiB), "
         "this machine has 1.0 GiB"
     )
+
+
+def test_a_comparison_agent_given_nothing_runs_at_its_defaults(write_space):
+    space = load_space(str(write_space("agents:\n  random:\n  heuristic_gym:\n")))
+    assert space.agents == ("random", "heuristic_gym") and space.arms["random"].fixed == {}
+
+
+def test_a_quoted_integer_keeps_every_digit(write_space):
+    """Read through a float, 10000000000000001 would plan as 10000000000000000."""
+    space = load_space(str(write_space(
+        "agent: random\ntrials: 1\nbudget: {max_steps: '10000000000000001'}\n"
+    )))  # fmt: skip
+    assert space.budget.max_steps == 10000000000000001

@@ -22,7 +22,8 @@ from sweeper.results.study import (
     resolve_storage,
     study_name,
 )
-from sweeper.space import NAME_PATTERN, Space, parse_space
+from sweeper.space import Space, parse_space
+from sweeper.space.schema import is_sweep_name
 
 
 @dataclass
@@ -54,7 +55,7 @@ def resolve_sweep(results_root: Path, name: str | None) -> Path:
         if not sweeps:
             raise ValueError(f"no sweeps in {results_root}; run one with `sweeper run SPACE`")
         return sweeps[0]
-    if not NAME_PATTERN.match(name):
+    if not is_sweep_name(name):
         raise ValueError(f"sweep: expected the name of a sweep in {results_root}, got {name!r} "
                          "(--results reads sweeps in another folder)")  # fmt: skip
     folder = results_root / name

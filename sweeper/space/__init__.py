@@ -46,7 +46,6 @@ from sweeper.space.model import Arm, ComparisonSpace, Param, SearchSpace, Space
 from sweeper.space.schema import (
     MAX_EVAL_EPISODES,
     MAX_TRIALS,
-    NAME_PATTERN,
     ChoicesDocument,
     ComparisonDocument,
     EnvDocument,
@@ -248,7 +247,6 @@ def _planned(document: SearchDocument, params: tuple[Param, ...]) -> int:
 __all__ = [
     "MAX_EVAL_EPISODES",
     "MAX_TRIALS",
-    "NAME_PATTERN",
     "SPACES_DIR",
     "ComparisonSpace",
     "Param",

@@ -20,6 +20,7 @@ SPACES_DIR = Path(__file__).resolve().parents[2] / "search_spaces"
 # A space is a page of YAML (the shipped ones are under 3 KiB); a bigger file is
 # not one, and is refused before it is read into memory.
 MAX_SPACE_BYTES = 1 << 20
+MAX_DEPTH = 32  # levels of nested mappings and lists (the shipped spaces use 4)
 # Every key a space may have at its top, of either kind (``extends`` is resolved first).
 TOP_KEYS = {*SearchDocument.model_fields, *ComparisonDocument.model_fields}
 
@@ -28,22 +29,30 @@ class SpaceError(ValueError):
     """A malformed search space: one line naming the file, the key and what was expected."""
 
     def __init__(self, source: str, key: str, message: str) -> None:
-        super().__init__(f"{source}: {clip(key)}: {message}")
+        super().__init__(f"{clip(source, 200)}: {clip(key)}: {message}")
 
 
 def resolve_space_path(name_or_path: str) -> Path:
     """A space given by name (``random_dqn``) or by path (``my/space.yaml``)."""
     candidate = Path(name_or_path)
     if candidate.suffix in (".yaml", ".yml") or "/" in name_or_path:
-        if not candidate.is_file():
+        if not _is_file(candidate):
             raise SpaceError(name_or_path, "file", "no such search space file")
         return candidate
     for folder in (Path.cwd() / "search_spaces", SPACES_DIR):
         path = folder / f"{name_or_path}.yaml"
-        if path.is_file():
+        if _is_file(path):
             return path
     known = ", ".join(available_spaces()) or "none"
     raise SpaceError(name_or_path, "space", f"unknown search space; known spaces: {known}")
+
+
+def _is_file(path: Path) -> bool:
+    """Whether ``path`` is a file; a name the OS cannot even look up (too long) is not."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False
 
 
 def available_spaces() -> list[str]:
@@ -68,6 +77,8 @@ class SpaceLoader(yaml.SafeLoader):
       settings. Anchors alone are harmless and ignored.
     - No key twice in one mapping: PyYAML keeps the last one without a word.
     - An integer too long for Python to read is an error at its line, not a crash.
+    - No nesting deeper than ``MAX_DEPTH``: a few hundred levels of ``[[[`` would
+      exhaust Python's recursion limit in the loader or in validation.
     """
 
     def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
@@ -78,7 +89,14 @@ class SpaceLoader(yaml.SafeLoader):
                 f"YAML aliases (*{clip(event.anchor, 30)}) are not allowed in a search space; "
                 "write the value out, or share settings with extends:",
             )
-        return super().compose_node(parent, index)
+        self.depth = getattr(self, "depth", 0) + 1
+        try:
+            if self.depth > MAX_DEPTH:
+                raise RefusedYAML(self.peek_event().start_mark, f"nested deeper than {MAX_DEPTH} "
+                                  "levels; a search space is a few levels deep")  # fmt: skip
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict:
         seen: dict[Any, int] = {}
@@ -161,7 +179,7 @@ def _load_document(path: Path, chain: tuple[Path, ...]) -> Any:
         )
     sibling = path.parent / f"{base_name}.yaml"
     try:
-        base_path = sibling if sibling.is_file() else resolve_space_path(base_name)
+        base_path = sibling if _is_file(sibling) else resolve_space_path(base_name)
     except SpaceError:
         raise SpaceError(source, "extends", f"no space named {show(base_name)}") from None
     if base_path.resolve() in chain or base_path.resolve() == path.resolve():

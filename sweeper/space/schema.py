@@ -48,12 +48,20 @@ MAX_WORKERS = 4 * (os.cpu_count() or 1)
 SAMPLERS = ("random", "grid", "tpe")
 PRUNERS = ("none", "median")
 OBJECTIVES = ("eval", "train_last100")
-NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+# A sweep's name is a folder (at most 255 bytes on most file systems) and a
+# study (with ":reruns" after it for the re-runs).
+MAX_NAME = 100
+
+
+def is_sweep_name(name: str) -> bool:
+    """Whether ``name`` can name a sweep: its folder, its studies."""
+    return len(name) <= MAX_NAME and NAME_PATTERN.fullmatch(name) is not None
 
 
 def _check_name(name: str) -> str:
-    if not NAME_PATTERN.match(name):
-        raise ConfigError("", "expected letters, digits, '_', '-' or '.', "
+    if not is_sweep_name(name):
+        raise ConfigError("", f"expected letters, digits, '_', '-' or '.' (at most {MAX_NAME}), "
                           f"not starting with '.' or '-', got {show(name)}")  # fmt: skip
     return name
 
@@ -220,13 +228,21 @@ class ArmDocument(Document):
     budget: BudgetDocument | None = None
 
 
+def _arms_given(value: Any) -> Any:
+    """``agents: {random: }``: an agent at its defaults (nothing is an empty mapping)."""
+    if isinstance(value, dict):
+        return {agent: {} if arm is None else arm for agent, arm in value.items()}
+    return value
+
+
 class ComparisonDocument(SpaceDocument):
     """Agents side by side (``agents:``), one grid point each, on the same episodes."""
 
     sampler: Literal["grid"] = "grid"
     trials: Positive | None = None  # one per agent
     budget: BudgetDocument | None = None  # for agents that give none
-    agents: Annotated[dict[Text, ArmDocument], Field(min_length=1)]
+    agents: Annotated[dict[Text, ArmDocument], Field(min_length=1),
+                      BeforeValidator(_arms_given)]  # fmt: skip
 
     @model_validator(mode="before")
     @classmethod
@@ -256,3 +272,10 @@ Space = Annotated[
     Annotated[SearchDocument, Tag(":search")] | Annotated[ComparisonDocument, Tag(":comparison")],
     Discriminator(_kind),
 ]
+
+
+# A misspelt key at the top is named with every key a space of either kind may have.
+SearchDocument.unknown_key = ComparisonDocument.unknown_key = (
+    "unknown key; expected one of "
+    + ", ".join(sorted({*SearchDocument.model_fields, *ComparisonDocument.model_fields}))
+)
