@@ -442,7 +442,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
     flag(EvalEpisodes, args.episodes, "--episodes")
     flag(bounded(0, MAX_SEED - args.episodes), args.seed, "--seed")  # one seed per episode
     given = Path(args.sweep)
-    if args.trial is None and (given / "config.json").is_file():
+    try:
+        one_trial = args.trial is None and (given / "config.json").is_file()
+    except OSError as error:  # a name too long to look up, say
+        raise UsageError(f"sweep: {clip(args.sweep)}: {error.strerror}") from None
+    if one_trial:
         # One trial's folder (`sweeper train --out`), anywhere: read as given, but
         # its videos stay under it, symlinks resolved, like a sweep's in its results.
         folder = given

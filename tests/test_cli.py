@@ -229,6 +229,7 @@ def test_train_never_replaces_what_is_at_its_out_path(kind, tmp_path, capsys):
         (["report", "--results", "r" * 300], "a path with a name of 300 bytes (at most 255)"),
         (["report", "x" * 5000], "sweep: expected the name of a sweep in results, got 'xxx"),
         (["plan", "x" * 300], "unknown search space"),
+        (["replay", "x" * 5000], "File name too long"),
         (["train", "dqn", "--set", "a\nb=1"], "--set a\\nb: unknown hyperparameter"),
         (["train", "dqn", "--env-set", "gravity=abc"], "--env-set: LunarLander-v3 rejected them"),
         (
