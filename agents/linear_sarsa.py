@@ -23,7 +23,7 @@ import itertools
 import math
 import time
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -32,6 +32,7 @@ from agents.base import Budget, EnvSpec, EpisodeLog, Reporter, RunResult, format
 from agents.config import check_range
 from agents.schedules import EpsilonSchedule
 from agents.schema import ConfigError
+from agents.td import run_td
 
 # Ranges each continuous dimension is scaled from (and clipped to).
 LOW = np.array([-1.0, -0.1, -1.5, -1.5, -0.8, -1.5])
@@ -195,33 +196,12 @@ def train(config: LinearSarsaConfig, env: EnvSpec, seed: int, budget: Budget,
         action = int(rng.integers(n_actions)) if rng.random() < epsilon else int(q.argmax())
         return action, float(q[action])
 
+    def learn(x: tuple[np.ndarray, np.ndarray], action: int, reward: float, _: Any,
+              next_action: int, next_q: float, terminated: bool) -> float:  # fmt: skip
+        return sarsa_update(weights, x, action, reward, next_q, terminated, alpha, config.gamma)
+
     log = EpisodeLog(reporter)
-    steps, reason = 0, None
-    obs, _ = instance.reset(seed=seed)
-    while reason is None:
-        epsilon = schedule.value(len(log.scores), steps)
-        x = features(obs)
-        action, _ = choose(x, epsilon)
-        total, squared, updates, ended = 0.0, 0.0, 0, False
-        while not ended and reason is None:
-            obs, reward, terminated, truncated, _ = instance.step(action)
-            steps += 1
-            total += float(reward)
-            ended = terminated or truncated
-            next_x = features(obs)
-            next_action, next_q = choose(next_x, epsilon)
-            delta = sarsa_update(weights, x, action, float(reward), next_q, terminated,
-                                 alpha, config.gamma)  # fmt: skip
-            squared += delta * delta
-            updates += 1
-            x, action = next_x, next_action
-            if not np.isfinite(delta):
-                reason = "diverged"
-                break
-            if ended:
-                log.end_episode(total, steps, squared / updates)
-                obs, _ = instance.reset()
-            reason = log.after_step(budget, steps, ended)
+    steps, reason = run_td(instance, seed, budget, log, schedule.value, features, choose, learn)
     instance.close()
     saved = {"weights": torch.from_numpy(weights)}
     if config.features == "rbf":

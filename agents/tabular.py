@@ -31,6 +31,7 @@ from agents.base import Budget, EnvSpec, EpisodeLog, Reporter, RunResult, format
 from agents.config import check_range
 from agents.schedules import EpsilonSchedule, check_knots
 from agents.schema import ConfigError
+from agents.td import run_td
 
 DIMENSIONS = ("x", "y", "vx", "vy", "angle", "omega")
 BYTES_PER_VALUE = 8  # float64 table
@@ -184,36 +185,20 @@ def _train(config: TabularConfig, env: EnvSpec, seed: int, budget: Budget,
     rng = np.random.default_rng(seed)
     schedule = config.epsilon()
 
-    def choose(cell: tuple, epsilon: float) -> int:
+    def choose(cell: tuple, epsilon: float) -> tuple[int, None]:
         if rng.random() < epsilon:
-            return int(rng.integers(n_actions))
-        return int(table[cell].argmax())
+            return int(rng.integers(n_actions)), None
+        return int(table[cell].argmax()), None
+
+    def learn(cell: tuple, action: int, reward: float, next_cell: tuple, next_action: int,
+              _: None, terminated: bool) -> float:  # fmt: skip
+        value = table[next_cell][next_action] if sarsa else table[next_cell].max()
+        return td_update(table, cell, action, reward, float(value), terminated, config.alpha,
+                         config.gamma)  # fmt: skip
 
     log = EpisodeLog(reporter)
-    steps, reason = 0, None
-    obs, _ = instance.reset(seed=seed)
-    while reason is None:
-        epsilon = schedule.value(len(log.scores), steps)
-        cell = discretizer.cell(obs)
-        action = choose(cell, epsilon)
-        total, squared, updates, ended = 0.0, 0.0, 0, False
-        while not ended and reason is None:
-            obs, reward, terminated, truncated, _ = instance.step(action)
-            steps += 1
-            total += float(reward)
-            ended = terminated or truncated
-            next_cell = discretizer.cell(obs)
-            next_action = choose(next_cell, epsilon)
-            value = table[next_cell][next_action] if sarsa else table[next_cell].max()
-            error = td_update(table, cell, action, float(reward), float(value), terminated,
-                              config.alpha, config.gamma)  # fmt: skip
-            squared += error * error
-            updates += 1
-            cell, action = next_cell, next_action
-            if ended:
-                log.end_episode(total, steps, squared / updates)
-                obs, _ = instance.reset()
-            reason = log.after_step(budget, steps, ended)
+    steps, reason = run_td(instance, seed, budget, log, schedule.value, discretizer.cell,
+                           choose, learn)  # fmt: skip
     instance.close()
     return log.result(steps, reason, start, GreedyTablePolicy(table, discretizer),
                       weights={"q_table": torch.from_numpy(table)})  # fmt: skip
