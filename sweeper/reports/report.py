@@ -9,7 +9,6 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial
 
-from agents.schema import show
 from sweeper.results import artifacts, layout
 from sweeper.results.history import read_runs, runs_summary
 from sweeper.results.leaderboard import leaderboard, search_table
@@ -57,7 +56,7 @@ def resolve_sweep(results_root: Path, name: str | None) -> Path:
             raise ValueError(f"no sweeps in {results_root}; run one with `sweeper run SPACE`")
         return sweeps[0]
     if not is_sweep_name(name):
-        raise ValueError(f"sweep: expected the name of a sweep in {results_root}, got {show(name)} "
+        raise ValueError(f"sweep: expected the name of a sweep in {results_root}, got {name!r} "
                          "(--results reads sweeps in another folder)")  # fmt: skip
     folder = results_root / name
     if not (folder / layout.SWEEP_RECORD).is_file():
