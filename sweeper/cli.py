@@ -580,8 +580,9 @@ def train_env(args: argparse.Namespace) -> tuple[EnvSpec, tuple[int, int]]:
         return build_env(validate(EnvDocument, {"id": args.env, "kwargs": kwargs}), (args.agent,))
     except ConfigError as error:
         if error.key.startswith("env.kwargs"):  # a keyword, or the env refusing them
-            where = clip(error.key.removeprefix("env.kwargs").lstrip("."))
-            raise UsageError(f"--env-set {where}: {error.message}".replace(" : ", ": ")) from None
+            keyword = clip(error.key.removeprefix("env.kwargs").lstrip("."))
+            flag_name = f"--env-set {keyword}" if keyword else "--env-set"
+            raise UsageError(f"{flag_name}: {error.message}") from None
         raise UsageError(f"--env {clip(args.env)}: {error.message}") from None
 
 

@@ -165,7 +165,7 @@ def sweep_path(sweep_dir: Path, *parts: str) -> Path:
     """A path of the sweep's layout, confined to its results folder.
 
     A sweep folder is always a direct child of its results folder
-    (``report.resolve_sweep`` takes names only, ``driver.sweep_dir`` checks
+    (``report.resolve_sweep`` takes names only, ``layout.sweep_dir`` checks
     them), so that parent is the root every write must stay under."""
     return inside(sweep_dir.parent, sweep_dir.joinpath(*parts))
 

@@ -95,8 +95,10 @@ def _common(document: Any, source: str, name: str) -> dict[str, Any]:
 def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool) -> SearchSpace:
     config_type = get_agent(document.agent).config_type
     env, dims = build_env(document.env, (document.agent,))
-    fixed = _fixed(document.agent, document.fixed, "fixed")
+    fixed, config = _fixed(document.agent, document.fixed, "fixed")
     params = tuple(_param(config_type, name, spec) for name, spec in document.params.items())
+    if check_memory:
+        _check_memory("fixed", document.agent, config, dims)
     _check_configs(document.agent, fixed, params, dims, check_memory)
     top = document.leaderboard.top
     return SearchSpace(
@@ -115,9 +117,9 @@ def _comparison(
     arms = {}
     for agent, arm in document.agents.items():
         key = f"agents.{agent}"
-        fixed = _fixed(agent, arm.fixed, f"{key}.fixed")
+        fixed, config = _fixed(agent, arm.fixed, f"{key}.fixed")
         if check_memory:
-            _check_memory(f"{key}.fixed", agent, make_config(agent, fixed), dims)
+            _check_memory(f"{key}.fixed", agent, config, dims)
         budget = arm.budget or document.budget
         arms[agent] = Arm(fixed, budget.budget() if budget else get_agent(agent).default_budget)
     top = document.leaderboard.top
@@ -151,14 +153,14 @@ def build_env(document: EnvDocument, agents: tuple[str, ...]) -> tuple[EnvSpec, 
         instance.close()
 
 
-def _fixed(agent: str, values: dict[str, Any], key: str) -> dict[str, Any]:
-    """The fixed values typed as the agent's config declares them, and accepted by it."""
+def _fixed(agent: str, values: dict[str, Any], key: str) -> tuple[dict[str, Any], Any]:
+    """The fixed values typed as the agent's config declares them, and the config
+    they make (so the agent's own checks have accepted them)."""
     try:
         fixed = config_values(get_agent(agent).config_type, values)
-        make_config(agent, fixed)
+        return fixed, make_config(agent, fixed)
     except ConfigError as error:
         raise ConfigError(f"{key}.{error.key}", error.message) from None
-    return fixed
 
 
 def _param(config_type: type, name: str, spec: Any) -> Param:
@@ -204,9 +206,7 @@ def _check_configs(
 ) -> None:
     """Build the config for every extreme a parameter can take (with the others
     fixed), so the agent's own validation speaks, and check that a trial of each
-    (and of the fixed values alone) fits in this machine's memory."""
-    if check_memory:
-        _check_memory("fixed", agent, make_config(agent, fixed), dims)
+    fits in this machine's memory."""
     for param in params:
         for value in param.choices or (param.low, param.high):
             try:

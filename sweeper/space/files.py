@@ -81,6 +81,8 @@ class SpaceLoader(yaml.SafeLoader):
       exhaust Python's recursion limit in the loader or in validation.
     """
 
+    depth = 0  # of the node being composed
+
     def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node | None:
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
@@ -89,7 +91,7 @@ class SpaceLoader(yaml.SafeLoader):
                 f"YAML aliases (*{clip(event.anchor, 30)}) are not allowed in a search space; "
                 "write the value out, or share settings with extends:",
             )
-        self.depth = getattr(self, "depth", 0) + 1
+        self.depth += 1
         try:
             if self.depth > MAX_DEPTH:
                 raise RefusedYAML(self.peek_event().start_mark, f"nested deeper than {MAX_DEPTH} "
