@@ -134,9 +134,11 @@ Bool = StrictBool
 Text = StrictStr
 
 
+@functools.cache
 def bounded(low: int, high: int | None = None) -> Any:
     """An ``Integer`` from ``low`` to ``high`` (no upper bound if None); the one way a
-    count, a seed or a size is bounded, in a space or on the command line."""
+    count, a seed or a size is bounded, in a space or on the command line. The same
+    bounds give the same type, so ``validate`` builds its validator once."""
 
     def check(value: int) -> int:
         if value < low:

@@ -289,6 +289,16 @@ def test_storage_passwords_are_never_written(results, capsys, monkeypatch):
     assert "pass --storage with the full URL" in capsys.readouterr().err
 
 
+TABULAR_SPACE = """
+agent: qlearning_tabular
+trials: 3
+seed: 4
+budget: {max_episodes: 3}
+eval_episodes: 2
+leaderboard: {top: 0}
+"""
+
+
 def test_one_rule_sizes_every_worker_population(write_space):
     """``sweeper run`` and ``sweeper worker`` size a worker's population by one rule:
     by sampler for agents that train populations, one for those that cannot."""
@@ -298,16 +308,6 @@ def test_one_rule_sizes_every_worker_population(write_space):
     assert worker_job(dqn, Path("x"), None, population=5).population == 5
     assert worker_job(tabular, Path("x"), None).population == 1
     assert worker_job(tabular, Path("x"), None, population=8).population == 1
-
-
-TABULAR_SPACE = """
-agent: qlearning_tabular
-trials: 3
-seed: 4
-budget: {max_episodes: 3}
-eval_episodes: 2
-leaderboard: {top: 0}
-"""
 
 
 def test_a_worker_on_a_tabular_sweep_claims_one_trial_at_a_time(write_space, tmp_path):
