@@ -205,12 +205,38 @@ class Budget:
         }
 
 
+@dataclass(frozen=True)
+class Checkpoints:
+    """Greedy evaluations during training: at each of ``steps`` (env steps), the
+    run's greedy policy plays ``episodes`` episodes seeded ``seed``, ``seed + 1``...
+    (the same episodes for every run that shares them), and its reporter gets
+    the mean (``Reporter.checkpoint``). The population engine runs them."""
+
+    steps: tuple[int, ...]
+    episodes: int = 10
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if any(s <= 0 for s in self.steps) or list(self.steps) != sorted(set(self.steps)):
+            raise ValueError(f"checkpoint steps must be positive and ascending, got {self.steps}")
+        if self.episodes <= 0:
+            raise ValueError(f"checkpoint episodes must be positive, got {self.episodes}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"steps": list(self.steps), "episodes": self.episodes, "seed": self.seed}
+
+
 class Reporter(Protocol):
     """How a run tells the outside world its progress, and learns it should stop.
 
     Agents call ``report(mean return of the last 100 episodes, episodes
     finished, env steps taken)`` after every episode and stop when
     ``should_stop()`` turns true.
+
+    A run trained with ``Checkpoints`` (population-engine runs) also calls
+    ``checkpoint(steps, mean greedy return)`` at each, and stops when that
+    returns True: how a multi-fidelity pruner compares runs at equal compute on
+    a greedy evaluation. A reporter without that method never stops one there.
     """
 
     def report(self, value: float, episodes: int, steps: int) -> None: ...
@@ -225,6 +251,9 @@ class NullReporter:
         pass
 
     def should_stop(self) -> bool:
+        return False
+
+    def checkpoint(self, steps: int, score: float) -> bool:
         return False
 
 
@@ -261,6 +290,8 @@ class RunResult:
     wall_time_s: float
     policy: Policy
     weights: dict[str, torch.Tensor] | None = None
+    # (env steps, mean greedy return) at each of its ``Checkpoints`` it reached
+    checkpoints: list[tuple[int, float]] = field(default_factory=list)
 
     @property
     def episodes(self) -> int:
@@ -318,9 +349,9 @@ class AgentSpec:
     config_type: type
     train: TrainFn
     summary: str
-    # train_population(configs, seeds, env, budget, reporters, on_finish), for
-    # agents that train many runs at once (see agents.dqn); None trains them one by one.
-    train_population: Callable[..., list[RunResult]] | None = None
+    # learner(env) -> a stacked learner (agents.population), for agents that train
+    # in the population engine (see agents.dqn); None trains their runs one by one.
+    learner: Callable[[EnvSpec], Any] | None = None
     defaults: Mapping[str, Any] = field(default_factory=dict)  # overrides of config defaults
     default_budget: Budget = field(default_factory=lambda: Budget(max_steps=100_000))
     # Rebuilds a trained policy for `sweeper replay`; learners need their weights.pt.

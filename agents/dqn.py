@@ -20,8 +20,7 @@ trajectory depends only on its own config and seed.
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
 from typing import Literal
@@ -30,10 +29,11 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.base import Budget, EnvSpec, EpisodeLog, Reporter, RunResult
+from agents.base import Budget, EnvSpec, Reporter, RunResult
 from agents.config import check_range
 from agents.nets import StackedAdam, StackedMLP
-from agents.replay import ReplayRing, replay_bytes
+from agents.population import FinishCallback, train_together
+from agents.replay import ReplayRing, Ring, replay_bytes
 from agents.schedules import EpsilonSchedule
 from agents.schema import ConfigError
 
@@ -190,9 +190,6 @@ def train(
     return train_population([config], [seed], env, budget, [reporter])[0]
 
 
-FinishCallback = Callable[[int, RunResult], None]
-
-
 def train_population(
     configs: Sequence[DQNConfig],
     seeds: Sequence[int],
@@ -201,66 +198,79 @@ def train_population(
     reporters: Sequence[Reporter | None] | None = None,
     on_finish: FinishCallback | None = None,
 ) -> list[RunResult]:
-    """Train K agents at once; agent k gets ``configs[k]`` and ``seeds[k]``.
-
-    Agents that share a network shape and batch size are stacked into one
-    group and updated with batched matmuls. An agent that stops (budget,
-    early stop, pruning, divergence) leaves its group at once and
-    ``on_finish(k, result)`` is called, while the others go on.
-    """
-    return Population(configs, seeds, env, budget, reporters, on_finish).run()
+    """Train K agents at once from the first tick; agent k gets ``configs[k]`` and
+    ``seeds[k]``. An agent that stops (budget, early stop, pruning, divergence)
+    leaves at once and ``on_finish(k, result)`` is called, while the others go on."""
+    return train_together(DQNLearner(env), configs, seeds, env, budget, reporters, on_finish)
 
 
 class _Group:
-    """The agents of a population that share a network shape and batch size.
+    """The members of a population that share a network shape and batch size.
 
-    ``members`` are population indices, ascending; row i of every stacked
-    array belongs to ``members[i]``. Finished agents are dropped (rows
-    removed), so the batched work shrinks with the group. The weights, their
-    gradient and the target weights are each one ``[K, P]`` torch tensor and
-    a numpy array over the same memory: numpy for the forward and backward
+    ``members`` are member ids, ascending; row i of every stacked array belongs
+    to ``members[i]``. Members are appended as they join and their rows removed
+    as they leave, so the batched work follows the group's size. The weights,
+    their gradient and the target weights are each one ``[K, P]`` torch tensor
+    and a numpy array over the same memory: numpy for the forward and backward
     passes, torch for Adam and the target update.
     """
 
-    def __init__(self, members, configs, seeds, sizes, batch_size) -> None:
-        self.members = np.asarray(members, dtype=np.int64)
+    def __init__(self, sizes, batch_size) -> None:
+        self.members = np.zeros(0, dtype=np.int64)
         self.net, self.batch_size = StackedMLP(sizes), batch_size
-        generators = [torch.Generator().manual_seed(int(seeds[k])) for k in members]
-        params = self.net.init(generators)
-        mine = [configs[k] for k in members]
-        self.optimizer = StackedAdam(params, torch.zeros_like(params), [c.lr for c in mine])
-        self.target = params.clone()
+        empty = torch.zeros((0, self.net.num_params))
+        self.optimizer = StackedAdam(empty, torch.zeros_like(empty), [])
+        self.target = empty.clone()
+        self.gamma = np.zeros((0, 1), dtype=np.float32)
+        self.tau = torch.zeros((0, 1))
+        self.huber = np.zeros((0, 1), dtype=bool)
+        self.double = np.zeros((0, 1), dtype=bool)
         # Denormal floats (tiny Adam moments late in training) take a slow path
         # on x86; flushing them to zero (this thread's FPU flags, so numpy too)
         # is exact enough and much faster.
         torch.set_flush_denormal(True)
-
-        def column(values, dtype=np.float32):
-            return np.asarray(values, dtype=dtype)[:, None]
-
-        self.gamma = column([c.gamma for c in mine])
-        self.tau = torch.from_numpy(column([c.tau for c in mine]))
-        self.huber = column([c.loss == "huber" for c in mine], bool)
-        self.double = column([c.double for c in mine], bool)
-        self.any_huber = any(c.loss == "huber" for c in mine)
-        self.any_double = any(c.double for c in mine)
         self._bind()
 
     def _bind(self) -> None:
-        # Views, made once: in-place updates show through them.
+        # Views, made once per membership: in-place updates show through them.
         self.online = self.optimizer.params.numpy()
         self.grad = self.optimizer.grad.numpy()
         self.online_layers = self.net.views(self.online)
         self.grad_layers = self.net.views(self.grad)
         self.target_layers = self.net.views(self.target.numpy())
+        self.any_huber = bool(self.huber.any())
+        self.any_double = bool(self.double.any())
+
+    def add(self, member: int, config: DQNConfig, state: _NetState) -> None:
+        """A new last row for ``member`` (ids only grow, so ``members`` stays sorted)."""
+        self.members = np.append(self.members, member)
+        params = torch.cat([self.optimizer.params, state.params])
+        self.optimizer = self.optimizer.append(params, torch.zeros_like(params), config.lr,
+                                               state.exp_avg, state.exp_avg_sq,
+                                               state.adam_steps)  # fmt: skip
+        self.target = torch.cat([self.target, state.target])
+        self.tau = torch.cat([self.tau, torch.tensor([[config.tau]], dtype=torch.float32)])
+        for name, value, dtype in (("gamma", config.gamma, np.float32),
+                                   ("huber", config.loss == "huber", bool),
+                                   ("double", config.double, bool)):  # fmt: skip
+            setattr(self, name, np.append(getattr(self, name), np.array([[value]], dtype), 0))
+        self._bind()
+
+    def state(self, member: int) -> _NetState:
+        """``member``'s networks and optimizer state, copied."""
+        row = int(self.rows(np.array([member]))[0])
+        pick = slice(row, row + 1)
+        opt = self.optimizer
+        return _NetState(opt.params[pick].clone(), self.target[pick].clone(),
+                         opt.exp_avg[pick].clone(), opt.exp_avg_sq[pick].clone(),
+                         int(opt.steps[row]))  # fmt: skip
 
     def rows(self, agents: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.members, agents)
 
     def greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy actions of all members for their observations ``obs[members]``."""
-        x = obs[self.members][:, None, :]
-        return self.net.forward(self.online_layers, x).argmax(-1)[:, 0]
+        """Greedy actions of all members, ``obs`` in member order."""
+        return self.net.forward(self.online_layers, obs[:, None, :]).argmax(-1)[:, 0]
 
     def learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
         """One gradient step for each agent in ``due``; returns their TD losses.
@@ -320,13 +330,11 @@ class _Group:
         return self.online[row : row + 1].copy(), self.net.state_dict(self.online, row)
 
     def drop(self, agents: np.ndarray) -> None:
-        """Remove finished agents from every stacked array."""
+        """Remove members that left from every stacked array."""
         keep_mask = ~np.isin(self.members, agents)
         rows = np.flatnonzero(keep_mask)
         self.members = self.members[keep_mask]
-        if not len(self.members):
-            return
-        keep = torch.as_tensor(rows)
+        keep = torch.as_tensor(rows, dtype=torch.int64)
         params = self.optimizer.params[keep]
         self.optimizer = self.optimizer.keep(rows, params, torch.zeros_like(params))
         self.target = self.target[keep]
@@ -336,185 +344,203 @@ class _Group:
         self._bind()
 
 
-class Population:
-    """K agents trained in lockstep: one env step of every live agent per tick.
+@dataclass
+class _NetState:
+    """One member's networks and Adam state, each ``[1, P]``."""
 
-    ``train_population`` runs one to the end. To look at agents while they train
-    (``bench/checkpoints.py`` evaluates them every 100k steps), drive it with
-    ``step()`` while ``running``, reading ``steps[k]`` and ``greedy_policy(k)``;
-    ``results[k]`` is agent k's ``RunResult`` once it has finished.
+    params: torch.Tensor
+    target: torch.Tensor
+    exp_avg: torch.Tensor
+    exp_avg_sq: torch.Tensor
+    adam_steps: int
+
+
+@dataclass
+class DQNMemberState:
+    """Everything that makes one DQN member what it is (``DQNLearner.export_member``):
+    its config, networks and Adam moments, its generator, its replay memory, its
+    exploration state and counters. Plain data: it can be pickled or copied."""
+
+    config: DQNConfig
+    nets: _NetState
+    rng: dict
+    ring: Ring
+    epsilon: float
+    steps: int
+    episodes: int
+    loss_sum: float
+    loss_count: int
+    diverged: bool
+
+
+# Per-member counters and settings of a DQNLearner, indexed by member id.
+_COLUMNS = {
+    "train_every": np.int64,
+    "target_every": np.int64,
+    "learn_from": np.int64,
+    "linear": bool,
+    "epsilon": np.float64,
+    "steps": np.int64,
+    "episodes": np.int64,
+    "loss_sum": np.float64,
+    "loss_count": np.int64,
+    "is_diverged": bool,
+}
+
+
+class DQNLearner:
+    """The stacked learner of DQN and Double DQN (``agents.population.StackedLearner``).
+
+    Members that share a network shape and batch size are stacked into one
+    ``_Group`` and updated with batched matmuls; each member has its own
+    generator (epsilon draws and minibatch indices), its own replay ring and its
+    own exploration schedule, so what it learns depends only on its config,
+    its seed and its own transitions.
     """
 
-    def __init__(self, configs, seeds, env: EnvSpec, budget: Budget, reporters,
-                 on_finish: FinishCallback | None = None) -> None:  # fmt: skip
-        if len(configs) != len(seeds) or not configs:
-            raise ValueError("need one seed per config and at least one config")
-        self.configs, self.budget = list(configs), budget
-        self.on_finish = on_finish
-        self.logs = [EpisodeLog(r) for r in (reporters or [None] * len(configs))]
-        self.envs = [env.make() for _ in configs]
-        space, obs_space = self.envs[0].action_space, self.envs[0].observation_space
+    def __init__(self, env: EnvSpec) -> None:
+        probe = env.make()
+        try:
+            space, obs_space = probe.action_space, probe.observation_space
+        finally:
+            probe.close()
         if not isinstance(space, gym.spaces.Discrete) or len(obs_space.shape or ()) != 1:
             raise ValueError(
                 f"DQN needs a flat observation and discrete actions; {env.id} has "
                 f"{obs_space} and {space}"
             )
-        self.n_actions, obs_dim = int(space.n), int(obs_space.shape[0])
+        self.n_actions, self.obs_dim = int(space.n), int(obs_space.shape[0])
+        self.groups: dict[tuple, _Group] = {}
+        self.group_of: dict[int, tuple] = {}
+        self.configs: dict[int, DQNConfig] = {}
+        self.rngs: dict[int, np.random.Generator] = {}
+        self.schedules: dict[int, EpsilonSchedule] = {}
+        self.replay = ReplayRing([], self.obs_dim)
+        for name, dtype in _COLUMNS.items():
+            setattr(self, name, np.zeros(0, dtype=dtype))
 
-        shapes: dict[tuple, list[int]] = {}
-        for k, c in enumerate(configs):
-            key = (c.network_sizes(obs_dim, self.n_actions), c.batch_size)
-            shapes.setdefault(key, []).append(k)
-        self.groups = [
-            _Group(members, configs, seeds, sizes, batch)
-            for (sizes, batch), members in shapes.items()
-        ]
-        self.group_of = np.zeros(len(configs), dtype=np.int64)
-        for g, group in enumerate(self.groups):
-            self.group_of[group.members] = g
+    # -- members joining and leaving -------------------------------------------------
 
-        self.rngs = [np.random.default_rng(int(s)) for s in seeds]
-        self.replay = ReplayRing([c.buffer_size for c in configs], obs_dim)
-        self.train_every = np.array([c.train_every for c in configs])
-        self.target_every = np.array([c.target_update_interval for c in configs])
-        self.learn_from = np.array([max(c.learning_starts, c.batch_size) for c in configs])
-        self.schedules = [c.epsilon() for c in configs]
-        self.linear = [c.epsilon_schedule == "linear" for c in configs]
-        self.epsilon = np.array([s.value(0, 0) for s in self.schedules])
+    def admit(self, member: int, config: DQNConfig, seed: int) -> None:
+        sizes = config.network_sizes(self.obs_dim, self.n_actions)
+        params = StackedMLP(sizes).init([torch.Generator().manual_seed(int(seed))])
+        nets = _NetState(params, params.clone(), torch.zeros_like(params),
+                         torch.zeros_like(params), 0)  # fmt: skip
+        ring = Ring(config.buffer_size, self.obs_dim)
+        epsilon = config.epsilon().value(0, 0)
+        self._join(member, config, nets, np.random.default_rng(int(seed)), ring, epsilon=epsilon)
 
-        self.obs = np.stack(
-            [e.reset(seed=int(s))[0] for e, s in zip(self.envs, seeds, strict=True)]
-        ).astype(np.float32)
-        agents = len(configs)
-        self.active = np.ones(agents, dtype=bool)
-        self.steps = np.zeros(agents, dtype=np.int64)
-        self.episode_return = np.zeros(agents)
-        self.loss_sum = np.zeros(agents)
-        self.loss_count = np.zeros(agents, dtype=np.int64)
-        self.stop_reason: list[str | None] = [None] * agents
-        self.diverged = np.zeros(agents, dtype=bool)
-        self.start = time.perf_counter()
-        self.results: list[RunResult | None] = [None] * agents
+    def import_member(self, member: int, state: DQNMemberState) -> None:
+        rng = np.random.default_rng()
+        rng.bit_generator.state = state.rng
+        self._join(member, state.config, state.nets, rng, state.ring.copy(),
+                   epsilon=state.epsilon, steps=state.steps, episodes=state.episodes,
+                   loss_sum=state.loss_sum, loss_count=state.loss_count,
+                   is_diverged=state.diverged)  # fmt: skip
 
-    @property
-    def running(self) -> bool:
-        """Whether any agent is still training."""
-        return bool(self.active.any())
+    def export_member(self, member: int) -> DQNMemberState:
+        group = self.groups[self.group_of[member]]
+        return DQNMemberState(
+            config=self.configs[member], nets=group.state(member),
+            rng=self.rngs[member].bit_generator.state, ring=self.replay.member(member).copy(),
+            epsilon=float(self.epsilon[member]), steps=int(self.steps[member]),
+            episodes=int(self.episodes[member]), loss_sum=float(self.loss_sum[member]),
+            loss_count=int(self.loss_count[member]), diverged=bool(self.is_diverged[member]),
+        )  # fmt: skip
 
-    def step(self) -> None:
-        """One env step (and its learning) of every agent still training."""
-        self.tick(np.flatnonzero(self.active))
+    def _join(self, member: int, config: DQNConfig, nets: _NetState, rng, ring: Ring,
+              **counters) -> None:  # fmt: skip
+        if member in self.configs:
+            raise ValueError(f"member {member} is already in the population")
+        key = (config.network_sizes(self.obs_dim, self.n_actions), config.batch_size)
+        if key not in self.groups:
+            self.groups[key] = _Group(*key)
+        self.groups[key].add(member, config, nets)
+        self.group_of[member], self.configs[member] = key, config
+        self.rngs[member], self.schedules[member] = rng, config.epsilon()
+        self.replay.join(member, config.buffer_size, ring)
+        if member >= len(self.steps):
+            grow = max(member + 1, 2 * len(self.steps)) - len(self.steps)
+            for name, dtype in _COLUMNS.items():
+                setattr(self, name, np.concatenate([getattr(self, name), np.zeros(grow, dtype)]))
+        settings = dict(train_every=config.train_every,
+                        target_every=config.target_update_interval,
+                        learn_from=max(config.learning_starts, config.batch_size),
+                        linear=config.epsilon_schedule == "linear")  # fmt: skip
+        for name in _COLUMNS:
+            getattr(self, name)[member] = {**settings, **counters}.get(name, 0)
 
-    def greedy_policy(self, k: int) -> GreedyQPolicy:
-        """Agent ``k``'s greedy policy at its current weights (a copy: training goes on)."""
-        group = self.groups[self.group_of[k]]
-        params, _ = group.snapshot(int(k))
-        return GreedyQPolicy(group.net, params)
+    def release(self, members: np.ndarray) -> None:
+        for key in {self.group_of[int(k)] for k in members}:
+            group = self.groups[key]
+            group.drop(members)
+            if not len(group.members):
+                del self.groups[key]
+        for k in map(int, members):
+            self.replay.leave(k)
+            for table in (self.group_of, self.configs, self.rngs, self.schedules):
+                del table[k]
 
-    def run(self) -> list[RunResult]:
-        while self.running:
-            self.step()
-        results = [r for r in self.results if r is not None]
-        assert len(results) == len(self.configs)
-        return results
+    # -- acting and learning ---------------------------------------------------------
 
-    def tick(self, live: np.ndarray) -> None:
-        actions = self.choose_actions(live)
-        agents = len(self.configs)
-        rewards = np.zeros(agents, dtype=np.float32)
-        terminated = np.zeros(agents, dtype=np.float32)
-        ended = np.zeros(agents, dtype=bool)
-        next_obs = self.obs.copy()
-        reset_obs = {}
-        for k in live:
-            observation, reward, term, trunc, _ = self.envs[k].step(int(actions[k]))
-            next_obs[k] = observation
-            rewards[k], terminated[k], ended[k] = reward, term, term or trunc
-            if ended[k]:
-                reset_obs[k] = self.envs[k].reset()[0]
-        self.replay.add(
-            live, self.obs[live], actions[live], rewards[live], next_obs[live], terminated[live]
-        )
-        self.steps[live] += 1
-        self.episode_return[live] += rewards[live]
-
-        due = live[
-            (self.steps[live] % self.train_every[live] == 0)
-            & (self.replay.size[live] >= self.learn_from[live])
-        ]
-        refresh = live[self.steps[live] % self.target_every[live] == 0]
-        for g, group in enumerate(self.groups):
-            mine = due[self.group_of[due] == g]
-            if mine.size:
-                self.record_losses(mine, group.learn(mine, self.replay, self.rngs))
-            mine = refresh[self.group_of[refresh] == g]
-            if mine.size:
-                group.update_target(mine)
-
-        for k, observation in reset_obs.items():
-            next_obs[k] = observation
-        self.obs = next_obs
-        finished = []
-        for k in live:
-            if ended[k]:
-                self.end_episode(k)
-            reason = (
-                "diverged"
-                if self.diverged[k]
-                else self.logs[k].after_step(self.budget, int(self.steps[k]), bool(ended[k]))
-            )
-            if reason is not None:
-                self.stop_reason[k] = reason
-                finished.append(k)
-        if finished:
-            self.finish(np.asarray(finished, dtype=np.int64))
-
-    def choose_actions(self, live: np.ndarray) -> np.ndarray:
-        """Epsilon-greedy actions; one batched forward pass per group."""
-        actions = np.zeros(len(self.configs), dtype=np.int64)
-        for group in self.groups:
-            if len(group.members):
-                actions[group.members] = group.greedy(self.obs)
-        for k in live:
+    def act(self, members: np.ndarray, obs: np.ndarray) -> np.ndarray:
+        """Epsilon-greedy actions (``members`` ascending); one batched forward pass per group."""
+        actions = np.zeros(len(members), dtype=np.int64)
+        for group in self.groups.values():
+            rows = np.searchsorted(members, group.members)
+            actions[rows] = group.greedy(obs[rows])
+        for row, k in enumerate(members):
             if self.linear[k]:
-                self.epsilon[k] = self.schedules[k].value(len(self.logs[k].scores),
+                self.epsilon[k] = self.schedules[k].value(int(self.episodes[k]),
                                                           int(self.steps[k]))  # fmt: skip
             rng = self.rngs[k]
             if rng.random() < self.epsilon[k]:
-                actions[k] = rng.integers(self.n_actions)
+                actions[row] = rng.integers(self.n_actions)
         return actions
 
-    def record_losses(self, due: np.ndarray, values: np.ndarray) -> None:
+    def observe(self, members, obs, actions, rewards, next_obs, terminated) -> None:
+        """Store the tick's transitions, then the gradient steps and target updates due."""
+        self.replay.add(members, obs, actions, rewards, next_obs, terminated)
+        self.steps[members] += 1
+        steps = self.steps[members]
+        due = members[
+            (steps % self.train_every[members] == 0)
+            & (self.replay.size[members] >= self.learn_from[members])
+        ]
+        refresh = members[steps % self.target_every[members] == 0]
+        for group in self.groups.values():
+            mine = due[np.isin(due, group.members)] if due.size else due
+            if mine.size:
+                self._record_losses(mine, group.learn(mine, self.replay, self.rngs))
+            mine = refresh[np.isin(refresh, group.members)] if refresh.size else refresh
+            if mine.size:
+                group.update_target(mine)
+
+    def _record_losses(self, due: np.ndarray, values: np.ndarray) -> None:
         finite = np.isfinite(values)
-        self.diverged[due[~finite]] = True
+        self.is_diverged[due[~finite]] = True
         self.loss_sum[due[finite]] += values[finite]
         self.loss_count[due[finite]] += 1
 
-    def end_episode(self, k: int) -> None:
-        count, steps = self.loss_count[k], int(self.steps[k])
-        loss = self.loss_sum[k] / count if count else math.nan
-        self.logs[k].end_episode(self.episode_return[k], steps, loss)
-        self.episode_return[k] = self.loss_sum[k] = self.loss_count[k] = 0
-        if not self.linear[k]:
-            self.epsilon[k] = self.schedules[k].value(len(self.logs[k].scores), steps)
+    def end_episode(self, member: int) -> float:
+        count = self.loss_count[member]
+        loss = float(self.loss_sum[member] / count) if count else math.nan
+        self.loss_sum[member] = self.loss_count[member] = 0
+        self.episodes[member] += 1
+        if not self.linear[member]:
+            episodes, steps = int(self.episodes[member]), int(self.steps[member])
+            self.epsilon[member] = self.schedules[member].value(episodes, steps)
+        return loss
 
-    def finish(self, agents: np.ndarray) -> None:
-        """Take finished agents out: snapshot their results, shrink their groups."""
-        for k in agents:
-            group = self.groups[self.group_of[k]]
-            params, weights = group.snapshot(int(k))
-            self.results[k] = self.logs[k].result(int(self.steps[k]), str(self.stop_reason[k]),
-                                                  self.start, GreedyQPolicy(group.net, params),
-                                                  weights)  # fmt: skip
-            self.active[k] = False
-            self.envs[k].close()
-        for g, group in enumerate(self.groups):
-            leaving = agents[self.group_of[agents] == g]
-            if leaving.size:
-                group.drop(leaving)
-        if self.on_finish is not None:
-            for k in agents:
-                self.on_finish(int(k), self.results[k])
+    def diverged(self, member: int) -> bool:
+        return bool(self.is_diverged[member])
+
+    def policy(self, member: int) -> GreedyQPolicy:
+        group = self.groups[self.group_of[member]]
+        return GreedyQPolicy(group.net, group.snapshot(member)[0])
+
+    def weights(self, member: int) -> dict[str, torch.Tensor]:
+        return self.groups[self.group_of[member]].snapshot(member)[1]
 
 
 def next_state_value(

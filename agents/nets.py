@@ -186,6 +186,16 @@ class StackedAdam:
         kept.steps = self.steps[rows]
         return kept
 
+    def append(self, params: torch.Tensor, grad: torch.Tensor, lr: float, exp_avg: torch.Tensor,
+               exp_avg_sq: torch.Tensor, steps: int) -> StackedAdam:  # fmt: skip
+        """This optimizer's state with one more agent as the last row (its moments
+        ``[1, P]`` and step count), now driving ``params`` and ``grad`` (with that row)."""
+        grown = StackedAdam(params, grad, [*self.lr, lr], (self.beta1, self.beta2), self.eps)
+        grown.exp_avg = torch.cat([self.exp_avg, exp_avg])
+        grown.exp_avg_sq = torch.cat([self.exp_avg_sq, exp_avg_sq])
+        grown.steps = np.append(self.steps, steps)
+        return grown
+
     @staticmethod
     def _column(values: np.ndarray) -> torch.Tensor:
         return torch.from_numpy(values.astype(np.float32)[:, None])

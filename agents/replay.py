@@ -1,21 +1,24 @@
-"""Experience replay for a population of agents: preallocated numpy rings.
+"""Experience replay for a population of agents: one preallocated numpy ring per member.
 
-All agents' rings live in one set of flat arrays; agent ``k`` owns the
-segment ``[offset[k], offset[k] + capacity[k])``, so agents with different
-buffer sizes share one allocation without padding, and adding or sampling
-for many agents is one vectorised index operation. Each agent samples with
-its own generator: what one agent draws never depends on its neighbours.
+Members join and leave a population at any tick (``agents.population``), so
+each has its own ring, allocated when it joins and freed when it leaves. A
+transition ``(s, a, r, s', terminated)`` is one float32 row of the ring
+(``s``, ``s'``, then the action, reward and terminal flag; actions are small
+integers, exact in float32), so storing one is one row write per member and
+sampling a minibatch is one gather per member into a shared batch array.
+Each member samples with its own generator: what one draws never depends on
+its neighbours.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
 
 BYTES_PER_TRANSITION_AND_DIM = 8  # obs and next_obs, float32 each
-BYTES_PER_TRANSITION = 16  # action (int64), reward and terminated (float32)
+BYTES_PER_TRANSITION = 12  # action, reward and terminated (float32 each)
 
 
 class Batch(NamedTuple):
@@ -34,31 +37,67 @@ def replay_bytes(capacities: Sequence[int], obs_dim: int) -> int:
     return int(sum(capacities)) * per
 
 
-class ReplayRing:
-    """K ring buffers of transitions ``(s, a, r, s', terminated)``.
+class Ring:
+    """One member's ring: ``capacity`` rows, the oldest overwritten first."""
 
-    ``terminated`` is stored, not ``done``: a time-limit truncation is not a
-    terminal state, so the TD target still bootstraps from ``s'`` there.
+    def __init__(self, capacity: int, obs_dim: int) -> None:
+        if capacity <= 0:
+            raise ValueError(f"buffer capacity must be positive, got {capacity}")
+        self.obs_dim = obs_dim
+        self.rows = np.zeros((capacity, 2 * obs_dim + 3), dtype=np.float32)
+        self.position = 0  # next row to write
+        self.size = 0
+
+    @property
+    def capacity(self) -> int:
+        return len(self.rows)
+
+    def column(self, name: str) -> np.ndarray:
+        """The stored rows' ``obs``, ``next_obs``, ``actions``, ``rewards`` or
+        ``terminated``, in row order (a view)."""
+        d = self.obs_dim
+        where = {"obs": slice(0, d), "next_obs": slice(d, 2 * d), "actions": 2 * d,
+                 "rewards": 2 * d + 1, "terminated": 2 * d + 2}[name]  # fmt: skip
+        return self.rows[:, where]
+
+    def copy(self) -> Ring:
+        twin = Ring.__new__(Ring)
+        twin.obs_dim, twin.rows = self.obs_dim, self.rows.copy()
+        twin.position, twin.size = self.position, self.size
+        return twin
+
+
+class ReplayRing:
+    """The rings of a population's members, by member id.
+
+    ``ReplayRing(capacities, obs_dim)`` starts with members 0..n-1; ``join``
+    and ``leave`` add and free one. ``size[k]`` is member k's stored count
+    (0 once it has left). ``terminated`` is stored, not ``done``: a time-limit
+    truncation is not a terminal state, so the TD target still bootstraps from
+    ``s'`` there.
     """
 
     def __init__(self, capacities: Sequence[int], obs_dim: int) -> None:
-        self.capacity = np.asarray(capacities, dtype=np.int64)
-        if self.capacity.ndim != 1 or (self.capacity <= 0).any():
-            raise ValueError(f"buffer capacities must be positive, got {list(capacities)}")
-        self.offset = np.concatenate([[0], np.cumsum(self.capacity)[:-1]])
-        total = int(self.capacity.sum())
-        self.obs = np.zeros((total, obs_dim), dtype=np.float32)
-        self.next_obs = np.zeros((total, obs_dim), dtype=np.float32)
-        self.actions = np.zeros(total, dtype=np.int64)
-        self.rewards = np.zeros(total, dtype=np.float32)
-        self.terminated = np.zeros(total, dtype=np.float32)
-        self.position = np.zeros(len(self.capacity), dtype=np.int64)  # next slot to write
-        self.size = np.zeros(len(self.capacity), dtype=np.int64)
+        self.obs_dim = obs_dim
+        self.rings: dict[int, Ring] = {}
+        self.size = np.zeros(0, dtype=np.int64)
+        for member, capacity in enumerate(capacities):
+            self.join(member, int(capacity))
 
-    def segment(self, agent: int) -> slice:
-        """Where agent ``agent``'s ring lives in the flat arrays (in slot order)."""
-        start = int(self.offset[agent])
-        return slice(start, start + int(self.capacity[agent]))
+    def join(self, member: int, capacity: int, ring: Ring | None = None) -> None:
+        """Member ``member`` gets a ring: an empty one of ``capacity`` rows, or ``ring``."""
+        ring = ring if ring is not None else Ring(capacity, self.obs_dim)
+        if member >= len(self.size):
+            self.size = np.concatenate([self.size, np.zeros(member + 1 - len(self.size), np.int64)])
+        self.rings[member] = ring
+        self.size[member] = ring.size
+
+    def leave(self, member: int) -> None:
+        del self.rings[member]
+        self.size[member] = 0
+
+    def member(self, member: int) -> Ring:
+        return self.rings[member]
 
     def add(
         self,
@@ -69,36 +108,41 @@ class ReplayRing:
         next_obs: np.ndarray,
         terminated: np.ndarray,
     ) -> None:
-        """Store one transition for each agent index in ``agents`` (rows aligned)."""
-        position = self.position[agents]
-        slots = self.offset[agents] + position
-        self.obs[slots] = obs
-        self.next_obs[slots] = next_obs
-        self.actions[slots] = actions
-        self.rewards[slots] = rewards
-        self.terminated[slots] = terminated
-        capacity = self.capacity[agents]
-        self.position[agents] = (position + 1) % capacity
-        self.size[agents] = np.minimum(self.size[agents] + 1, capacity)
+        """Store one transition for each member in ``agents`` (rows aligned)."""
+        count = len(agents)
+        rows = np.empty((count, 2 * self.obs_dim + 3), dtype=np.float32)
+        d = self.obs_dim
+        rows[:, :d], rows[:, d : 2 * d] = obs, next_obs
+        rows[:, 2 * d], rows[:, 2 * d + 1], rows[:, 2 * d + 2] = actions, rewards, terminated
+        for row, agent in enumerate(agents):
+            ring = self.rings[int(agent)]
+            ring.rows[ring.position] = rows[row]
+            ring.position = (ring.position + 1) % ring.capacity
+            ring.size = min(ring.size + 1, ring.capacity)
+            self.size[agent] = ring.size
 
     def sample(
-        self, agents: np.ndarray, batch_size: int, rngs: Sequence[np.random.Generator]
+        self,
+        agents: np.ndarray,
+        batch_size: int,
+        rngs: Sequence[np.random.Generator] | Mapping[int, np.random.Generator],
     ) -> Batch:
-        """``batch_size`` uniform draws (with replacement) from each listed agent's ring.
+        """``batch_size`` uniform draws (with replacement) from each listed member's ring.
 
-        ``rngs`` is indexed by agent, so only the listed agents' generators advance.
+        ``rngs`` is indexed by member, so only the listed members' generators advance.
         """
-        index = np.empty((len(agents), batch_size), dtype=np.int64)
+        d = self.obs_dim
+        rows = np.empty((len(agents), batch_size, 2 * d + 3), dtype=np.float32)
         for row, agent in enumerate(agents):
-            size = self.size[agent]
-            if size == 0:
+            ring = self.rings[int(agent)]
+            if ring.size == 0:
                 raise ValueError(f"agent {agent} has an empty replay buffer")
-            index[row] = rngs[agent].integers(0, size, size=batch_size)
-        index += self.offset[agents][:, None]
+            index = rngs[agent].integers(0, ring.size, size=batch_size)
+            np.take(ring.rows, index, axis=0, out=rows[row])
         return Batch(
-            obs=self.obs[index],
-            actions=self.actions[index],
-            rewards=self.rewards[index],
-            next_obs=self.next_obs[index],
-            terminated=self.terminated[index],
+            obs=rows[:, :, :d],
+            actions=rows[:, :, 2 * d].astype(np.int64),
+            rewards=rows[:, :, 2 * d + 1],
+            next_obs=rows[:, :, d : 2 * d],
+            terminated=rows[:, :, 2 * d + 2],
         )

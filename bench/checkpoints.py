@@ -20,8 +20,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from agents import Budget, EnvSpec, make_config
 from agents.base import use_one_core
-from agents.dqn import Population
+from agents.dqn import DQNLearner
 from agents.evaluation import evaluate
+from agents.population import Population
 from sweeper.cli import parse_assignments
 
 EVAL_SEED = 10_000
@@ -38,14 +39,15 @@ def main() -> int:
     seeds = [int(s) for s in args.seeds.split(",")]
     config = make_config("dqn", parse_assignments(args.values, "--set"))
     env = EnvSpec()
-    population = Population([config] * len(seeds), seeds, env, Budget(max_steps=args.steps),
-                             None)  # fmt: skip
+    population = Population(DQNLearner(env), env)
+    for seed in seeds:
+        population.admit(config, seed, Budget(max_steps=args.steps))
     marks = list(range(args.every, args.steps, args.every))
     curves: dict[int, list[str]] = {s: [] for s in seeds}
     start = time.perf_counter()
     while population.running:
         population.step()
-        if marks and population.steps[0] >= marks[0]:
+        if marks and population.steps and min(population.steps.values()) >= marks[0]:
             for k, seed in enumerate(seeds):
                 score = evaluate(population.greedy_policy(k), env, 100, EVAL_SEED).mean()
                 curves[seed].append(f"{marks[0] // 1000}k:{score:.0f}")

@@ -123,6 +123,7 @@ def split(row: str, steps: int) -> dict[str, float]:
     import gymnasium.wrappers.common as wrappers
 
     import agents.dqn as dqn
+    import agents.population as population
     from agents.replay import ReplayRing
 
     spent: collections.Counter[str] = collections.Counter()
@@ -140,12 +141,12 @@ def split(row: str, steps: int) -> dict[str, float]:
         setattr(owner, method, wrapper)
 
     timed(wrappers.TimeLimit, "step", "env step (Gymnasium)")
-    timed(dqn.Population, "choose_actions", "acting (forward + epsilon)")
+    timed(dqn.DQNLearner, "act", "acting (forward + epsilon)")
     timed(ReplayRing, "add", "replay add")
     timed(ReplayRing, "sample", "replay sample")
     timed(dqn._Group, "learn", "learning (incl. replay sample)")
     timed(dqn._Group, "update_target", "target update")
-    timed(dqn.Population, "tick", "whole tick")
+    timed(population.Population, "step", "whole tick")
     result = measure(row, steps)
     per_step = {part: seconds / result["env_steps"] * 1e6 for part, seconds in spent.items()}
     per_step["whole run"] = result["seconds"] / result["env_steps"] * 1e6

@@ -389,6 +389,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     space = load_space(args.space)
     print(yaml.safe_dump(space.to_dict(), sort_keys=False).rstrip())
     print(f"trials: {space.trials}")
+    if space.pruner.active:  # a search with a max_steps budget (the space checked it)
+        rungs = ", ".join(f"{s:,}" for s in space.pruner.checkpoints(space.budget.max_steps))
+        print(f"pruner checkpoints: {rungs} env steps ({space.pruner.eval_episodes} greedy "
+              "episodes each)")  # fmt: skip
     if space.leaderboard_top:
         print(
             f"leaderboard re-runs: {space.reruns} (top {space.leaderboard_top} x "

@@ -87,7 +87,7 @@ def test_a_batch_stops_at_its_memory_limit(write_space, results):
     phase = make_phase(write_space, results)
     study = phase.open_study()
     one_ring = phase.replay_memory(claim_batch(study, phase, size=1)[0][1])
-    assert one_ring == 1000 * (8 * 8 + 16)  # buffer_size x (obs, next_obs, a, r, done)
+    assert one_ring == 1000 * (8 * 8 + 12)  # buffer_size x (obs, next_obs, a, r, done) float32
     assert len(claim_batch(study, phase, size=8, memory_limit=3 * one_ring)) == 3
     assert len(claim_batch(study, phase, size=8, memory_limit=1)) == 1  # at least one
 

@@ -138,7 +138,7 @@ def test_every_command_has_help(command, capsys):
         ),
         (
             ["--set", "buffer_size=1000000000000"],
-            "--set: a trial would need 72.8 TiB of memory (replay buffer 72.8 TiB, ",
+            "--set: a trial would need 69.1 TiB of memory (replay buffer 69.1 TiB, ",
         ),
     ],
 )

@@ -11,8 +11,9 @@ import pytest
 import torch
 
 from agents import Budget, EnvSpec, make_config
-from agents.dqn import Population, next_state_value, td_loss, td_target
+from agents.dqn import DQNLearner, next_state_value, td_loss, td_target
 from agents.nets import StackedAdam, StackedMLP
+from agents.population import Population
 
 
 def test_td_target_bootstraps_unless_terminated():
@@ -183,13 +184,23 @@ gym.register("AlternatingTest-v0", entry_point=AlternatingEnv, max_episode_steps
 
 def test_truncation_is_stored_as_non_terminal_and_termination_as_terminal():
     config = make_config("dqn", {"learning_starts": 10_000, "buffer_size": 1000})
-    population = Population(
-        [config], [0], EnvSpec("AlternatingTest-v0"), Budget(max_episodes=6), None
-    )
-    (result,) = population.run()
+    env = EnvSpec("AlternatingTest-v0")
+    learner = DQNLearner(env)
+    population = Population(learner, env)
+    member = population.admit(config, 0, Budget(max_episodes=6))
+    # Look at the ring just before the member leaves (leaving frees it).
+    release = learner.release
+    kept = {}
+
+    def keep_ring(members):
+        kept["ring"] = learner.replay.member(member).copy()
+        release(members)
+
+    learner.release = keep_ring
+    result = population.run()[member]
     assert result.scores.tolist() == [3.0, 5.0, 3.0, 5.0, 3.0, 5.0]
-    size = int(population.replay.size[0])
-    terminated = population.replay.terminated[population.replay.segment(0)][:size].tolist()
+    ring = kept["ring"]
+    terminated = ring.column("terminated")[: ring.size].tolist()
     # Only the last transition of each terminating episode is terminal; the
     # truncated ones bootstrap (stored as non-terminal).
     assert terminated == [0, 0, 1, 0, 0, 0, 0, 0] * 3

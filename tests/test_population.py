@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from agents import Budget, EnvSpec, make_config
-from agents.dqn import train, train_population
+from agents.dqn import DQNLearner, train, train_population
+from agents.population import Population
 
 ENV = EnvSpec("LunarLander-v3")
 BUDGET = Budget(max_steps=1500)
@@ -96,3 +97,72 @@ def test_population_results_come_back_in_agent_order(double):
         for c, s in zip(configs, [1, 2, 3], strict=True)
     ]
     assert all(same_run(r, s) for r, s in zip(results, solo, strict=True))
+
+
+def test_an_agent_admitted_mid_run_trains_bitwise_as_alone_while_a_neighbour_leaves():
+    subject = tiny(lr=1e-3, gamma=0.99)
+    alone = train(subject, ENV, seed=5, budget=BUDGET)
+    population = Population(DQNLearner(ENV), ENV)
+    # Two agents train for 700 ticks: one in the subject's group, one in a group
+    # of its own. The first leaves while the subject trains (its budget is
+    # 1000 steps); a third joins the subject's group later still.
+    early = population.admit(tiny(lr=5e-4), 1, Budget(max_steps=1000))
+    population.admit(tiny(hidden_size=64), 2, BUDGET)
+    for _ in range(700):
+        population.step()
+    assert population.steps[early] == 700
+    member = population.admit(subject, 5, BUDGET)
+    for _ in range(400):
+        population.step()
+    assert early not in population.steps and population.steps[member] == 400
+    population.admit(tiny(lr=1e-4, double=True), 3, BUDGET)
+    results = population.run()
+    assert results[early].steps == 1000
+    assert results[member].stop_reason == "max_steps"
+    assert same_run(results[member], alone)
+
+
+def feed(learner, streams, ticks):
+    """Drive a learner with made-up transitions, each member's from its own
+    generator (``streams``: member -> generator); the actions are its own."""
+    members = np.array(sorted(streams))
+    for _ in range(ticks):
+        draws = [(g.normal(size=8), g.normal(), g.random() < 0.02, g.normal(size=8))
+                 for g in (streams[k] for k in members)]  # fmt: skip
+        obs, rewards, terminated, next_obs = (np.array(column, dtype=np.float32)
+                                              for column in zip(*draws, strict=True))  # fmt: skip
+        actions = learner.act(members, obs)
+        learner.observe(members, obs, actions, rewards, next_obs, terminated)
+        for row, k in enumerate(members):
+            if terminated[row]:
+                learner.end_episode(int(k))
+
+
+def test_an_exported_member_goes_on_bit_for_bit_in_another_population():
+    config = tiny(lr=1e-3, double=True, train_every=1, target_update_interval=7)
+    whole = DQNLearner(ENV)
+    whole.admit(0, config, 11)
+    feed(whole, {0: np.random.default_rng(0)}, 900)
+    stream = np.random.default_rng(0)
+    first = DQNLearner(ENV)
+    first.admit(0, config, 11)
+    feed(first, {0: stream}, 500)
+    state = first.export_member(0)
+    first.release(np.array([0]))  # the copy owns everything it needs
+    second = DQNLearner(ENV)
+    second.admit(3, tiny(lr=5e-4), 12)  # a neighbour in its group, already training
+    neighbour = np.random.default_rng(1)
+    feed(second, {3: neighbour}, 50)
+    second.import_member(4, state)
+    feed(second, {3: neighbour, 4: stream}, 400)  # the rest of the imported one's stream
+    assert all(
+        torch.equal(a, b)
+        for a, b in zip(whole.weights(0).values(), second.weights(4).values(), strict=True)
+    )
+    ours, theirs = whole.export_member(0), second.export_member(4)
+    assert torch.equal(ours.nets.target, theirs.nets.target)
+    assert torch.equal(ours.nets.exp_avg_sq, theirs.nets.exp_avg_sq)
+    assert ours.nets.adam_steps == theirs.nets.adam_steps == 900 - 199
+    assert (ours.steps, ours.episodes, ours.epsilon) == (theirs.steps, theirs.episodes,
+                                                         theirs.epsilon)  # fmt: skip
+    assert np.array_equal(ours.ring.rows, theirs.ring.rows)

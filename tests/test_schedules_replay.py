@@ -36,20 +36,26 @@ def test_ring_wraps_around_overwriting_the_oldest():
     ring = ReplayRing([3], obs_dim=2)
     for value in range(5):
         _add(ring, [0], float(value))
-    assert ring.size[0] == 3 and ring.position[0] == 2
-    # slots 0 and 1 were overwritten by transitions 3 and 4; slot 2 still holds 2
-    assert ring.rewards[ring.segment(0)].tolist() == [3.0, 4.0, 2.0]
-    assert ring.next_obs[ring.segment(0), 0].tolist() == [4.0, 5.0, 3.0]
+    assert ring.size[0] == 3 and ring.member(0).position == 2
+    # rows 0 and 1 were overwritten by transitions 3 and 4; row 2 still holds 2
+    assert ring.member(0).column("rewards").tolist() == [3.0, 4.0, 2.0]
+    assert ring.member(0).column("next_obs")[:, 0].tolist() == [4.0, 5.0, 3.0]
+    assert ring.member(0).column("actions").tolist() == [3.0, 4.0, 2.0]
 
 
-def test_agents_keep_their_own_capacity_in_one_allocation():
+def test_members_keep_their_own_capacity_and_join_and_leave():
     ring = ReplayRing([2, 4], obs_dim=2)
     for value in range(5):
         _add(ring, [0, 1], float(value))
     assert ring.size.tolist() == [2, 4]
-    assert ring.rewards.shape == (6,)  # no padding: 2 + 4 slots
-    assert sorted(ring.rewards[ring.segment(0)].tolist()) == [3.0, 4.0]
-    assert sorted(ring.rewards[ring.segment(1)].tolist()) == [1.0, 2.0, 3.0, 4.0]
+    assert sorted(ring.member(0).column("rewards").tolist()) == [3.0, 4.0]
+    assert sorted(ring.member(1).column("rewards").tolist()) == [1.0, 2.0, 3.0, 4.0]
+    ring.join(5, 3)  # a late member: ids need not be contiguous
+    _add(ring, [1, 5], 9.0)
+    assert ring.size.tolist() == [2, 4, 0, 0, 0, 1]
+    ring.leave(0)
+    assert ring.size[0] == 0 and 0 not in ring.rings
+    assert sorted(ring.member(1).column("rewards").tolist()) == [2.0, 3.0, 4.0, 9.0]
 
 
 def test_sampling_draws_only_stored_transitions_with_each_agents_generator():

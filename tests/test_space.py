@@ -187,8 +187,8 @@ def test_a_trial_too_large_for_the_machine_names_the_key_and_both_sizes(write_sp
     with pytest.raises(SpaceError) as error:
         load_space(str(path))
     assert str(error.value) == (
-        f"{path}: params.buffer_size: a trial would need 7.5 GiB of memory (replay buffer "
-        "7.5 GiB, networks 97.6 KiB, batch 110.0 KiB), this machine has 4.0 GiB"
+        f"{path}: params.buffer_size: a trial would need 7.1 GiB of memory (replay buffer "
+        "7.1 GiB, networks 97.6 KiB, batch 109.8 KiB), this machine has 4.0 GiB"
     )
     monkeypatch.setattr("agents.base.machine_memory", lambda: 16 * 2**30)
     space = load_space(str(path))  # it fits a bigger machine

@@ -42,7 +42,9 @@ def check_png(path: Path) -> None:
 def test_a_smoke_sweep_draws_every_plot(smoke):
     plots = smoke / "plots"
     for name in SUMMARY_PLOTS:
-        check_png(plots / name)
+        if name != "checkpoints.png":  # the smoke sweep has no pruner (tests/test_pruning.py)
+            check_png(plots / name)
+    assert not (plots / "checkpoints.png").exists()
     view = load_sweep(smoke)
     for kind, trials in (("trials", view.search), ("reruns", view.reruns)):
         assert len(trials) == 4
@@ -242,6 +244,17 @@ def test_a_population_keeps_its_clock_until_a_new_one_starts():
     # The worker's next population has no rate yet, however far the last one went.
     assert left(population("w1", range(32, 64), 900), now=120.0) is None
     assert left(population("w1", range(32, 64), 950), now=180.0) == pytest.approx(60)
+
+
+def test_a_trial_admitted_into_a_running_population_gets_its_neighbours_rate():
+    clock = EtaClock()
+    left = clock.population_left
+    assert left(population("w1", range(0, 4), 100), now=0.0) is None
+    # 100 steps a minute; trial 9 joins at step 0 and needs 1000 steps: 10 minutes,
+    # not the 8 the others need.
+    live = population("w1", range(1, 4), 200)
+    live["trials"].append({"number": 9, "steps": 0, "max_steps": 1000})
+    assert left(live, now=60.0) == pytest.approx(600)
 
 
 def test_the_live_panel_renders_on_a_terminal(smoke):

@@ -9,6 +9,8 @@
     param_effects.png   the objective against each hyperparameter's values
     history.png         Optuna's optimisation history
     importances.png     Optuna's parameter importances (fANOVA)
+    checkpoints.png     with a pruner: each trial's greedy evaluations against env
+                        steps, a cross where the pruner stopped it
 
 ``sweeper plot SWEEP`` makes them and ``sweeper run`` makes them at its end.
 Per-trial pictures are redrawn only when their trial is newer. To add a
@@ -38,6 +40,7 @@ from optuna.trial import TrialState
 from sweeper.reports.report import SweepView
 from sweeper.results import artifacts, layout
 from sweeper.results.leaderboard import completed, leaderboard, params_text
+from sweeper.results.standing import stopped
 from sweeper.results.study import RERUNS, SEARCH
 
 WINDOW = 100
@@ -145,7 +148,7 @@ def plot_trials(view: SweepView, plots: PlotSet) -> None:
                 plots.kept += 1
                 continue
             label = trial.user_attrs.get("label", f"trial {trial.number}")
-            value = "pruned" if trial.value is None else f"{trial.value:.2f}"
+            value = f"pruned ({stopped(trial)})" if trial.value is None else f"{trial.value:.2f}"
             title = f"{view.space.name} {label} (#{trial.number}): {value}"
             title += f"\n{params_text(trial.params)}"
             plot_trial(source, path, title, threshold)
@@ -291,12 +294,47 @@ def plot_importances(view: SweepView, path: Path) -> str | None:
     return _optuna_plot(plot_param_importances, view, path)
 
 
+def plot_checkpoints(view: SweepView, path: Path) -> str | None:
+    """Each search trial's greedy evaluations at its pruner's checkpoints (the
+    intermediate values of the study), one line per trial, against env steps; a
+    cross where the pruner stopped a trial, a dot where a trial ran to the end."""
+    if not view.space.pruner.active:
+        return "this space has no pruner"
+    trials = [t for t in view.search if t.state.is_finished() and t.intermediate_values]
+    if not trials:
+        return "no trial has reached a checkpoint yet"
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    for trial in trials:
+        steps = sorted(trial.intermediate_values)
+        values = [trial.intermediate_values[s] for s in steps]
+        pruned = trial.state == TrialState.PRUNED
+        color = "tab:red" if pruned else "tab:blue"
+        ax.plot(steps, values, color=color, alpha=0.25 if pruned else 0.6, linewidth=0.8)
+        ax.scatter(steps[-1:], values[-1:], marker="x" if pruned else "o", s=14, color=color,
+                   alpha=0.6)  # fmt: skip
+    counts = [sum(t.state == TrialState.PRUNED for t in trials), 0]
+    counts[1] = len(trials) - counts[0]
+    ax.plot([], [], color="tab:red", marker="x", label=f"pruned there ({counts[0]})")
+    ax.plot([], [], color="tab:blue", marker="o", label=f"went on to the end ({counts[1]})")
+    _solved_line(ax, view.space.solved_threshold)
+    ax.set_xscale("log")
+    ax.set_xlabel("env steps (log scale)")
+    ax.set_ylabel(f"mean greedy return ({view.space.pruner.eval_episodes} episodes)")
+    ax.set_title(f"{view.space.name}: the {view.space.pruner.name} pruner's evaluations",
+                 fontsize=10)  # fmt: skip
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+    return None
+
+
 SUMMARY_PLOTS: dict[str, Callable[[SweepView, Path], str | None]] = {
     "leaderboard.png": plot_leaderboard,
     "top_curves.png": plot_top_curves,
     "param_effects.png": plot_param_effects,
     "history.png": plot_history,
     "importances.png": plot_importances,
+    "checkpoints.png": plot_checkpoints,
 }
 
 

@@ -58,11 +58,20 @@ def standing(phase: str, planned: int, trials: list[FrozenTrial],
         finished=len(finished),
         running=sum(1 for t in trials if t.state == TrialState.RUNNING),
         pruned=len(pruned),
-        pruned_reasons=Counter(t.user_attrs.get("stop_reason", "pruned") for t in pruned),
+        pruned_reasons=Counter(stopped(t) for t in pruned),
         failed=sum(1 for t in finished if t.state == TrialState.FAIL),
         best=max(complete, key=lambda t: t.value, default=None),
         done_units=len(finished) + sum(fraction_done(e) for e in running),
     )
+
+
+def stopped(trial: FrozenTrial) -> str:
+    """Why a pruned trial stopped: "diverged", or where its pruner stopped it."""
+    reason = trial.user_attrs.get("stop_reason", "pruned")
+    steps = trial.user_attrs.get("steps")
+    if reason == "pruned" and isinstance(steps, int):
+        return f"at {steps:,} steps"
+    return str(reason)
 
 
 def fraction_done(entry: dict[str, Any]) -> float:

@@ -17,6 +17,7 @@ from sqlalchemy.exc import ArgumentError
 
 from sweeper.results.journal import open_journal, read_around
 from sweeper.results.layout import JOURNAL_FILE
+from sweeper.space.model import Pruner
 
 SEARCH, RERUNS = "search", "reruns"
 
@@ -185,9 +186,27 @@ def make_sampler(
     raise ValueError(f"unknown sampler {name!r}")
 
 
-def make_pruner(name: str) -> optuna.pruners.BasePruner:
-    if name == "none":
+def make_pruner(pruner: Pruner) -> optuna.pruners.BasePruner:
+    """Optuna's own pruner for a space's ``Pruner``. Trials report a greedy
+    evaluation only at the pruner's checkpoints (``Pruner.checkpoints``), so the
+    median pruner checks at every report (its interval is the checkpoints')."""
+    s = dict(pruner.settings)
+    if pruner.name == "none":
         return optuna.pruners.NopPruner()
-    if name == "median":
-        return optuna.pruners.MedianPruner(n_startup_trials=5, n_warmup_steps=0)
-    raise ValueError(f"unknown pruner {name!r}")
+    if pruner.name == "median":
+        return optuna.pruners.MedianPruner(
+            n_startup_trials=s["n_startup_trials"], n_warmup_steps=s["n_warmup_steps"],
+            interval_steps=1, n_min_trials=s["n_min_trials"],
+        )  # fmt: skip
+    if pruner.name == "successive_halving":
+        return optuna.pruners.SuccessiveHalvingPruner(
+            min_resource=s["min_resource"], reduction_factor=s["reduction_factor"],
+            min_early_stopping_rate=s["min_early_stopping_rate"],
+            bootstrap_count=s["bootstrap_count"],
+        )  # fmt: skip
+    if pruner.name == "hyperband":
+        return optuna.pruners.HyperbandPruner(
+            min_resource=s["min_resource"], max_resource=s["max_resource"],
+            reduction_factor=s["reduction_factor"], bootstrap_count=s["bootstrap_count"],
+        )  # fmt: skip
+    raise ValueError(f"unknown pruner {pruner.name!r}")

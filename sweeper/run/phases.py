@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import optuna
 
+from agents import Budget, get_agent
+from agents.base import Checkpoints
 from agents.replay import replay_bytes
 from sweeper.results.locks import sweep_lock
 from sweeper.results.study import (
@@ -102,6 +104,7 @@ class Phase:
         )
         agent, values, budget = space.setup(params)
         return TrialSpec(
+            checkpoints=self.checkpoints(agent, budget),
             agent=agent,
             values=values,
             env=space.env,
@@ -118,6 +121,15 @@ class Phase:
                 "phase": self.kind,
             },
         )
+
+    def checkpoints(self, agent: str, budget: Budget) -> Checkpoints | None:
+        """Where a search trial is evaluated for the space's pruner (re-runs never are)."""
+        pruner = self.space.pruner
+        if self.kind != SEARCH or not pruner.active or not get_agent(agent).learner:
+            return None
+        assert budget.max_steps is not None  # the space checked it
+        return Checkpoints(pruner.checkpoints(budget.max_steps), pruner.eval_episodes,
+                           seeding.checkpoint_eval_seed(self.space.seed))  # fmt: skip
 
 
 def quiet_sampler() -> optuna.samplers.BaseSampler:

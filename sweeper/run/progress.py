@@ -130,24 +130,26 @@ def summary_line(s: Standing, eta_s: float | None) -> str:
 
 
 class EtaClock:
-    """Time left in a phase, from two rates measured since the display started.
+    """Time left in a phase, from rates measured since the display started.
 
     The phase's rate of budget used (finished trials plus the fraction of
     running ones) gives the time for all its trials. But a phase ends with its
-    last population, often a small one on one worker while the others wait,
-    and the rate of a full machine then promises too soon an end. So the time
-    left is never less than what the slowest worker needs to finish the
-    population it trains now, at that population's own rate.
+    last trials, often on one worker while the others wait, and the rate of a
+    full machine then promises too soon an end. So the time left is never less
+    than what the slowest worker needs to finish the trials it holds now, each
+    at its own measured rate; a trial that joined too recently to have one
+    (workers admit trials into running populations) is given the slowest rate
+    of its worker's others.
     """
 
     def __init__(self) -> None:
         self.start: tuple[float, float, str] | None = None
-        self.populations: dict[str, tuple[float, float, frozenset[int]]] = {}
+        self.first_seen: dict[tuple[str, int], tuple[float, float]] = {}
 
     def eta(self, s: Standing, live: list[dict[str, Any]], now: float) -> float | None:
         if self.start is None or self.start[2] != s.phase:
             self.start = (now, s.done_units, s.phase)
-            self.populations = {}
+            self.first_seen = {}
         estimates = [rate_left(self.start[:2], (now, s.done_units), s.planned)]
         for record in live:
             if record.get("phase") == s.phase and record["trials"]:
@@ -156,13 +158,18 @@ class EtaClock:
         return max(known) if known else None
 
     def population_left(self, record: dict[str, Any], now: float) -> float | None:
-        """Time until this worker's population is through its budget (its slowest trial)."""
-        numbers = frozenset(t["number"] for t in record["trials"])
-        done = min(fraction_done(t) for t in record["trials"])
-        seen = self.populations.get(record["worker"])
-        if seen is None or not numbers <= seen[2]:  # a new population (trials only leave one)
-            seen = self.populations[record["worker"]] = (now, done, numbers)
-        return rate_left(seen[:2], (now, done), 1.0)
+        """Time until this worker's trials are through their budgets (its slowest)."""
+        readings = []
+        for trial in record["trials"]:
+            done = fraction_done(trial)
+            first = self.first_seen.setdefault((record["worker"], trial["number"]), (now, done))
+            elapsed, progress = now - first[0], done - first[1]
+            rate = progress / elapsed if elapsed >= 5 and progress > 0 else None
+            readings.append((1.0 - done, rate))
+        rates = [rate for _, rate in readings if rate is not None]
+        if not rates:
+            return None
+        return max(left / (rate or min(rates)) for left, rate in readings)
 
 
 def rate_left(first: tuple[float, float], last: tuple[float, float], total: float) -> float | None:

@@ -7,6 +7,7 @@ so a single run and a sweep trial produce exactly the same files.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -17,8 +18,10 @@ from typing import Any
 import numpy as np
 
 from agents import Budget, EnvSpec, Reporter, RunResult, get_agent, make_config
+from agents.base import Checkpoints
 from agents.config import config_to_dict
 from agents.evaluation import evaluate
+from agents.population import Population
 from sweeper.results import artifacts
 
 # Stop reasons that end a trial as PRUNED in the study: its score is not comparable.
@@ -37,6 +40,7 @@ class TrialSpec:
     eval_seed: int
     eval_episodes: int = 100
     objective: str = "eval"  # "eval": greedy evaluation mean; "train_last100"
+    checkpoints: Checkpoints | None = None  # greedy evaluations for the pruner (population agents)
     meta: dict[str, Any] = field(default_factory=dict)  # trial number, label, params...
 
 
@@ -49,14 +53,91 @@ class TrialOutcome:
     episodes: int
     train_last100: float
     eval_mean: float | None
-    wall_time_s: float  # from the start of its population to its artifacts written
-    population: int = 1  # agents trained side by side with it (itself included)
+    wall_time_s: float  # from its admission to its artifacts written
+    population: int = 1  # the most trials trained side by side with it (itself included)
+    # [env steps, mean greedy return] at each checkpoint it reached; a pruned
+    # trial stopped at the last one
+    checkpoints: list[list[float]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
 
-OutcomeCallback = Callable[[int, TrialOutcome], None]
+OutcomeCallback = Callable[[Any, TrialOutcome], None]
+
+
+class TrialPool:
+    """The trials one process is training, admitted at any time.
+
+    Trials of agents that train in the population engine join one
+    ``Population`` per agent and train side by side with whatever else is in
+    it; each ``step()`` is one tick of every population. A trial of any other
+    agent trains whole in the ``step()`` after its admission, alone. As each
+    trial finishes it is evaluated and its artifacts written, then
+    ``on_done(tag, outcome)`` is called with the tag it was admitted with.
+    """
+
+    def __init__(self, on_done: OutcomeCallback | None = None) -> None:
+        self.on_done = on_done
+        self.populations: dict[str, Population] = {}
+        self.held: dict[tuple[str, int], _Held] = {}  # (agent, member) -> trial
+        self.alone: list[_Held] = []  # trials of agents without a population engine
+
+    def __len__(self) -> int:
+        return len(self.held) + len(self.alone)
+
+    def admit(self, spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None,
+              tag: Any = None) -> None:  # fmt: skip
+        agent = get_agent(spec.agent)
+        held = _Held(spec, make_config(spec.agent, spec.values), out_dir, reporter, tag,
+                     time.perf_counter(), peak=len(self) + 1)  # fmt: skip
+        if agent.learner is None:
+            self.alone.append(held)
+            return
+        population = self.populations.get(spec.agent)
+        if population is None or population.env != spec.env:
+            if population is not None and population.running:
+                raise ValueError("trials of one agent trained together must share their env")
+            population = Population(agent.learner(spec.env), spec.env,
+                                    functools.partial(self._finish, spec.agent))  # fmt: skip
+            self.populations[spec.agent] = population
+        member = population.admit(held.config, spec.seed, spec.budget, reporter,
+                                  spec.checkpoints)  # fmt: skip
+        self.held[(spec.agent, member)] = held
+        for other in self.held.values():
+            other.peak = max(other.peak, len(self))
+
+    def step(self) -> None:
+        """One tick of every population, or one whole trial of an agent without one."""
+        if self.alone:
+            held = self.alone.pop(0)
+            result = get_agent(held.spec.agent).train(held.config, held.spec.env, held.spec.seed,
+                                                      held.spec.budget, held.reporter)  # fmt: skip
+            self._done(held, result)
+            return
+        for population in self.populations.values():
+            if population.running:
+                population.step()
+
+    def _finish(self, agent: str, member: int, result: RunResult) -> None:
+        self._done(self.held.pop((agent, member)), result)
+
+    def _done(self, held: _Held, result: RunResult) -> None:
+        outcome = _evaluate_and_write(held.spec, held.config, result, held.out_dir, held.start,
+                                      held.peak)  # fmt: skip
+        if self.on_done is not None:
+            self.on_done(held.tag, outcome)
+
+
+@dataclass
+class _Held:
+    spec: TrialSpec
+    config: Any
+    out_dir: Path
+    reporter: Reporter | None
+    tag: Any
+    start: float
+    peak: int  # the most trials trained side by side with it, itself included
 
 
 def run_trials(
@@ -65,40 +146,21 @@ def run_trials(
     reporters: Sequence[Reporter | None] | None = None,
     on_done: OutcomeCallback | None = None,
 ) -> list[TrialOutcome]:
-    """Train, evaluate and write several trials of one agent, env and budget.
+    """Train, evaluate and write several trials, all admitted at once (``TrialPool``);
+    ``on_done(k, outcome)`` is called as each finishes. Outcomes in ``specs`` order."""
+    outcomes: dict[int, TrialOutcome] = {}
 
-    Agents that can train a population train them all at once; the others
-    one after another. ``on_done(k, outcome)`` is called as each finishes.
-    """
-    first = specs[0]
-    if any((s.agent, s.env, s.budget) != (first.agent, first.env, first.budget) for s in specs):
-        raise ValueError("trials trained together must share agent, env and budget")
-    agent = get_agent(first.agent)
-    configs = [make_config(s.agent, s.values) for s in specs]
-    reporters = list(reporters or [None] * len(specs))
-    start = time.perf_counter()
-    outcomes: list[TrialOutcome | None] = [None] * len(specs)
-
-    def finish(k: int, result: RunResult) -> None:
-        outcomes[k] = _evaluate_and_write(
-            specs[k], configs[k], result, out_dirs[k], start, len(specs)
-        )
+    def done(k: int, outcome: TrialOutcome) -> None:
+        outcomes[k] = outcome
         if on_done is not None:
-            on_done(k, outcomes[k])
+            on_done(k, outcome)
 
-    if agent.train_population is not None:
-        agent.train_population(
-            configs,
-            [s.seed for s in specs],
-            first.env,
-            first.budget,
-            reporters,
-            on_finish=finish,
-        )
-    else:
-        for k, (spec, config) in enumerate(zip(specs, configs, strict=True)):
-            finish(k, agent.train(config, spec.env, spec.seed, spec.budget, reporters[k]))
-    return [o for o in outcomes if o is not None]
+    pool = TrialPool(done)
+    for k, (spec, out_dir) in enumerate(zip(specs, out_dirs, strict=True)):
+        pool.admit(spec, out_dir, reporters[k] if reporters else None, tag=k)
+    while len(pool):
+        pool.step()
+    return [outcomes[k] for k in range(len(specs))]
 
 
 def run_trial(spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None) -> TrialOutcome:
@@ -127,6 +189,7 @@ def _evaluate_and_write(
         eval_mean=eval_mean,
         wall_time_s=time.perf_counter() - start,
         population=population,
+        checkpoints=[[steps, score] for steps, score in result.checkpoints],
     )
     _write(out_dir, spec, config, result, returns, outcome)
     return outcome
@@ -156,6 +219,7 @@ def _write(
         "objective": spec.objective,
         "env": spec.env.to_dict(),
         "budget": spec.budget.to_dict(),
+        **({"checkpoints": spec.checkpoints.to_dict()} if spec.checkpoints else {}),
         **spec.meta,
     }
 

@@ -16,7 +16,6 @@ disk or a results folder it cannot write stops it the same way, with
 from __future__ import annotations
 
 import errno
-import math
 import os
 import signal
 import threading
@@ -36,24 +35,16 @@ from sweeper.results.layout import trial_dir
 from sweeper.results.leaderboard import queue_reruns
 from sweeper.results.standing import standing
 from sweeper.results.study import RERUNS, SEARCH
-from sweeper.run.claims import (
-    HEARTBEAT_S,
-    Claim,
-    claim_batch,
-    quota_left,
-    settle,
-    worker_id,
-)
+from sweeper.run.claims import HEARTBEAT_S, Claim, claim_batch, settle, worker_id
 from sweeper.run.phases import Phase
 from sweeper.run.progress import LiveStatus
-from sweeper.run.trial import TrialOutcome, TrialSpec, run_trials
+from sweeper.run.trial import TrialOutcome, TrialPool, TrialSpec
 from sweeper.space import Space
 
 # Trials one worker trains side by side (agents that support populations).
 # 32 is where throughput stops growing (docs/PERFORMANCE.md: the K=128 mix is
 # no faster); TPE learns from finished trials, so it gets smaller populations.
 DEFAULT_POPULATION = {"random": 32, "grid": 32, "tpe": 16}
-REPORT_EVERY = 10  # episodes between intermediate values sent to the study
 # Replay memory one worker's population may take; a batch stops growing there.
 DEFAULT_POPULATION_MEMORY = 4 * 2**30
 POLL_S = 5.0  # how often a worker with nothing to claim looks again
@@ -104,7 +95,7 @@ def worker_job(
     one after another while no other worker could take any. The driver adds its
     workers' quotas and log file (``dataclasses.replace``)."""
     population = population or DEFAULT_POPULATION[space.sampler]
-    if not all(get_agent(agent).train_population for agent in space.agents):
+    if not all(get_agent(agent).learner for agent in space.agents):
         population = 1
     return WorkerJob(Phase(SEARCH, space, folder, storage_url),
                      Phase(RERUNS, space, folder, storage_url),
@@ -142,25 +133,24 @@ STOP = StopFlag()
 
 
 class OptunaReporter:
-    """The agent-facing reporter of one trial: intermediate values and pruning."""
+    """The agent-facing reporter of one trial: progress to the live panel, greedy
+    evaluations at its checkpoints to the study, whose pruner may stop it there."""
 
-    def __init__(self, trial: optuna.Trial, live: LiveStatus, every: int = REPORT_EVERY) -> None:
+    def __init__(self, trial: optuna.Trial, live: LiveStatus) -> None:
         self.trial, self.live = trial, live
-        self.every = every
-        self.pending = False
 
     def report(self, value: float, episodes: int, steps: int) -> None:
         self.live.update(self.trial.number, value, episodes, steps)
-        if episodes % self.every == 0 and math.isfinite(value):
-            self.trial.report(value, episodes)
-            self.pending = True
 
     def should_stop(self) -> bool:
         if STOP.requested:
             raise Interrupted
-        if not self.pending:
-            return False
-        self.pending = False
+        return False
+
+    def checkpoint(self, steps: int, score: float) -> bool:
+        """A greedy evaluation at ``steps`` env steps: the intermediate value the
+        pruner compares trials on, at equal compute."""
+        self.trial.report(score, steps)
         return self.trial.should_prune()
 
 
@@ -220,27 +210,43 @@ def work_sweep(job: WorkerJob) -> int:
 
 def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveStatus,
                quota: int | None) -> int:  # fmt: skip
-    """Run trials of ``phase`` until none are left to claim; returns how many ran here."""
+    """Run trials of ``phase`` until none are left to claim; returns how many ran here.
+
+    Continuous batching: the worker keeps its population full. Whenever trials
+    leave it (finished, pruned, diverged), it claims more under the lock and
+    admits them into the running population, which goes on training, until the
+    phase's plan is used up. It holds at most ``job.population`` trials, and at
+    most ``quota`` (its even share, so that workers starting together split the
+    work evenly), and no more replay memory than ``job.memory_limit``.
+    """
     study = phase.open_study()
-    done = 0
+    capacity = job.population if quota is None else max(1, min(job.population, quota))
+    running = Running(study, phase, heartbeat, live)
+    claimed = 0
+    look_again = 0.0  # when to claim again after a claim that found nothing
     while True:
         if STOP.requested:
+            running.settle_all(STOP.why, kind="interrupted")
             raise Interrupted
-        claims = claim_batch(study, phase, job.population, quota_left(quota, done),
-                             job.memory_limit)  # fmt: skip
-        if not claims:
-            if not unfinished(study, phase):
-                return done
-            time.sleep(POLL_S)  # others still run trials that may fail and come back
+        room = 0 if running.alone else capacity - len(running)
+        if room > 0 and (running.left or time.monotonic() >= look_again):
+            running.left = False
+            memory_left = job.memory_limit - running.memory
+            claims = []
+            if memory_left > 0 or not len(running):
+                claims = claim_batch(study, phase, room, None, memory_left,
+                                     alone=not len(running))  # fmt: skip
+            if claims:
+                running.admit(claims)
+                claimed += len(claims)
+            else:
+                look_again = time.monotonic() + POLL_S
+        if len(running):
+            running.step()
             continue
-        heartbeat.hold([trial for trial, _ in claims])
-        try:
-            run_claims(study, claims, phase, heartbeat, live)
-        finally:
-            for trial, _ in claims:
-                heartbeat.release(trial)
-                live.drop(trial.number)
-        done += len(claims)
+        if not unfinished(study, phase):
+            return claimed
+        time.sleep(max(0.0, min(POLL_S, look_again - time.monotonic())))
 
 
 def unfinished(study: optuna.Study, phase: Phase) -> bool:
@@ -260,78 +266,108 @@ def queue_leaderboard(search: Phase, reruns: Phase) -> bool:
     return bool(rerun_study.get_trials(deepcopy=False))
 
 
-def run_claims(study: optuna.Study, claims: list[Claim], phase: Phase,
-               heartbeat: Heartbeat, live: LiveStatus) -> None:  # fmt: skip
-    """Train claimed trials, those of one agent and budget together; tell each result
-    the moment its agent finishes."""
-    trials = [trial for trial, _ in claims]
-    specs = [spec for _, spec in claims]
-    told = [False] * len(claims)
-    for trial, spec in claims:
-        live.track(phase.kind, trial.number, spec.meta["label"], spec.budget)
-    live.write(force=True)
+class Running:
+    """The trials a worker holds: claimed, training in its ``TrialPool``, not yet told.
 
-    def done(k: int, outcome: TrialOutcome) -> None:
-        trial = trials[k]
+    Each is told to the study the moment it finishes, and ``left`` is set so that
+    the worker claims again. If training raises, every trial held is settled:
+    queued again as it was (Ctrl-C, a full disk) or failed with its retry.
+    """
+
+    def __init__(self, study: optuna.Study, phase: Phase, heartbeat: Heartbeat,
+                 live: LiveStatus) -> None:  # fmt: skip
+        self.study, self.phase, self.heartbeat, self.live = study, phase, heartbeat, live
+        self.pool = TrialPool(self.done)
+        self.held: dict[int, Claim] = {}  # by trial number
+        self.left = False
+        self.alone = False  # it holds a retry, which trains alone
+
+    def __len__(self) -> int:
+        return len(self.held)
+
+    @property
+    def memory(self) -> int:
+        """The replay memory of the trials held."""
+        return sum(self.phase.replay_memory(spec) for _, spec in self.held.values())
+
+    def admit(self, claims: list[Claim]) -> None:
+        self.heartbeat.hold([trial for trial, _ in claims])
+        for trial, spec in claims:
+            self.held[trial.number] = (trial, spec)
+            self.alone = self.alone or "retry_of" in trial.user_attrs
+            self.live.track(self.phase.kind, trial.number, spec.meta["label"], spec.budget)
+        self.live.write(force=True)
+        self.guarded(lambda: self._admit(claims))
+
+    def _admit(self, claims: list[Claim]) -> None:
+        for trial, spec in claims:
+            out_dir = trial_dir(self.phase.sweep_dir, self.phase.kind, trial.number)
+            reporter = OptunaReporter(trial, self.live)
+            self.pool.admit(spec, out_dir, reporter, tag=trial.number)
+
+    def step(self) -> None:
+        self.guarded(self.pool.step)
+
+    def done(self, number: int, outcome: TrialOutcome) -> None:
+        trial, spec = self.held.pop(number)
         for key in ("stop_reason", "steps", "episodes", "train_last100", "eval_mean",
                     "wall_time_s", "population"):  # fmt: skip
             value: Any = getattr(outcome, key)
             trial.set_user_attr(key, value)
-        heartbeat.release(trial)
-        live.drop(trial.number)
+        self.release(trial)
         if outcome.pruned:
-            study.tell(trial, state=TrialState.PRUNED)
+            self.study.tell(trial, state=TrialState.PRUNED)
         else:
-            study.tell(trial, outcome.objective)
-        told[k] = True
-        print(progress_line(study, phase, trial.number, specs[k], outcome), flush=True)
+            self.study.tell(trial, outcome.objective)
+        print(progress_line(self.study, self.phase, number, spec, outcome), flush=True)
 
-    groups: dict[tuple, list[int]] = {}
-    for k, spec in enumerate(specs):
-        groups.setdefault((spec.agent, repr(spec.budget)), []).append(k)
-    for members in groups.values():
+    def release(self, trial: optuna.Trial) -> None:
+        self.heartbeat.release(trial)
+        self.live.drop(trial.number)
+        self.left = True
+        if not self.held:
+            self.alone = False
+
+    def guarded(self, work) -> None:
+        """Run ``work``; if it raises, settle every trial held (see the class docstring)."""
         try:
-            run_trials(
-                [specs[k] for k in members],
-                [trial_dir(phase.sweep_dir, phase.kind, trials[k].number) for k in members],
-                [OptunaReporter(trials[k], live) for k in members],
-                on_done=lambda j, outcome, members=members: done(members[j], outcome),
-            )
+            work()
         except Interrupted:
-            _requeue_untold(study, phase, trials, told, STOP.why)
+            self.settle_all(STOP.why, kind="interrupted")
             raise
         except Exception as error:
             if is_disk_error(error):
-                journal.release_reserve(phase.sweep_dir)  # room for the journal's records
-                _requeue_untold(study, phase, trials, told, f"not written: {error}")
+                journal.release_reserve(self.phase.sweep_dir)  # room for the journal's records
+                self.settle_all(f"not written: {error}", kind="interrupted")
                 raise DiskError(f"cannot write results ({error})") from None
-            _fail_untold(study, phase, trials, specs, members, told, error)
+            self.fail_all(error)
 
+    def settle_all(self, reason: str, *, kind: str) -> None:
+        held, self.held = list(self.held.values()), {}
+        self.pool = TrialPool(self.done)
+        try:
+            with self.phase.lock():
+                for trial, _ in held:
+                    settle(self.study, trial, reason, kind=kind)
+        except OSError:
+            # The storage cannot be written either (a full disk): the trials stay
+            # RUNNING and the next run recovers them.
+            pass
+        for trial, _ in held:
+            self.release(trial)
 
-def _requeue_untold(study, phase, trials, told, reason: str) -> None:
-    try:
-        with phase.lock():
-            for k, trial in enumerate(trials):
-                if not told[k]:
-                    settle(study, trial, reason, kind="interrupted")
-                    told[k] = True
-    except OSError:
-        # The storage cannot be written either (a full disk): the trials stay
-        # RUNNING and the next run recovers them.
-        pass
-
-
-def _fail_untold(study, phase, trials, specs, members, told, error: Exception) -> None:
-    reason = "".join(traceback.format_exception_only(error)).strip()
-    with phase.lock():
-        for k in members:
-            if told[k]:
-                continue
-            retried = settle(study, trials[k], traceback.format_exc())
-            told[k] = True
-            print(f"[{phase.study_name}] {specs[k].meta['label']} (#{trials[k].number}) "
-                  f"failed: {reason}" + ("; queued for one retry" if retried else ""),
-                  flush=True)  # fmt: skip
+    def fail_all(self, error: Exception) -> None:
+        reason = "".join(traceback.format_exception_only(error)).strip()
+        held, self.held = list(self.held.values()), {}
+        self.pool = TrialPool(self.done)
+        with self.phase.lock():
+            for trial, spec in held:
+                retried = settle(self.study, trial, traceback.format_exc())
+                print(f"[{self.phase.study_name}] {spec.meta['label']} (#{trial.number}) "
+                      f"failed: {reason}" + ("; queued for one retry" if retried else ""),
+                      flush=True)  # fmt: skip
+        for trial, _ in held:
+            self.release(trial)
 
 
 def progress_line(
@@ -339,7 +375,13 @@ def progress_line(
 ) -> str:
     """One line per finished trial: progress, this trial's score, the best so far."""
     now = standing(phase.kind, phase.planned_new, study.get_trials(deepcopy=False), [])
-    result = f"pruned ({outcome.stop_reason})" if outcome.pruned else f"{outcome.objective:.2f}"
+    if outcome.stop_reason == "pruned" and outcome.checkpoints:
+        steps, score = outcome.checkpoints[-1]
+        result = f"pruned at {int(steps):,} steps (greedy {score:.2f})"
+    elif outcome.pruned:
+        result = f"pruned ({outcome.stop_reason})"
+    else:
+        result = f"{outcome.objective:.2f}"
     line = (
         f"[{phase.study_name}] {now.finished}/{now.planned} | {spec.meta['label']} (#{number}): "
         f"{result} | {outcome.steps} steps, {outcome.episodes} episodes, "

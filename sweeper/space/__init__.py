@@ -30,8 +30,8 @@ from typing import Any
 
 import gymnasium as gym
 
-from agents import get_agent, make_config
-from agents.base import EnvSpec, env_dims
+from agents import AGENTS, get_agent, make_config
+from agents.base import Budget, EnvSpec, env_dims
 from agents.config import config_values, field_types
 from agents.schema import ConfigError, clip, describe, schema_type, show, show_typed, validate
 from sweeper.space.files import (
@@ -42,7 +42,7 @@ from sweeper.space.files import (
     read_document,
     resolve_space_path,
 )
-from sweeper.space.model import Arm, ComparisonSpace, Param, SearchSpace, Space
+from sweeper.space.model import Arm, ComparisonSpace, Param, Pruner, SearchSpace, Space
 from sweeper.space.schema import (
     MAX_EVAL_EPISODES,
     MAX_TRIALS,
@@ -50,6 +50,7 @@ from sweeper.space.schema import (
     ComparisonDocument,
     EnvDocument,
     IntRangeDocument,
+    PrunerDocument,
     RangeDocument,
     SearchDocument,
     Trials,
@@ -87,7 +88,7 @@ def _common(document: Any, source: str, name: str) -> dict[str, Any]:
     return dict(
         name=name, source_file=source, sampler=document.sampler, seed=document.seed,
         objective=document.objective, eval_episodes=document.eval_episodes,
-        pruner=document.pruner, leaderboard_seeds=document.leaderboard.seeds,
+        leaderboard_seeds=document.leaderboard.seeds,
         description=document.description, source=document.source,
     )  # fmt: skip
 
@@ -101,9 +102,11 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
         _check_memory("fixed", document.agent, config, dims)
     _check_configs(document.agent, fixed, params, dims, check_memory)
     top = document.leaderboard.top
+    budget = document.budget.budget()
     return SearchSpace(
         **common, agent=document.agent, env=env, trials=_planned(document, params),
-        budget=document.budget.budget(), fixed=fixed, params=params,
+        pruner=_pruner(document.pruner, document.agent, budget),
+        budget=budget, fixed=fixed, params=params,
         trials_per_experiment=document.trials_per_experiment,
         leaderboard_top=DEFAULT_TOP if top is None else top,
     )  # fmt: skip
@@ -122,11 +125,41 @@ def _comparison(
             _check_memory(f"{key}.fixed", agent, config, dims)
         budget = arm.budget or document.budget
         arms[agent] = Arm(fixed, budget.budget() if budget else get_agent(agent).default_budget)
+    if document.pruner.name != "none":
+        raise ConfigError("pruner", "a comparison trains one trial per agent: nothing to prune")
     top = document.leaderboard.top
     return ComparisonSpace(
         **common, env=env, trials=len(arms), arms=arms,
         leaderboard_top=len(arms) if top is None else top,
     )  # fmt: skip
+
+
+def _pruner(document: PrunerDocument, agent: str, budget: Budget) -> Pruner:
+    """The space's pruner, checked against its agent and budget: it compares trials
+    on greedy evaluations at env-step checkpoints, which the population engine runs."""
+    settings = document.settings
+    if document.name == "none":
+        return Pruner()
+    if get_agent(agent).learner is None:
+        engine = ", ".join(name for name, spec in AGENTS.items() if spec.learner is not None)
+        raise ConfigError("pruner", f"the {document.name} pruner needs an agent that trains in "
+                          f"the population engine ({engine}); {agent} trains alone")  # fmt: skip
+    steps = budget.max_steps
+    if steps is None:
+        raise ConfigError("pruner", f"the {document.name} pruner compares trials at env steps; "
+                          "the budget needs max_steps")  # fmt: skip
+    if document.name == "hyperband":
+        top = settings["max_resource"]
+        if top is not None and top > steps:
+            raise ConfigError("pruner.max_resource", f"must not exceed budget.max_steps "
+                              f"({steps}), got {top}")  # fmt: skip
+        settings["max_resource"] = top or steps
+    pruner = Pruner(document.name, settings, document.eval_episodes)
+    if not pruner.checkpoints(steps):
+        key = "interval_steps" if document.name == "median" else "min_resource"
+        raise ConfigError(f"pruner.{key}", f"must be below budget.max_steps ({steps}), so that "
+                          f"trials are evaluated before they end, got {settings[key]}")  # fmt: skip
+    return pruner
 
 
 def build_env(document: EnvDocument, agents: tuple[str, ...]) -> tuple[EnvSpec, tuple[int, int]]:

@@ -49,6 +49,48 @@ class Param:
 
 
 @dataclass(frozen=True)
+class Pruner:
+    """How a sweep stops trials early: an Optuna pruner by name, its settings in env
+    steps (``sweeper.space.schema.PRUNER_SETTINGS``), and the greedy evaluations,
+    on ``eval_episodes`` shared episodes, that it compares trials on.
+
+    Trials are evaluated at its *checkpoints*: the rungs of successive halving
+    (``min_resource x reduction_factor^k``, from the rung its
+    ``min_early_stopping_rate`` starts at), every rung of every Hyperband
+    bracket (the same geometric ladder, from rung 0), every ``interval_steps``
+    for the median pruner; each below the trial's budget, which ends it anyway.
+    """
+
+    name: str = "none"
+    settings: Mapping[str, int] = field(default_factory=dict)
+    eval_episodes: int = 10
+
+    @property
+    def active(self) -> bool:
+        return self.name != "none"
+
+    def checkpoints(self, max_steps: int) -> tuple[int, ...]:
+        """The env steps at which a trial of ``max_steps`` is evaluated."""
+        s = self.settings
+        if self.name == "median":
+            return tuple(range(s["interval_steps"], max_steps, s["interval_steps"]))
+        if self.name in ("successive_halving", "hyperband"):
+            top = min(max_steps, s.get("max_resource") or max_steps)
+            rung = s.get("min_early_stopping_rate", 0)
+            steps = []
+            while s["min_resource"] * s["reduction_factor"] ** rung < top:
+                steps.append(s["min_resource"] * s["reduction_factor"] ** rung)
+                rung += 1
+            return tuple(steps)
+        return ()
+
+    def to_dict(self) -> str | dict[str, Any]:
+        if not self.active:
+            return self.name
+        return {"name": self.name, **self.settings, "eval_episodes": self.eval_episodes}
+
+
+@dataclass(frozen=True)
 class Arm:
     """One agent of a comparison, at its own settings and budget."""
 
@@ -71,7 +113,7 @@ class Space:
     seed: int
     objective: str = "eval"
     eval_episodes: int = 100
-    pruner: str = "none"
+    pruner: Pruner = Pruner()
     leaderboard_top: int = 10
     leaderboard_seeds: int = 5
     description: str = ""
@@ -126,7 +168,7 @@ class Space:
 
     def _tail(self) -> dict[str, Any]:
         return {"objective": self.objective, "eval_episodes": self.eval_episodes,
-                "pruner": self.pruner}  # fmt: skip
+                "pruner": self.pruner.to_dict()}  # fmt: skip
 
     def _leaderboard(self) -> dict[str, Any]:
         return {"leaderboard": {"top": self.leaderboard_top, "seeds": self.leaderboard_seeds}}

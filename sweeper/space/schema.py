@@ -46,7 +46,21 @@ MAX_EVAL_EPISODES = 10_000
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
 
 SAMPLERS = ("random", "grid", "tpe")
-PRUNERS = ("none", "median")
+# Each pruner's settings and their defaults (None: required), all counted in env
+# steps; they are Optuna's own pruners' arguments (``sweeper.results.study``),
+# plus how often the median pruner evaluates. Every pruner but none compares
+# trials on greedy evaluations of ``eval_episodes`` shared episodes.
+PRUNER_SETTINGS: dict[str, dict[str, int | None]] = {
+    "none": {},
+    "median": {"n_startup_trials": 5, "n_warmup_steps": 0, "interval_steps": 50_000,
+               "n_min_trials": 1},
+    "successive_halving": {"min_resource": None, "reduction_factor": 4,
+                           "min_early_stopping_rate": 0, "bootstrap_count": 0},
+    "hyperband": {"min_resource": None, "max_resource": None, "reduction_factor": 3,
+                  "bootstrap_count": 0},
+}  # fmt: skip
+PRUNERS = tuple(PRUNER_SETTINGS)
+DEFAULT_CHECKPOINT_EPISODES = 10
 OBJECTIVES = ("eval", "train_last100")
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 # A sweep's name is a folder (at most 255 bytes on most file systems) and a
@@ -153,6 +167,48 @@ class IntRangeDocument(RangeDocument):
     step: Integer | None = None
 
 
+class PrunerDocument(Document):
+    """A pruner and its settings (``pruner: median`` is short for ``{name: median}``);
+    which settings a pruner takes, and their defaults, are ``PRUNER_SETTINGS``."""
+
+    expected: ClassVar[str] = "a pruner name, or a mapping with its name and settings"
+    name: Literal[PRUNERS]
+    eval_episodes: EvalEpisodes = DEFAULT_CHECKPOINT_EPISODES
+    min_resource: Positive | None = None
+    max_resource: Positive | None = None
+    reduction_factor: bounded(2, 1000) | None = None
+    min_early_stopping_rate: bounded(0, 100) | None = None
+    bootstrap_count: bounded(0, MAX_TRIALS) | None = None
+    n_startup_trials: bounded(0, MAX_TRIALS) | None = None
+    n_warmup_steps: bounded(0, 10**12) | None = None
+    interval_steps: Positive | None = None
+    n_min_trials: bounded(1, MAX_TRIALS) | None = None
+
+    @model_validator(mode="after")
+    def _settings_of_its_pruner(self) -> PrunerDocument:
+        own = PRUNER_SETTINGS[self.name]
+        for key in PrunerDocument.model_fields.keys() - {"name", "eval_episodes"}:
+            if getattr(self, key) is not None and key not in own:
+                known = ", ".join(["eval_episodes", *own]) if own else "none"
+                raise ConfigError(key, f"not a setting of the {self.name} pruner; "
+                                  f"its settings: {known}")  # fmt: skip
+        for key, default in own.items():
+            if default is None and getattr(self, key) is None and key != "max_resource":
+                raise ConfigError(key, f"missing; the {self.name} pruner needs it (in env steps)")
+        return self
+
+    @property
+    def settings(self) -> dict[str, int | None]:
+        """Its pruner's settings, given or default (max_resource None: the budget's)."""
+        given = {key: getattr(self, key) for key in PRUNER_SETTINGS[self.name]}
+        return {key: default if given[key] is None else given[key]
+                for key, default in PRUNER_SETTINGS[self.name].items()}  # fmt: skip
+
+
+def _pruner_shorthand(value: Any) -> Any:
+    return {"name": value} if isinstance(value, str) else value
+
+
 class SpaceDocument(Document):
     """What every space has: its name, env, objective, seed and leaderboard."""
 
@@ -164,7 +220,9 @@ class SpaceDocument(Document):
     seed: Seed = 0
     objective: Literal[OBJECTIVES] = "eval"
     eval_episodes: bounded(0, MAX_EVAL_EPISODES) = 100
-    pruner: Literal[PRUNERS] = "none"
+    pruner: Annotated[PrunerDocument, BeforeValidator(_pruner_shorthand)] = PrunerDocument(
+        name="none"
+    )
     leaderboard: LeaderboardDocument = LeaderboardDocument()
 
     @model_validator(mode="after")

@@ -11,7 +11,7 @@ import numpy as np
 # A run seed, as trials get them (derive_seed) and `sweeper train --seed` takes them.
 MAX_SEED = 2**32 - 1
 # Streams, so that no two uses of the sweep seed ever collide.
-TRIAL, EVAL, SAMPLER, RERUN, RERUN_EVAL = range(5)
+TRIAL, EVAL, SAMPLER, RERUN, RERUN_EVAL, CHECKPOINT_EVAL = range(6)
 
 
 def derive_seed(*parts: int) -> int:
@@ -34,6 +34,12 @@ def sampler_seed(sweep_seed: int, number: int) -> int:
 def search_eval_seed(sweep_seed: int) -> int:
     """All search trials are evaluated on the same episodes (common random numbers)."""
     return derive_seed(sweep_seed, EVAL)
+
+
+def checkpoint_eval_seed(sweep_seed: int) -> int:
+    """The pruner's greedy evaluations during training: the same episodes for every
+    trial at every checkpoint, and not the final evaluation's."""
+    return derive_seed(sweep_seed, CHECKPOINT_EVAL)
 
 
 def rerun_seed(sweep_seed: int, source_trial: int, run: int) -> int:

@@ -1,4 +1,4 @@
-# expect: params.buffer_size: a trial would need 72.8 TiB of memory (replay buffer 72.8 TiB, networks 97.6 KiB, batch 110.0 KiB), this machine has
+# expect: params.buffer_size: a trial would need 69.1 TiB of memory (replay buffer 69.1 TiB, networks 97.6 KiB, batch 109.8 KiB), this machine has
 agent: dqn
 trials: 2
 budget: {max_steps: 100}

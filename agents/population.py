@@ -1,0 +1,254 @@
+"""The population engine: many agents trained side by side in one process, each as if alone.
+
+A ``Population`` steps every member's environment once per tick and hands the
+transitions to a *stacked learner*, which holds all members' networks,
+optimizers and exploration state stacked along a leading dimension, so that
+acting and learning are a few batched operations per tick, whatever the
+number of members. Members join (``admit``) and leave (when their budget is
+spent, a reporter stops them or they diverge) at any tick; the others go on.
+
+What the engine keeps per member is what makes a run a run: its environment,
+its observation, its step and episode counters, its budget, its reporter and
+its episode log. Everything that learns is the learner's.
+
+**The stacked-learner contract.** A learner is any object with these methods
+(``StackedLearner``); ``agents.dqn.DQNLearner`` is the one shipped. Members are
+integer ids the engine gives out, ascending, never reused.
+
+- ``admit(member, config, seed)``: a new member, its weights drawn from ``seed``.
+- ``release(members)``: members that left; their memory is freed.
+- ``act(members, obs)``: one behaviour action per member (exploration included).
+- ``observe(members, obs, actions, rewards, next_obs, terminated)``: the tick's
+  transitions; the learner stores them and takes whatever learning steps are due.
+- ``end_episode(member)``: the member's episode ended; returns its mean loss (NaN
+  when it took no learning step).
+- ``diverged(member)``: whether its learning blew up (a non-finite loss).
+- ``policy(member)``: its greedy policy now, a copy; ``weights(member)``: its
+  state_dict for ``weights.pt``, or None.
+- ``export_member(member)`` / ``import_member(member, state)``: its complete state
+  (networks, optimizer moments, counters, generator, replay memory) as plain data,
+  and a member admitted with such a state, which then trains on bit for bit as
+  the exported one would have.
+
+**Each member trains bitwise as alone.** A member's arithmetic may never depend
+on who else is in the population: the learner gives each member its own
+generator and memory, and its batched operations compute each member's row
+exactly as they would for a population of one (``tests/test_population.py``
+proves it for members admitted mid-run and for neighbours that leave).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from agents.base import Budget, Checkpoints, EnvSpec, EpisodeLog, Policy, Reporter, RunResult
+from agents.evaluation import evaluate
+
+
+class StackedLearner(Protocol):
+    """What the engine needs of a learner (see the module docstring)."""
+
+    def admit(self, member: int, config: Any, seed: int) -> None: ...
+
+    def release(self, members: np.ndarray) -> None: ...
+
+    def act(self, members: np.ndarray, obs: np.ndarray) -> np.ndarray: ...
+
+    def observe(self, members: np.ndarray, obs: np.ndarray, actions: np.ndarray,
+                rewards: np.ndarray, next_obs: np.ndarray,
+                terminated: np.ndarray) -> None: ...  # fmt: skip
+
+    def end_episode(self, member: int) -> float: ...
+
+    def diverged(self, member: int) -> bool: ...
+
+    def policy(self, member: int) -> Policy: ...
+
+    def weights(self, member: int) -> dict[str, torch.Tensor] | None: ...
+
+    def export_member(self, member: int) -> Any: ...
+
+    def import_member(self, member: int, state: Any) -> None: ...
+
+
+FinishCallback = Callable[[int, RunResult], None]
+
+
+@dataclass
+class _Member:
+    """What the engine keeps of one run."""
+
+    env: gym.Env
+    budget: Budget
+    log: EpisodeLog
+    start: float
+    checkpoints: Checkpoints | None = None
+    steps: int = 0
+    episode_return: float = 0.0
+    evaluations: list[tuple[int, float]] = field(default_factory=list)  # at checkpoints
+
+    def due_checkpoint(self) -> bool:
+        return self.checkpoints is not None and self.steps in self.checkpoints.steps
+
+
+class Population:
+    """Members trained in lockstep: one env step of every member per tick.
+
+    ``admit`` a member at any time (it returns the member's id) and call
+    ``step()`` while ``running``; a member that stops is taken out at the end
+    of that tick, its ``RunResult`` is in ``results[id]`` and ``on_finish(id,
+    result)`` is called. ``steps[id]`` and ``greedy_policy(id)`` look at a
+    member while it trains.
+    """
+
+    def __init__(self, learner: StackedLearner, env: EnvSpec,
+                 on_finish: FinishCallback | None = None) -> None:  # fmt: skip
+        self.learner, self.env, self.on_finish = learner, env, on_finish
+        self.members: dict[int, _Member] = {}  # the live ones, by id
+        self.results: dict[int, RunResult] = {}
+        self.obs: np.ndarray | None = None  # [ids given out, obs_dim]
+        self.next_id = 0
+
+    @property
+    def running(self) -> bool:
+        """Whether any member is still training."""
+        return bool(self.members)
+
+    def __len__(self) -> int:
+        return len(self.members)
+
+    @property
+    def steps(self) -> dict[int, int]:
+        return {k: m.steps for k, m in self.members.items()}
+
+    def admit(self, config: Any, seed: int, budget: Budget, reporter: Reporter | None = None,
+              checkpoints: Checkpoints | None = None, state: Any = None) -> int:  # fmt: skip
+        """A new member, training from this tick on; its id.
+
+        At each of its ``checkpoints`` its greedy policy is evaluated and the
+        reporter told (``Reporter.checkpoint``), which may stop it ("pruned").
+        ``state`` (from ``export_member``) makes it continue that member's
+        learning instead of starting afresh; its env still starts from ``seed``."""
+        member = self.next_id
+        self.next_id += 1
+        env = self.env.make()
+        first = np.asarray(env.reset(seed=int(seed))[0], dtype=np.float32)
+        if self.obs is None:
+            self.obs = np.zeros((0, first.size), dtype=np.float32)
+        self.obs = np.concatenate([self.obs, first[None]])
+        if state is None:
+            self.learner.admit(member, config, int(seed))
+        else:
+            self.learner.import_member(member, state)
+        self.members[member] = _Member(env, budget, EpisodeLog(reporter), time.perf_counter(),
+                                       checkpoints)  # fmt: skip
+        return member
+
+    def export_member(self, member: int) -> Any:
+        """A live member's learning state (see ``StackedLearner``)."""
+        return self.learner.export_member(member)
+
+    def greedy_policy(self, member: int) -> Policy:
+        """A live member's greedy policy at its current weights (a copy: training goes on)."""
+        return self.learner.policy(member)
+
+    def run(self) -> dict[int, RunResult]:
+        while self.running:
+            self.step()
+        return self.results
+
+    def step(self) -> None:
+        """One env step (and its learning) of every member."""
+        live = np.fromiter(self.members, dtype=np.int64, count=len(self.members))
+        assert self.obs is not None
+        actions = self.learner.act(live, self.obs[live])
+        count = len(live)
+        rewards = np.zeros(count, dtype=np.float32)
+        terminated = np.zeros(count, dtype=np.float32)
+        ended = np.zeros(count, dtype=bool)
+        next_obs = self.obs[live]  # a copy (fancy indexing)
+        resets = {}
+        for row, k in enumerate(live):
+            observation, reward, term, trunc, _ = self.members[k].env.step(int(actions[row]))
+            next_obs[row] = observation
+            rewards[row], terminated[row], ended[row] = reward, term, term or trunc
+            if ended[row]:
+                resets[row] = self.members[k].env.reset()[0]
+        self.learner.observe(live, self.obs[live], actions, rewards, next_obs, terminated)
+        for row, observation in resets.items():
+            next_obs[row] = observation
+        self.obs[live] = next_obs
+
+        finished = []
+        for row, k in enumerate(live):
+            member = self.members[k]
+            member.steps += 1
+            member.episode_return += float(rewards[row])
+            if ended[row]:
+                loss = self.learner.end_episode(int(k))
+                member.log.end_episode(member.episode_return, member.steps, loss)
+                member.episode_return = 0.0
+            reason = self._stop_reason(int(k), member, bool(ended[row]))
+            if reason is not None:
+                finished.append((int(k), reason))
+        if finished:
+            self._finish(finished)
+
+    def _stop_reason(self, k: int, member: _Member, ended: bool) -> str | None:
+        if self.learner.diverged(k):
+            return "diverged"
+        reason = member.log.after_step(member.budget, member.steps, ended)
+        if reason is None and member.due_checkpoint() and self._checkpoint(k, member):
+            return "pruned"
+        return reason
+
+    def _checkpoint(self, k: int, member: _Member) -> bool:
+        """Evaluate a member at a checkpoint; whether its reporter stops it."""
+        assert member.checkpoints is not None
+        plan = member.checkpoints
+        score = float(evaluate(self.learner.policy(k), self.env, plan.episodes, plan.seed).mean())
+        member.evaluations.append((member.steps, score))
+        stop = getattr(member.log.reporter, "checkpoint", None)
+        return bool(stop(member.steps, score)) if stop is not None else False
+
+    def _finish(self, finished: Sequence[tuple[int, str]]) -> None:
+        """Take finished members out: their results, then free their places."""
+        for k, reason in finished:
+            member = self.members.pop(k)
+            result = member.log.result(
+                member.steps, reason, member.start, self.learner.policy(k), self.learner.weights(k)
+            )
+            result.checkpoints = member.evaluations
+            self.results[k] = result
+            member.env.close()
+        self.learner.release(np.array([k for k, _ in finished], dtype=np.int64))
+        if self.on_finish is not None:
+            for k, _ in finished:
+                self.on_finish(k, self.results[k])
+
+
+def train_together(
+    learner: StackedLearner,
+    configs: Sequence[Any],
+    seeds: Sequence[int],
+    env: EnvSpec,
+    budget: Budget,
+    reporters: Sequence[Reporter | None] | None = None,
+    on_finish: FinishCallback | None = None,
+) -> list[RunResult]:
+    """Train these runs as one population from the first tick; results in order."""
+    if len(configs) != len(seeds) or not configs:
+        raise ValueError("need one seed per config and at least one config")
+    population = Population(learner, env, on_finish)
+    for config, seed, reporter in zip(configs, seeds, reporters or [None] * len(configs),
+                                      strict=True):  # fmt: skip
+        population.admit(config, seed, budget, reporter)
+    results = population.run()
+    return [results[k] for k in range(len(configs))]
