@@ -8,11 +8,14 @@ import signal
 from pathlib import Path
 
 import numpy as np
+import optuna
+import pytest
 from optuna.trial import TrialState
 
 from sweeper.reports.plots import plot_sweep
 from sweeper.reports.report import load_sweep, status_line
 from sweeper.results.folder import prepare_sweep
+from sweeper.results.standing import standing
 from sweeper.results.study import RERUNS, SEARCH
 from sweeper.run.driver import create_studies
 from sweeper.run.phases import Phase
@@ -148,3 +151,21 @@ def test_a_killed_worker_loses_none_of_its_late_admitted_trials(write_space, res
     assert len(retry) == 1 and retry[0].params == victim_trial.params
     assert retry[0].user_attrs["seed"] == victim_trial.user_attrs["seed"]
     assert retry[0].user_attrs["population"] == 1  # a retry trains alone
+
+
+def test_a_pruned_sweep_counts_its_progress_in_env_steps(write_space):
+    space = load_space(str(write_space(ASHA_SPACE, name="units")))
+    # Rungs at 500 and 1000 of 2000, halving: 500 + 500 / 2 + 1000 / 4 steps a trial.
+    unit = space.pruner.expected_steps(2000)
+    assert unit == 1000.0
+    study = optuna.create_study(direction="maximize")
+    for steps, state in ((500, TrialState.PRUNED), (1000, TrialState.PRUNED),
+                         (2000, TrialState.COMPLETE)):  # fmt: skip
+        study.add_trial(optuna.trial.create_trial(
+            state=state, value=None if state == TrialState.PRUNED else 1.0,
+            user_attrs={"steps": steps}, intermediate_values={500: 0.0}))  # fmt: skip
+    live = [{"phase": SEARCH, "trials": [{"number": 3, "steps": 500, "max_steps": 2000}]}]
+    s = standing(SEARCH, 6, study.get_trials(), live, unit_steps=unit)
+    # 3500 steps finished + 500 running, of the 6000 that six trials spend on average.
+    assert s.done_units == pytest.approx(4.0) and s.pruned == 2
+    assert standing(SEARCH, 6, study.get_trials(), live).done_units == pytest.approx(3.25)

@@ -45,8 +45,12 @@ class Standing:
         return self.planned > 0 and self.finished == self.planned
 
 
-def standing(phase: str, planned: int, trials: list[FrozenTrial],
-             live: list[dict[str, Any]]) -> Standing:  # fmt: skip
+def standing(phase: str, planned: int, trials: list[FrozenTrial], live: list[dict[str, Any]],
+             unit_steps: float | None = None) -> Standing:  # fmt: skip
+    """Where a phase stands. ``done_units`` counts finished trials plus the budget
+    fraction of running ones; with ``unit_steps`` (a pruned sweep, whose trials
+    stop at different steps: ``Pruner.expected_steps``) it counts env steps spent,
+    finished and running, in units of that many steps."""
     counted = [t for t in trials if counts_towards_plan(t)]
     finished = [t for t in counted if t.state.is_finished()]
     complete = [t for t in finished if t.state == TrialState.COMPLETE and t.value is not None]
@@ -61,8 +65,13 @@ def standing(phase: str, planned: int, trials: list[FrozenTrial],
         pruned_reasons=Counter(stopped(t) for t in pruned),
         failed=sum(1 for t in finished if t.state == TrialState.FAIL),
         best=max(complete, key=lambda t: t.value, default=None),
-        done_units=len(finished) + sum(fraction_done(e) for e in running),
-    )
+        done_units=(
+            len(finished) + sum(fraction_done(e) for e in running)
+            if unit_steps is None
+            else (sum(t.user_attrs.get("steps", 0) for t in finished)
+                  + sum(e["steps"] for e in running)) / unit_steps
+        ),
+    )  # fmt: skip
 
 
 def stopped(trial: FrozenTrial) -> str:

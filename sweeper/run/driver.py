@@ -53,6 +53,15 @@ def create_studies(phases: list[Phase]) -> None:
             study.set_user_attr("space", json.loads(json.dumps(phase.space.to_dict())))
 
 
+def expected_steps(space: Space) -> float | None:
+    """The env steps a search trial spends on average under the space's pruner, for
+    the ETA (None: every trial is counted at its whole budget)."""
+    budget = getattr(space, "budget", None)  # a search's; a comparison has no pruner
+    if not space.pruner.active or budget is None or budget.max_steps is None:
+        return None
+    return space.pruner.expected_steps(budget.max_steps)
+
+
 def remaining_work(phase: Phase) -> int:
     trials = phase.open_study().get_trials(deepcopy=False)
     queued = sum(1 for t in trials if t.state == TrialState.WAITING)
@@ -83,7 +92,7 @@ def run_sweep(
             journal.keep_reserve(folder)
         create_studies([search, reruns])
         phases = [(SEARCH, space.trials, search.open_study()), (RERUNS, 0, reruns.open_study())]
-        display = ProgressDisplay(folder, phases, interactive)
+        display = ProgressDisplay(folder, phases, interactive, expected_steps(space))
         log = display.log
         recovered = sum(recover_dead(p.open_study(), p) for p in (search, reruns))
         for pid in artifacts.leftover_writers(folder):  # of a run killed mid-write

@@ -24,6 +24,7 @@ from sweeper.results.history import format_duration
 from sweeper.results.layout import LIVE_DIR, WORKER_LOG, live_path
 from sweeper.results.leaderboard import params_text
 from sweeper.results.standing import Standing, fraction_done, standing
+from sweeper.results.study import SEARCH
 
 LIVE_EVERY_S = 2.0
 STALE_S = 120.0  # a live file not rewritten for this long belongs to a dead worker
@@ -184,12 +185,18 @@ class ProgressDisplay:
     """Draws a running sweep's progress: a live panel on a terminal, log lines otherwise.
 
     ``phases`` are (name, planned trials, study) for the search and re-runs;
-    ``tick()`` is called about once a second by the driver.
+    ``tick()`` is called about once a second by the driver. ``unit_steps``: the
+    env steps a search trial spends on average under its pruner, if it has one
+    that stops a known share (``Pruner.expected_steps``); the ETA then counts env
+    steps, and is not held up by the slowest worker's trials, most of which its
+    pruner will stop.
     """
 
     def __init__(self, folder: Path, phases: list[tuple[str, int, Any]],
-                 interactive: bool | None = None) -> None:  # fmt: skip
+                 interactive: bool | None = None,
+                 unit_steps: float | None = None) -> None:  # fmt: skip
         self.folder, self.phases = folder, phases
+        self.unit_steps = unit_steps
         self.interactive = sys.stdout.isatty() if interactive is None else interactive
         self.every = 2.0 if self.interactive else PLAIN_EVERY_S
         self.clock = EtaClock()
@@ -230,7 +237,8 @@ class ProgressDisplay:
         now = time.time()
         current = search = None
         for name, planned, study in self.phases:
-            s = standing(name, planned, study.get_trials(deepcopy=False), live)
+            pruned = self.unit_steps if name == SEARCH else None
+            s = standing(name, planned, study.get_trials(deepcopy=False), live, pruned)
             search = search or s
             if planned or s.planned:
                 current = s
@@ -239,7 +247,8 @@ class ProgressDisplay:
         if current is None:
             return ["starting"]
         current.best = search.best  # in the re-runs too: the search's best stays the news
-        lines = [summary_line(current, self.clock.eta(current, live, now))]
+        floor = self.unit_steps is None or current.phase != SEARCH
+        lines = [summary_line(current, self.clock.eta(current, live if floor else [], now))]
         lines += [worker_line(r) for r in live]
         return lines
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import Any
 
 import gymnasium as gym
@@ -83,6 +84,17 @@ class Pruner:
                 rung += 1
             return tuple(steps)
         return ()
+
+    def expected_steps(self, max_steps: int) -> float | None:
+        """The env steps a trial spends on average if, at each checkpoint, one in
+        ``reduction_factor`` goes on (successive halving's rule; for Hyperband the
+        rule of its most aggressive bracket); None for the median pruner, which
+        stops no set share. What the progress display's ETA counts in."""
+        if self.name not in ("successive_halving", "hyperband"):
+            return None
+        ladder = (0, *self.checkpoints(max_steps), max_steps)
+        factor = self.settings["reduction_factor"]
+        return sum((b - a) / factor**k for k, (a, b) in enumerate(pairwise(ladder)))
 
     def to_dict(self) -> str | dict[str, Any]:
         if not self.active:
