@@ -19,6 +19,7 @@ trajectory depends only on its own config and seed.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -216,6 +217,7 @@ class _Group:
     """
 
     def __init__(self, sizes, batch_size) -> None:
+        self.key = (sizes, batch_size)
         self.members = np.zeros(0, dtype=np.int64)
         self.net, self.batch_size = StackedMLP(sizes), batch_size
         empty = torch.zeros((0, self.net.num_params))
@@ -385,6 +387,7 @@ _COLUMNS = {
     "loss_sum": np.float64,
     "loss_count": np.int64,
     "is_diverged": bool,
+    "in_group": np.int64,  # its group's number
 }
 
 
@@ -410,8 +413,10 @@ class DQNLearner:
                 f"{obs_space} and {space}"
             )
         self.n_actions, self.obs_dim = int(space.n), int(obs_space.shape[0])
-        self.groups: dict[tuple, _Group] = {}
-        self.group_of: dict[int, tuple] = {}
+        self.groups: dict[int, _Group] = {}  # by group number
+        self.group_numbers: dict[tuple, int] = {}  # (network sizes, batch size) -> number
+        self.group_of: dict[int, int] = {}  # member -> group number (also ``in_group``)
+        self.numbers = itertools.count()
         self.configs: dict[int, DQNConfig] = {}
         self.rngs: dict[int, np.random.Generator] = {}
         self.schedules: dict[int, EpsilonSchedule] = {}
@@ -453,10 +458,12 @@ class DQNLearner:
         if member in self.configs:
             raise ValueError(f"member {member} is already in the population")
         key = (config.network_sizes(self.obs_dim, self.n_actions), config.batch_size)
-        if key not in self.groups:
-            self.groups[key] = _Group(*key)
-        self.groups[key].add(member, config, nets)
-        self.group_of[member], self.configs[member] = key, config
+        if key not in self.group_numbers:
+            self.group_numbers[key] = next(self.numbers)
+            self.groups[self.group_numbers[key]] = _Group(*key)
+        number = self.group_numbers[key]
+        self.groups[number].add(member, config, nets)
+        self.group_of[member], self.configs[member] = number, config
         self.rngs[member], self.schedules[member] = rng, config.epsilon()
         self.replay.join(member, config.buffer_size, ring)
         if member >= len(self.steps):
@@ -469,13 +476,15 @@ class DQNLearner:
                         linear=config.epsilon_schedule == "linear")  # fmt: skip
         for name in _COLUMNS:
             getattr(self, name)[member] = {**settings, **counters}.get(name, 0)
+        self.in_group[member] = number
 
     def release(self, members: np.ndarray) -> None:
-        for key in {self.group_of[int(k)] for k in members}:
-            group = self.groups[key]
+        for number in {self.group_of[int(k)] for k in members}:
+            group = self.groups[number]
             group.drop(members)
             if not len(group.members):
-                del self.groups[key]
+                del self.groups[number]
+                del self.group_numbers[group.key]
         for k in map(int, members):
             self.replay.leave(k)
             for table in (self.group_of, self.configs, self.rngs, self.schedules):
@@ -508,11 +517,12 @@ class DQNLearner:
             & (self.replay.size[members] >= self.learn_from[members])
         ]
         refresh = members[steps % self.target_every[members] == 0]
-        for group in self.groups.values():
-            mine = due[np.isin(due, group.members)] if due.size else due
+        due_in, refresh_in = self.in_group[due], self.in_group[refresh]
+        for number, group in self.groups.items():
+            mine = due[due_in == number]
             if mine.size:
                 self._record_losses(mine, group.learn(mine, self.replay, self.rngs))
-            mine = refresh[np.isin(refresh, group.members)] if refresh.size else refresh
+            mine = refresh[refresh_in == number]
             if mine.size:
                 group.update_target(mine)
 
