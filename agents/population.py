@@ -103,9 +103,10 @@ class Population:
 
     ``admit`` a member at any time (it returns the member's id) and call
     ``step()`` while ``running``; a member that stops is taken out at the end
-    of that tick, its ``RunResult`` is in ``results[id]`` and ``on_finish(id,
-    result)`` is called. ``steps[id]`` and ``greedy_policy(id)`` look at a
-    member while it trains.
+    of that tick and its ``RunResult`` handed to ``on_finish(id, result)``, or,
+    without one, kept in ``results[id]`` (a long-lived population with a
+    callback keeps nothing of the members that left). ``steps[id]`` and
+    ``greedy_policy(id)`` look at a member while it trains.
     """
 
     def __init__(self, learner: StackedLearner, env: EnvSpec,
@@ -160,6 +161,7 @@ class Population:
         return self.learner.policy(member)
 
     def run(self) -> dict[int, RunResult]:
+        """Step until every member has left; the results kept (none with ``on_finish``)."""
         while self.running:
             self.step()
         return self.results
@@ -220,18 +222,21 @@ class Population:
 
     def _finish(self, finished: Sequence[tuple[int, str]]) -> None:
         """Take finished members out: their results, then free their places."""
+        done = []
         for k, reason in finished:
             member = self.members.pop(k)
             result = member.log.result(
                 member.steps, reason, member.start, self.learner.policy(k), self.learner.weights(k)
             )
             result.checkpoints = member.evaluations
-            self.results[k] = result
+            done.append((k, result))
             member.env.close()
         self.learner.release(np.array([k for k, _ in finished], dtype=np.int64))
-        if self.on_finish is not None:
-            for k, _ in finished:
-                self.on_finish(k, self.results[k])
+        for k, result in done:
+            if self.on_finish is not None:
+                self.on_finish(k, result)
+            else:
+                self.results[k] = result
 
 
 def train_together(
@@ -246,9 +251,16 @@ def train_together(
     """Train these runs as one population from the first tick; results in order."""
     if len(configs) != len(seeds) or not configs:
         raise ValueError("need one seed per config and at least one config")
-    population = Population(learner, env, on_finish)
+    results: dict[int, RunResult] = {}
+
+    def finished(k: int, result: RunResult) -> None:
+        results[k] = result
+        if on_finish is not None:
+            on_finish(k, result)
+
+    population = Population(learner, env, finished)
     for config, seed, reporter in zip(configs, seeds, reporters or [None] * len(configs),
                                       strict=True):  # fmt: skip
         population.admit(config, seed, budget, reporter)
-    results = population.run()
+    population.run()
     return [results[k] for k in range(len(configs))]
