@@ -16,7 +16,7 @@ from sweeper.reports.plots import plot_sweep
 from sweeper.reports.report import load_sweep, status_line
 from sweeper.results.folder import prepare_sweep
 from sweeper.results.standing import standing
-from sweeper.results.study import RERUNS, SEARCH
+from sweeper.results.study import RERUNS, SEARCH, make_pruner
 from sweeper.run.driver import create_studies
 from sweeper.run.phases import Phase
 from sweeper.run.progress import LiveStatus
@@ -169,3 +169,30 @@ def test_a_pruned_sweep_counts_its_progress_in_env_steps(write_space):
     # 3500 steps finished + 500 running, of the 6000 that six trials spend on average.
     assert s.done_units == pytest.approx(4.0) and s.pruned == 2
     assert standing(SEARCH, 6, study.get_trials(), live).done_units == pytest.approx(3.25)
+
+
+def test_every_hyperband_bracket_decides_at_a_checkpoint(write_space):
+    text = ASHA_SPACE.replace(
+        "{name: successive_halving, min_resource: 500, reduction_factor: 2, eval_episodes: 1}",
+        "{name: hyperband, min_resource: 250, reduction_factor: 2}",
+    )
+    space = load_space(str(write_space(text, name="hyperband")))
+    checkpoints = space.pruner.checkpoints(2000)
+    assert checkpoints == (250, 500, 1000)
+    assert space.pruner.settings["max_resource"] == 2000  # the budget's, by default
+    study = optuna.create_study(direction="maximize", pruner=make_pruner(space.pruner))
+    rng = np.random.default_rng(0)
+    stopped_at = []
+    for _ in range(60):
+        trial = study.ask()
+        for steps in checkpoints:
+            trial.report(float(rng.normal()), steps)
+            if trial.should_prune():
+                stopped_at.append(steps)
+                study.tell(trial, state=TrialState.PRUNED)
+                break
+        else:
+            study.tell(trial, float(rng.normal()))
+    # Trials of several brackets were stopped, each at one of the rungs it reported.
+    assert len(set(stopped_at)) >= 2 and set(stopped_at) <= set(checkpoints)
+    assert sum(t.state == TrialState.COMPLETE for t in study.trials) > 0
