@@ -90,9 +90,9 @@ class TrialPool:
               tag: Any = None) -> None:  # fmt: skip
         agent = get_agent(spec.agent)
         held = _Held(spec, make_config(spec.agent, spec.values), out_dir, reporter, tag,
-                     time.perf_counter(), peak=len(self) + 1)  # fmt: skip
+                     time.perf_counter(), peak=1)  # fmt: skip
         if agent.learner is None:
-            self.alone.append(held)
+            self.alone.append(held)  # trained alone, after the trials admitted before it
             return
         population = self.populations.get(spec.agent)
         if population is None or population.env != spec.env:
@@ -105,7 +105,7 @@ class TrialPool:
                                   spec.checkpoints)  # fmt: skip
         self.held[(spec.agent, member)] = held
         for other in self.held.values():
-            other.peak = max(other.peak, len(self))
+            other.peak = max(other.peak, len(self.held))
 
     def step(self) -> None:
         """One tick of every population, or one whole trial of an agent without one."""
