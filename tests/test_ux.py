@@ -174,7 +174,7 @@ def test_the_html_page_opens_in_a_real_browser(smoke, capsys):
     ).stdout  # fmt: skip
     board = pd.read_csv(smoke / "leaderboard.csv")
     body = dom[dom.index("<body") : dom.index(">", dom.index("<body"))]
-    images = len(SUMMARY_PLOTS)
+    images = len(SUMMARY_PLOTS) - 1  # all but checkpoints.png: the smoke sweep has no pruner
     # The browser decoded every embedded picture...
     assert f'data-images-loaded="{images}"' in body and f'data-images="{images}"' in body
     # ...and shows one leaderboard row per configuration and one row per search trial.
