@@ -415,7 +415,6 @@ class DQNLearner:
         self.n_actions, self.obs_dim = int(space.n), int(obs_space.shape[0])
         self.groups: dict[int, _Group] = {}  # by group number
         self.group_numbers: dict[tuple, int] = {}  # (network sizes, batch size) -> number
-        self.group_of: dict[int, int] = {}  # member -> group number (also ``in_group``)
         self.numbers = itertools.count()
         self.configs: dict[int, DQNConfig] = {}
         self.rngs: dict[int, np.random.Generator] = {}
@@ -444,7 +443,7 @@ class DQNLearner:
                    is_diverged=state.diverged)  # fmt: skip
 
     def export_member(self, member: int) -> DQNMemberState:
-        group = self.groups[self.group_of[member]]
+        group = self.groups[int(self.in_group[member])]
         return DQNMemberState(
             config=self.configs[member], nets=group.state(member),
             rng=self.rngs[member].bit_generator.state, ring=self.replay.member(member).copy(),
@@ -463,7 +462,7 @@ class DQNLearner:
             self.groups[self.group_numbers[key]] = _Group(*key)
         number = self.group_numbers[key]
         self.groups[number].add(member, config, nets)
-        self.group_of[member], self.configs[member] = number, config
+        self.configs[member] = config
         self.rngs[member], self.schedules[member] = rng, config.epsilon()
         self.replay.join(member, config.buffer_size, ring)
         if member >= len(self.steps):
@@ -479,7 +478,7 @@ class DQNLearner:
         self.in_group[member] = number
 
     def release(self, members: np.ndarray) -> None:
-        for number in {self.group_of[int(k)] for k in members}:
+        for number in {int(n) for n in self.in_group[members]}:
             group = self.groups[number]
             group.drop(members)
             if not len(group.members):
@@ -487,7 +486,7 @@ class DQNLearner:
                 del self.group_numbers[group.key]
         for k in map(int, members):
             self.replay.leave(k)
-            for table in (self.group_of, self.configs, self.rngs, self.schedules):
+            for table in (self.configs, self.rngs, self.schedules):
                 del table[k]
 
     # -- acting and learning ---------------------------------------------------------
@@ -546,11 +545,11 @@ class DQNLearner:
         return bool(self.is_diverged[member])
 
     def policy(self, member: int) -> GreedyQPolicy:
-        group = self.groups[self.group_of[member]]
+        group = self.groups[int(self.in_group[member])]
         return GreedyQPolicy(group.net, group.snapshot(member)[0])
 
     def weights(self, member: int) -> dict[str, torch.Tensor]:
-        return self.groups[self.group_of[member]].snapshot(member)[1]
+        return self.groups[int(self.in_group[member])].snapshot(member)[1]
 
 
 def next_state_value(
