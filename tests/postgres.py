@@ -79,6 +79,14 @@ class Server:
                        check=True, env=admin, capture_output=True)  # fmt: skip
         return self
 
+    def connections(self) -> int:
+        """Client connections to the sweeps database now, this one included."""
+        import psycopg
+
+        with psycopg.connect(self.url) as conn:
+            row = conn.execute("SELECT count(*) FROM pg_stat_activity WHERE datname = 'sweeps'")
+            return int(row.fetchone()[0])
+
     def stop(self) -> None:
         self._run([_bin("pg_ctl"), "-D", str(self.data), "-m", "immediate", "stop"], check=False)
         shutil.rmtree(self.root, ignore_errors=True)

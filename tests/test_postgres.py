@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import threading
 import time
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import pytest
 from optuna.trial import TrialState
 
 from sweeper.results.standing import counts_towards_plan
+from sweeper.results.study import read_storage
 from tests.conftest import SWEEPER, run_env
 from tests.postgres import PASSWORD, PostgresUnavailable, start_server
 from tests.test_sweep import SLOW_SPACE
@@ -35,7 +37,7 @@ def postgres():
 
 def trials(url: str, name: str) -> list[optuna.trial.FrozenTrial]:
     try:
-        return optuna.load_study(study_name=name, storage=url).get_trials()
+        return optuna.load_study(study_name=name, storage=read_storage(url, Path("."))).get_trials()
     except KeyError:
         return []
 
@@ -45,6 +47,14 @@ def test_two_machines_share_a_sweep_and_survive_a_killed_worker(postgres, write_
     path = write_space(SPACE, name=name)
     results = tmp_path / "results"
     env = {**run_env(), "SWEEPER_HEARTBEAT_S": "1", "SWEEPER_GRACE_S": "15"}
+    peak, done = [0], threading.Event()
+
+    def count_connections() -> None:
+        while not done.wait(0.2):
+            peak[0] = max(peak[0], postgres.connections())
+
+    counter = threading.Thread(target=count_connections, daemon=True)
+    counter.start()
     driver = subprocess.Popen(
         [SWEEPER, "run", str(path), "--storage", url, "--workers", "1", "--population", "2",
          "--results", str(results)],
@@ -73,6 +83,14 @@ def test_two_machines_share_a_sweep_and_survive_a_killed_worker(postgres, write_
     killed_out = other.communicate()[0]
     out, _ = driver.communicate(timeout=600)
     assert driver.returncode == 0, out
+    done.set()
+    counter.join()
+    # One pool per process and database: the driver, the workers, this test and
+    # the counter hold a few connections each however often they read the
+    # storage, plus a worker's short-lived claim lock (measured: 10 at peak).
+    # With a storage opened per read they held 80 at once, until the garbage
+    # collector closed them, and once exhausted the server's 100 in CI.
+    assert 0 < peak[0] <= 16, peak[0]
 
     search = trials(url, name)
     complete = [t for t in search if t.state == TrialState.COMPLETE]

@@ -7,6 +7,7 @@ writers). ``--storage URL`` takes any Optuna RDB URL, e.g. PostgreSQL.
 
 from __future__ import annotations
 
+import functools
 import sys
 from pathlib import Path
 
@@ -28,6 +29,16 @@ def open_storage(url: str | None, sweep_dir: Path) -> BaseStorage:
     """The sweep's storage: its journal file by default, or the RDB at ``url``."""
     if url is None:
         return open_journal(sweep_dir / JOURNAL_FILE)
+    return _database(url)
+
+
+@functools.cache
+def _database(url: str) -> RDBStorage:
+    """One storage (one connection pool) per database URL and process.
+
+    Every RDBStorage holds a pool of connections until the garbage collector
+    finds it, so a driver that opened one per progress refresh held dozens of
+    connections at once, and a few sweeps exhausted PostgreSQL's 100."""
     return RDBStorage(url)
 
 
@@ -37,7 +48,7 @@ def read_storage(url: str | None, sweep_dir: Path) -> BaseStorage:
     A damaged journal is read around, in memory, and said so on stderr: a
     reader never writes, and the next ``sweeper run`` repairs the file."""
     if url is not None:
-        return RDBStorage(url)
+        return _database(url)
     storage, damage = read_around(sweep_dir / JOURNAL_FILE)
     if damage is not None:
         print(f"sweeper: warning: {damage.path}: {damage.where()} (damaged); "
