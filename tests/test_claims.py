@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from optuna.trial import TrialState
 
+from agents import make_config
 from sweeper.results.folder import prepare_sweep
 from sweeper.results.standing import counts_towards_plan
 from sweeper.results.study import RERUNS, SEARCH
@@ -86,10 +87,25 @@ def test_a_failed_trial_is_retried_alone_with_its_params_seed_and_slot(write_spa
 def test_a_batch_stops_at_its_memory_limit(write_space, results):
     phase = make_phase(write_space, results)
     study = phase.open_study()
-    one_ring = phase.replay_memory(claim_batch(study, phase, size=1)[0][1])
-    assert one_ring == 1000 * (8 * 8 + 12)  # buffer_size x (obs, next_obs, a, r, done) float32
-    assert len(claim_batch(study, phase, size=8, memory_limit=3 * one_ring)) == 3
+    spec = claim_batch(study, phase, size=1)[0][1]
+    one_trial = phase.memory(spec)
+    parts = make_config("dqn", spec.values).memory_parts(8, 4)
+    assert one_trial == sum(parts.values())  # the agent's own account of its memory
+    assert parts["replay buffer"] == 1000 * (8 * 8 + 12)  # (obs, next_obs, a, r, done) float32
+    assert len(claim_batch(study, phase, size=8, memory_limit=3 * one_trial)) == 3
     assert len(claim_batch(study, phase, size=8, memory_limit=1)) == 1  # at least one
+
+
+def test_the_memory_of_a_trial_counts_its_agent_defaults(write_space, results):
+    """A space that leaves buffer_size unset still holds DQN's default 100,000."""
+    space = load_space(str(write_space(SPACE.replace("fixed: {buffer_size: 1000}\n", ""),
+                                       name="defaults")))  # fmt: skip
+    folder, _ = prepare_sweep(space, results, None)
+    phase = Phase(SEARCH, space, folder)
+    create_studies([phase])
+    spec = claim_batch(phase.open_study(), phase, size=1)[0][1]
+    assert "buffer_size" not in spec.values
+    assert phase.memory(spec) > 100_000 * (8 * 8 + 12)
 
 
 def test_attempts_depend_on_how_a_trial_ended(write_space, results):

@@ -62,7 +62,7 @@ def claim_batch(
     failed cannot take a population down with it: only by a worker that trains
     nothing else (``alone``), and then nothing else with it. At most ``quota``
     trials are claimed while the worker has a quota left (see ``WorkerJob``);
-    ``memory_limit`` bounds the replay memory of the batch. At least one
+    ``memory_limit`` bounds the memory of the batch (``Phase.memory``). At least one
     trial is claimed while any is claimable. Stale trials of dead workers are
     settled first.
     """
@@ -94,7 +94,7 @@ def claim_batch(
             else:
                 break
             claims.append(_claim_one(study, phase, slot))
-            memory += phase.replay_memory(claims[-1][1])
+            memory += phase.memory(claims[-1][1])
             if retry or (memory_limit is not None and memory >= memory_limit):
                 break
     return claims

@@ -7,12 +7,10 @@ import functools
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import optuna
 
-from agents import Budget, get_agent
-from agents.base import Checkpoints
-from agents.replay import replay_bytes
+from agents import Budget, get_agent, make_config
+from agents.base import Checkpoints, trial_memory
 from sweeper.results.locks import sweep_lock
 from sweeper.results.study import (
     RERUNS,
@@ -63,16 +61,15 @@ class Phase:
         return make_sampler(self.space.sampler, seeding.sampler_seed(self.space.seed, slot))
 
     @functools.cached_property
-    def obs_dim(self) -> int:
-        env = self.space.env.make()
-        dim = int(np.prod(env.observation_space.shape or (1,)))
-        env.close()
-        return dim
+    def dims(self) -> tuple[int, int]:
+        return self.space.env.dims()
 
-    def replay_memory(self, spec: TrialSpec) -> int:
-        """Replay memory a trial's agent will allocate (0 for agents without replay)."""
-        capacity = spec.values.get("buffer_size")
-        return 0 if capacity is None else replay_bytes([int(capacity)], self.obs_dim)
+    def memory(self, spec: TrialSpec) -> int:
+        """Bytes a trial's agent will allocate, by the agent's own account of its
+        config (``memory_parts``), its defaults included; 0 for agents that declare
+        none."""
+        config = make_config(spec.agent, spec.values)
+        return sum(trial_memory(config, *self.dims).values())
 
     def open_study(self) -> optuna.Study:
         storage = open_storage(self.storage_url, self.sweep_dir)

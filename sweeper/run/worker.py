@@ -45,7 +45,8 @@ from sweeper.space import Space
 # 32 is where throughput stops growing (docs/PERFORMANCE.md: the K=128 mix is
 # no faster); TPE learns from finished trials, so it gets smaller populations.
 DEFAULT_POPULATION = {"random": 32, "grid": 32, "tpe": 16}
-# Replay memory one worker's population may take; a batch stops growing there.
+# Memory one worker's population may take (its agents' own account: replay rings,
+# networks, batches); a batch stops growing there.
 DEFAULT_POPULATION_MEMORY = 4 * 2**30
 POLL_S = 5.0  # how often a worker with nothing to claim looks again
 EXIT_INTERRUPTED, EXIT_DISK = 3, 4
@@ -217,7 +218,7 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
     admits them into the running population, which goes on training, until the
     phase's plan is used up. It holds at most ``job.population`` trials, and at
     most ``quota`` (its even share, so that workers starting together split the
-    work evenly), and no more replay memory than ``job.memory_limit``.
+    work evenly), and no more memory than ``job.memory_limit``.
     """
     study = phase.open_study()
     capacity = job.population if quota is None else max(1, min(job.population, quota))
@@ -287,8 +288,8 @@ class Running:
 
     @property
     def memory(self) -> int:
-        """The replay memory of the trials held."""
-        return sum(self.phase.replay_memory(spec) for _, spec in self.held.values())
+        """The memory the trials held allocate (``Phase.memory``)."""
+        return sum(self.phase.memory(spec) for _, spec in self.held.values())
 
     def admit(self, claims: list[Claim]) -> None:
         self.heartbeat.hold([trial for trial, _ in claims])
