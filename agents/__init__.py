@@ -1,16 +1,18 @@
 """The learners. Each agent is one module; this registry names them.
 
-To add an agent: write ``agents/<name>.py`` with a frozen config dataclass and
-``train(config, env, seed, budget, reporter) -> RunResult`` (see
-``agents.base``), then add one ``AgentSpec`` line below.
+To add an agent here: write ``agents/<name>.py`` with a frozen config dataclass
+and ``train(config, env, seed, budget, reporter) -> RunResult`` (see
+``agents.base``), then add one ``AgentSpec`` line below. An agent outside this
+package needs no line here (``agents.plugins``, docs/EXTENDING.md).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from agents import dqn, heuristics, linear_sarsa, mcts, random_agent, tabular
+from agents import dqn, heuristics, linear_sarsa, mcts, plugins, random_agent, tabular
 from agents.base import (
+    AGENT_CONTRACT,
     AgentSpec,
     Budget,
     EnvNeeds,
@@ -23,8 +25,12 @@ from agents.config import build_config
 from agents.schema import ConfigError
 
 # The default budget of a DQN run: long enough for Gülsøy's Configuration-3
-# to solve LunarLander-v3 (see README, "Budgets").
+# to solve LunarLander-v3 (see README, "Budgets"); on the classic-control envs,
+# CleanRL's dqn.py budget (total_timesteps 500,000).
 DQN_BUDGET = Budget(max_steps=600_000)
+CLASSIC_CONTROL_BUDGET = Budget(max_steps=500_000)
+DQN_ENV_BUDGETS = {env: CLASSIC_CONTROL_BUDGET for env in ("CartPole-v1", "Acrobot-v1",
+                                                           "MountainCar-v0")}  # fmt: skip
 
 # Agents that do not learn play a short budget of episodes, then are evaluated.
 PLAY_BUDGET = Budget(max_episodes=10)
@@ -46,6 +52,7 @@ AGENTS: dict[str, AgentSpec] = {
             "Deep Q-network (Gülsøy, Kancharla, Diallo & Chupik)",
             learner=dqn.DQNLearner,
             default_budget=DQN_BUDGET,
+            env_budgets=DQN_ENV_BUDGETS,
             load_policy=dqn.load_policy,
             needs=FLAT_DISCRETE,
         ),
@@ -57,6 +64,7 @@ AGENTS: dict[str, AgentSpec] = {
             learner=dqn.DQNLearner,
             defaults={"double": True},
             default_budget=DQN_BUDGET,
+            env_budgets=DQN_ENV_BUDGETS,
             load_policy=dqn.load_policy,
             needs=FLAT_DISCRETE,
         ),
@@ -94,11 +102,24 @@ AGENTS: dict[str, AgentSpec] = {
 
 
 def get_agent(name: str) -> AgentSpec:
-    """The registered agent ``name``; ValueError listing the known ones otherwise."""
-    try:
+    """The agent ``name``: one of this package's, one an installed package registers,
+    or ``package.module:NAME`` (``agents.plugins``). ValueError (one line, listing
+    the known names) otherwise."""
+    if name in AGENTS:
         return AGENTS[name]
-    except KeyError:
-        raise ValueError(f"unknown agent {name!r}; known agents: {', '.join(AGENTS)}") from None
+    try:
+        return plugins.outside_agent(name)
+    except plugins.PluginError as error:
+        if plugins.is_reference(name):
+            raise ValueError(str(error)) from None
+        raise ValueError(f"{error}; known agents: {', '.join(known_agents())}, "
+                         "or package.module:NAME") from None  # fmt: skip
+
+
+def known_agents() -> list[str]:
+    """This package's agents, then those installed packages register (a registered
+    name that is one of this package's is shadowed by it)."""
+    return [*AGENTS, *(name for name in plugins.registered() if name not in AGENTS)]
 
 
 def make_config(agent: str, values: dict[str, Any]) -> Any:
@@ -109,6 +130,7 @@ def make_config(agent: str, values: dict[str, Any]) -> Any:
 
 __all__ = [
     "AGENTS",
+    "AGENT_CONTRACT",
     "AgentSpec",
     "Budget",
     "ConfigError",
@@ -118,5 +140,6 @@ __all__ = [
     "Reporter",
     "RunResult",
     "get_agent",
+    "known_agents",
     "make_config",
 ]

@@ -11,6 +11,7 @@ the small ``Reporter`` protocol below.
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
 import time
@@ -27,6 +28,12 @@ from agents.schema import ConfigError, clip
 
 DEFAULT_ENV_ID = "LunarLander-v3"
 
+# The version of this contract (AgentSpec, train, Reporter, RunResult, Policy,
+# the stacked learner of agents.population) that outside agents are written
+# against. A change an outside agent would notice bumps it, and is listed in
+# docs/EXTENDING.md; a spec of another version is refused (agents.plugins).
+AGENT_CONTRACT = 1
+
 
 def env_dims(instance: gym.Env) -> tuple[int, int]:
     """The observation size and the number of (discrete) actions of a built env."""
@@ -36,10 +43,16 @@ def env_dims(instance: gym.Env) -> tuple[int, int]:
 
 @dataclass(frozen=True)
 class EnvSpec:
-    """Which Gymnasium environment to build, and with which keyword arguments."""
+    """Which Gymnasium environment to build, and with which keyword arguments.
+
+    ``package`` is a module imported before the env is looked up or made (one
+    that registers it: Gymnasium's ``module:EnvId``). ``solved`` is the return
+    that counts as solving it, when not the env's own ``reward_threshold``."""
 
     id: str = DEFAULT_ENV_ID
     kwargs: Mapping[str, Any] = field(default_factory=dict)
+    package: str | None = None
+    solved: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kwargs", dict(self.kwargs))  # a private copy
@@ -49,9 +62,24 @@ class EnvSpec:
             if isinstance(value, float) and not math.isfinite(value):
                 raise ConfigError(f"kwargs.{key}", f"expected a finite number, got {value}")
 
+    def registered(self) -> gym.envs.registration.EnvSpec:
+        """Gymnasium's registration of the env (its package imported first)."""
+        if self.package is not None:
+            importlib.import_module(self.package)
+        return gym.spec(self.id)
+
     def make(self, **extra: Any) -> gym.Env:
         """A fresh environment. ``extra`` is for things like ``render_mode``."""
-        return gym.make(self.id, **dict(self.kwargs), **extra)
+        return gym.make(self.registered(), **dict(self.kwargs), **extra)
+
+    @property
+    def solved_threshold(self) -> float | None:
+        """The return that counts as solved: the space's own, or the env's
+        ``reward_threshold`` (200 for LunarLander), or None when it has none."""
+        if self.solved is not None:
+            return self.solved
+        threshold = self.registered().reward_threshold
+        return None if threshold is None else float(threshold)
 
     def dims(self) -> tuple[int, int]:
         """The observation size and the number of (discrete) actions."""
@@ -62,7 +90,9 @@ class EnvSpec:
             probe.close()
 
     def to_dict(self) -> dict[str, Any]:
-        return {"id": self.id, "kwargs": dict(self.kwargs)}
+        optional = {"package": self.package, "solved": self.solved}
+        return {"id": self.id, "kwargs": dict(self.kwargs),
+                **{key: value for key, value in optional.items() if value is not None}}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -354,10 +384,16 @@ class AgentSpec:
     learner: Callable[[EnvSpec], Any] | None = None
     defaults: Mapping[str, Any] = field(default_factory=dict)  # overrides of config defaults
     default_budget: Budget = field(default_factory=lambda: Budget(max_steps=100_000))
+    env_budgets: Mapping[str, Budget] = field(default_factory=dict)  # by env id, if it differs
     # Rebuilds a trained policy for `sweeper replay`; learners need their weights.pt.
     load_policy: PolicyLoader | None = None
     learns: bool = True
     needs: EnvNeeds = field(default_factory=EnvNeeds)  # the environments it can run on
+    contract: int = AGENT_CONTRACT  # the contract version it was written for
+
+    def budget_for(self, env: EnvSpec) -> Budget:
+        """The budget a run gets when none is given: the env's own, or the default."""
+        return self.env_budgets.get(env.id, self.default_budget)
 
     def env_problem(self, env_id: str, instance: gym.Env) -> str | None:
         """Why this agent cannot run on ``instance`` (built from ``env_id``), or None.

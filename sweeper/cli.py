@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -20,7 +21,7 @@ from typing import Any, Literal, NoReturn
 import yaml
 from sqlalchemy.exc import SAWarning
 
-from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config
+from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config, plugins
 from agents.base import use_one_core
 from agents.config import config_to_dict
 from agents.schema import Positive, bounded, clip, show, validate
@@ -267,7 +268,8 @@ def build_parser() -> argparse.ArgumentParser:
         "greedily, write the same artifacts as a sweep trial, and print "
         "the evaluation mean.",
     )
-    train.add_argument("agent", help=f"one of {', '.join(AGENTS)}")
+    train.add_argument("agent", help=f"one of {', '.join(AGENTS)} (`sweeper list` also shows "
+                       "installed ones), or package.module:NAME")  # fmt: skip
     train.add_argument(
         "--set",
         dest="values",
@@ -539,7 +541,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     problem = spec_agent.memory_problem(config, dims)
     if problem:
         raise UsageError(f"--set: {problem}")
-    default = spec_agent.default_budget
+    default = spec_agent.budget_for(env)
     steps = args.steps if args.steps is not None else (None if args.episodes else default.max_steps)
     budget = Budget(max_steps=steps, max_episodes=args.episodes or default.max_episodes)
     spec = TrialSpec(
@@ -551,7 +553,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         eval_seed=derive_seed(args.seed, 1),
         eval_episodes=args.eval_episodes,
     )
-    out = args.out or Path("results") / "train" / f"{args.agent}-seed{args.seed}-{_digest(spec)}"
+    folder = re.sub(r"[^\w.-]", "-", args.agent)  # package.module:NAME: no ':' in paths
+    out = args.out or Path("results") / "train" / f"{folder}-seed{args.seed}-{_digest(spec)}"
     if (out / "result.json").is_file():
         print(f"already trained: {out} (delete it to train again)")
         result = artifacts.read_json(out / "result.json")
@@ -568,7 +571,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     curves = out / "curves.png"
     if not curves.exists():
         plot_trial(out, curves, f"{args.agent}, seed {args.seed}: {_budget_text(budget)}\n"
-                   + params_text(values), threshold=200.0)  # fmt: skip
+                   + params_text(values), threshold=env.solved_threshold)  # fmt: skip
     print(f"learning curves: {curves}")
     if result["eval_mean"] is None:
         print(f"stopped: {result['stop_reason']}; no evaluation")
@@ -621,6 +624,22 @@ def _digest(spec: TrialSpec) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()[:8]
 
 
+def agent_rows() -> list[dict[str, str]]:
+    """This package's agents, then those installed packages register."""
+    rows = [{"agent": name, "from": "lunar-sweeper", "what": spec.summary}
+            for name, spec in AGENTS.items()]  # fmt: skip
+    for name, point in plugins.registered().items():
+        where = f"{point.dist.name if point.dist else '?'} ({point.value})"
+        if name in AGENTS:
+            rows.append({"agent": name, "from": where, "what": "shadowed by lunar-sweeper's own"})
+            continue
+        try:
+            rows.append({"agent": name, "from": where, "what": get_agent(name).summary})
+        except ValueError as error:
+            rows.append({"agent": name, "from": where, "what": f"unusable: {clip(str(error))}"})
+    return rows
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     rows = []
     for name in available_spaces():
@@ -649,6 +668,8 @@ def cmd_list(args: argparse.Namespace) -> int:
 
     print("Search spaces (search_spaces/):")
     print(format_table(pd.DataFrame(rows)))
+    print("\nAgents (a space's agent:, `sweeper train AGENT`; or package.module:NAME):")
+    print(format_table(pd.DataFrame(agent_rows())))
     sweeps = find_sweeps(args.results)
     print(f"\nSweeps in {args.results}/:")
     if not sweeps:

@@ -173,10 +173,11 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     reruns = rerun_standing(view)
     if reruns.complete:
         board = result_table(view, top)[1]
+        threshold = space.solved_threshold
+        solved = "no solved return" if threshold is None else f"Solved = Average >= {threshold:g}"
         lines.append(
             f"\nLeaderboard: top {len(board)} configurations, each re-trained with "
-            f"{space.leaderboard_seeds} fresh seeds (objective: {space.objective}; "
-            f"Solved = Average >= {space.solved_threshold})"
+            f"{space.leaderboard_seeds} fresh seeds (objective: {space.objective}; {solved})"
         )
         lines.append(format_table(board))
         csv = view.folder / layout.LEADERBOARD_CSV

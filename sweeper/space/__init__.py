@@ -30,7 +30,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from agents import AGENTS, get_agent, make_config
+from agents import AGENTS, get_agent, make_config, plugins
 from agents.base import Budget, EnvSpec, env_dims
 from agents.config import config_values, field_types
 from agents.schema import ConfigError, clip, describe, schema_type, show, show_typed, validate
@@ -124,7 +124,7 @@ def _comparison(
         if check_memory:
             _check_memory(f"{key}.fixed", agent, config, dims)
         budget = arm.budget or document.budget
-        arms[agent] = Arm(fixed, budget.budget() if budget else get_agent(agent).default_budget)
+        arms[agent] = Arm(fixed, budget.budget() if budget else get_agent(agent).budget_for(env))
     if document.pruner.name != "none":
         raise ConfigError("pruner", "a comparison trains one trial per agent: nothing to prune")
     top = document.leaderboard.top
@@ -166,10 +166,23 @@ def build_env(document: EnvDocument, agents: tuple[str, ...]) -> tuple[EnvSpec, 
     """The env, built once: its kwargs must suit it and it must suit every agent.
     Returns it with its ``(obs_dim, n_actions)``, for the memory check. The one
     rule for a space's ``env:`` and ``sweeper train --env``."""
-    if document.id not in gym.registry:
-        raise ConfigError("env.id", f"unknown Gymnasium environment {show(document.id)}")
+    package, env_id = document.package, document.id
+    if ":" in env_id:  # Gymnasium's module:EnvId
+        named, env_id = env_id.split(":", 1)
+        if package not in (None, named):
+            raise ConfigError("env.package", f"{show(package)} differs from the module "
+                              f"{show(named)} that env.id names")  # fmt: skip
+        package = named
+    if package is not None:
+        try:
+            plugins.import_module(package, package)
+        except plugins.PluginError as error:
+            raise ConfigError("env.package", str(error)) from None
+    if env_id not in gym.registry:
+        hint = "" if package else " (a package that registers it goes under env.package)"
+        raise ConfigError("env.id", f"unknown Gymnasium environment {show(env_id)}{hint}")
     try:
-        spec = EnvSpec(document.id, document.kwargs)
+        spec = EnvSpec(env_id, document.kwargs, package, document.solved)
     except ConfigError as error:
         raise ConfigError(f"env.{error.key}", error.message) from None
     try:

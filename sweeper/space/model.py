@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from itertools import pairwise
 from typing import Any
 
-import gymnasium as gym
 import optuna
 
 from agents import Budget, EnvSpec
@@ -166,9 +165,8 @@ class Space:
 
     @property
     def solved_threshold(self) -> float | None:
-        """The env's own 'solved' return (200 for LunarLander), if it declares one."""
-        threshold = gym.spec(self.env.id).reward_threshold
-        return None if threshold is None else float(threshold)
+        """The return that counts as solved (``EnvSpec.solved_threshold``)."""
+        return self.env.solved_threshold
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved space: what ``sweeper plan`` prints and a sweep records."""

@@ -23,7 +23,7 @@ from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag, model_validator
 
-from agents import AGENTS, Budget, EnvSpec
+from agents import Budget, EnvSpec, get_agent
 from agents.schema import (
     Bool,
     ConfigError,
@@ -117,8 +117,10 @@ class EnvDocument(Document):
     """Which Gymnasium env, with which keyword arguments (``env: ID`` for none)."""
 
     expected: ClassVar[str] = "an env id and its kwargs"
-    id: Text = EnvSpec().id
+    id: Text = EnvSpec().id  # or Gymnasium's module:EnvId
     kwargs: dict[Text, Any] = Field(default_factory=dict)
+    package: Text | None = None  # a module that registers the env, imported first
+    solved: Number | None = None  # the return that counts as solved, if not the env's own
 
 
 def _env_shorthand(value: Any) -> Any:
@@ -234,8 +236,10 @@ class SpaceDocument(Document):
 
 
 def _agent_name(name: str) -> str:
-    if name not in AGENTS:
-        raise ConfigError("", f"expected one of {', '.join(AGENTS)}, got {show(name)}")
+    try:
+        get_agent(name)  # imports an outside agent: its errors are one line too
+    except ValueError as error:
+        raise ConfigError("", str(error)) from None
     return name
 
 
@@ -313,9 +317,10 @@ class ComparisonDocument(SpaceDocument):
     @model_validator(mode="after")
     def _one_trial_each(self) -> ComparisonDocument:
         for agent in self.agents:
-            if agent not in AGENTS:
-                raise ConfigError(f"agents.{agent}", "unknown agent; expected one of "
-                                  f"{', '.join(AGENTS)}")  # fmt: skip
+            try:
+                _agent_name(agent)
+            except ConfigError as error:
+                raise ConfigError(f"agents.{agent}", error.message) from None
         if self.trials is not None and self.trials != len(self.agents):
             raise ConfigError("trials", "a comparison has one trial per agent "
                               f"({len(self.agents)})")  # fmt: skip

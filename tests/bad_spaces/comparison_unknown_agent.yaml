@@ -1,4 +1,4 @@
-# expect: agents.ppo: unknown agent; expected one of dqn, ddqn, random
+# expect: agents.ppo: unknown agent 'ppo'; known agents: dqn, ddqn, random
 agents:
   random: {}
   ppo: {}
