@@ -25,6 +25,7 @@ from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config,
 from agents.base import use_one_core
 from agents.config import config_to_dict
 from agents.schema import Positive, bounded, clip, show, validate
+from sweeper import api
 from sweeper.reports.export import FORMATS, compare, compare_title, render
 from sweeper.reports.page import PAGE, write_page
 from sweeper.reports.plots import plot_sweep, plot_trial
@@ -56,7 +57,7 @@ from sweeper.results.study import (
     redact,
     secrets_of,
 )
-from sweeper.run.driver import default_workers, run_sweep
+from sweeper.run.driver import default_workers
 from sweeper.run.supervisor import SweepStopped
 from sweeper.run.trial import TrialSpec, run_trial
 from sweeper.run.worker import (
@@ -361,18 +362,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         sweep_dir(args.results, space.name)
     except ValueError as error:
         raise UsageError(f"--name: {error}") from None
-    run_sweep(
-        space,
-        args.results,
-        storage_url=args.storage,
-        workers=args.workers,
-        population=args.population,
-    )
-    view = load_sweep(sweep_dir(args.results, space.name), args.storage)
-    plots = plot_sweep(view)
+    sweep = api.run(space, args.results, storage=args.storage, workers=args.workers,
+                    population=args.population, progress=None)  # fmt: skip
     print()
-    print(render_report(view))
-    print(plot_summary(plots))
+    print(sweep.report())
+    print(plot_summary(sweep.plots))
     return 0
 
 
@@ -405,11 +399,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
 def _open_sweep(args: argparse.Namespace, name: str | None) -> SweepView:
     try:
-        if args.storage and name:  # may live only in the storage
-            folder = sweep_dir(args.results, name)
-        else:
-            folder = resolve_sweep(args.results, name)
-        return load_sweep(folder, args.storage)
+        return api.open_sweep(name, args.results, storage=args.storage).view
     except ValueError as error:
         raise UsageError(str(error)) from None
 
