@@ -47,9 +47,9 @@ def test_a_sweep_from_a_dict_gives_its_leaderboard_and_curves(tmp_path):
 
 
 def test_a_bad_dict_is_one_line_and_writes_nothing(tmp_path):
-    with pytest.raises(SpaceError, match=r"^<dict>: params.lr.choices\[0\]: expected a number, got .fast.$") as raised:
+    with pytest.raises(SpaceError) as raised:
         api.run({**SPACE, "params": {"lr": ["fast"]}}, tmp_path / "results")
-    assert "\n" not in str(raised.value)
+    assert str(raised.value) == "<dict>: params.lr.choices[0]: expected a number, got 'fast'"
     assert not (tmp_path / "results").exists()
-    with pytest.raises(ValueError, match="no sweep"):
+    with pytest.raises(ValueError, match=r"unknown sweep .nothing. in .*; existing sweeps: none"):
         api.open_sweep("nothing", tmp_path / "results")
