@@ -11,6 +11,7 @@ the small ``Reporter`` protocol below.
 
 from __future__ import annotations
 
+import collections
 import importlib
 import math
 import os
@@ -267,11 +268,30 @@ class Reporter(Protocol):
     ``checkpoint(steps, mean greedy return)`` at each, and stops when that
     returns True: how a multi-fidelity pruner compares runs at equal compute on
     a greedy evaluation. A reporter without that method never stops one there.
+
+    ``EpisodeLog`` also hands a reporter that has an ``episode(Episode)`` method
+    every finished episode in full (a reporter without it gets only ``report``).
     """
 
     def report(self, value: float, episodes: int, steps: int) -> None: ...
 
     def should_stop(self) -> bool: ...
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One finished episode, as a reporter's optional ``episode(Episode)`` gets it
+    (the sweeper writes it to TensorBoard): its return and length, the mean of the
+    last ``PROGRESS_WINDOW`` of each, the run's env steps so far, its mean loss
+    (NaN: no learning step) and exploration rate (None: the agent has none)."""
+
+    steps: int
+    episode_return: float
+    length: int
+    mean_return: float
+    mean_length: float
+    loss: float = math.nan
+    exploration: float | None = None
 
 
 class NullReporter:
@@ -343,13 +363,25 @@ class EpisodeLog:
         self.reporter = reporter or NullReporter()
         self.scores: list[float] = []
         self.losses: list[float] | None = [] if learns else None
+        self.lengths: collections.deque[int] = collections.deque(maxlen=PROGRESS_WINDOW)
+        self.steps_so_far = 0  # env steps at the end of the last episode
+        self.episode = getattr(self.reporter, "episode", None)
 
-    def end_episode(self, total: float, steps: int, loss: float = math.nan) -> None:
+    def end_episode(self, total: float, steps: int, loss: float = math.nan,
+                    exploration: float | None = None) -> None:  # fmt: skip
+        """An episode of return ``total`` ended at ``steps`` env steps of the run."""
         self.scores.append(float(total))
         if self.losses is not None:
             self.losses.append(float(loss))
         recent = float(np.mean(self.scores[-PROGRESS_WINDOW:]))
         self.reporter.report(recent, len(self.scores), int(steps))
+        if self.episode is not None:
+            length = int(steps) - self.steps_so_far
+            self.lengths.append(length)
+            self.episode(Episode(int(steps), float(total), length, recent,
+                                 sum(self.lengths) / len(self.lengths), float(loss),
+                                 exploration))  # fmt: skip
+        self.steps_so_far = int(steps)
 
     def after_step(self, budget: Budget, steps: int, ended: bool) -> str | None:
         """Why the run stops after this env step (``Budget.after_step``), or None."""

@@ -544,6 +544,11 @@ class DQNLearner:
     def diverged(self, member: int) -> bool:
         return bool(self.is_diverged[member])
 
+    def exploration(self, member: int) -> float:
+        """Epsilon for the member's next step, on either schedule."""
+        episodes, steps = int(self.episodes[member]), int(self.steps[member])
+        return float(self.schedules[member].value(episodes, steps))
+
     def policy(self, member: int) -> GreedyQPolicy:
         group = self.groups[int(self.in_group[member])]
         return GreedyQPolicy(group.net, group.snapshot(member)[0])

@@ -23,6 +23,8 @@ integer ids the engine gives out, ascending, never reused.
 - ``end_episode(member)``: the member's episode ended; returns its mean loss (NaN
   when it took no learning step).
 - ``diverged(member)``: whether its learning blew up (a non-finite loss).
+- optionally ``exploration(member)``: its exploration rate now (DQN's epsilon),
+  for TensorBoard's ``rollout/exploration_rate``.
 - ``policy(member)``: its greedy policy now, a copy; ``weights(member)``: its
   state_dict for ``weights.pt``, or None.
 - ``export_member(member)`` / ``import_member(member, state)``: its complete state
@@ -112,6 +114,7 @@ class Population:
     def __init__(self, learner: StackedLearner, env: EnvSpec,
                  on_finish: FinishCallback | None = None) -> None:  # fmt: skip
         self.learner, self.env, self.on_finish = learner, env, on_finish
+        self.exploration = getattr(learner, "exploration", None)  # an optional method
         self.members: dict[int, _Member] = {}  # the live ones, by id
         self.results: dict[int, RunResult] = {}
         self.obs: np.ndarray | None = None  # [ids given out, obs_dim]
@@ -195,7 +198,8 @@ class Population:
             member.episode_return += float(rewards[row])
             if ended[row]:
                 loss = self.learner.end_episode(int(k))
-                member.log.end_episode(member.episode_return, member.steps, loss)
+                rate = self.exploration(int(k)) if self.exploration else None
+                member.log.end_episode(member.episode_return, member.steps, loss, rate)
                 member.episode_return = 0.0
             reason = self._stop_reason(int(k), member, bool(ended[row]))
             if reason is not None:

@@ -16,13 +16,16 @@ PLANS = Path(__file__).parent / "plans"
 
 # Each package of the sweeper and what it may import (besides itself and agents):
 # the input at the bottom, the results folder above it, running and reading
-# side by side above that (neither needs the other), the command line on top.
+# side by side above that (neither needs the other), the Python API on them,
+# the command line on top.
+BELOW_API = {"sweeper.space", "sweeper.results", "sweeper.run", "sweeper.reports"}
 MAY_IMPORT = {
     "sweeper.space": set(),
     "sweeper.results": {"sweeper.space"},
     "sweeper.run": {"sweeper.space", "sweeper.results"},
     "sweeper.reports": {"sweeper.space", "sweeper.results"},
-    "sweeper.cli": {"sweeper.space", "sweeper.results", "sweeper.run", "sweeper.reports"},
+    "sweeper.api": BELOW_API,
+    "sweeper.cli": {*BELOW_API, "sweeper.api"},
 }
 
 

@@ -17,6 +17,7 @@ code that reads it back alike. ``results/<sweep>/`` holds::
     leaderboard.csv            the top configurations over several seeds
     runs.json                  every `sweeper run` of the sweep: its wall time
     plots/                     PNGs (sweeper.reports.plots)
+    tensorboard/<phase>/<number>/  TensorBoard events of each trial (sweeper.results.tensorboard)
     report.html                one self-contained page (sweeper.reports.page)
     videos/                    MP4s of `sweeper replay --video`
     live/<worker>.json         what each running worker trains now (sweeper.run.progress)
@@ -40,6 +41,7 @@ TRIALS_DIR = {"search": "trials", "reruns": "reruns"}  # by phase
 LEADERBOARD_CSV = "leaderboard.csv"
 RUNS_JSON = "runs.json"
 PLOTS_DIR = "plots"
+TENSORBOARD_DIR = "tensorboard"
 PAGE = "report.html"
 VIDEOS_DIR = "videos"
 LIVE_DIR = "live"
@@ -51,8 +53,9 @@ JOURNAL_RESERVE = ".journal-reserve"  # room kept for the journal's last words o
 
 # What a run writes in the sweep's folder (besides files it replaces atomically,
 # which replace a symlink rather than write through it).
-RUN_WRITES = (*TRIALS_DIR.values(), PLOTS_DIR, LIVE_DIR, WORKER_LOG, JOURNAL_FILE, DAMAGED_FILE,
-              JOURNAL_RESERVE, JOURNAL_LOCK, CLAIM_LOCK, DRIVER_LOCK)  # fmt: skip
+RUN_WRITES = (*TRIALS_DIR.values(), PLOTS_DIR, TENSORBOARD_DIR, LIVE_DIR, WORKER_LOG,
+              JOURNAL_FILE, DAMAGED_FILE, JOURNAL_RESERVE, JOURNAL_LOCK, CLAIM_LOCK,
+              DRIVER_LOCK)  # fmt: skip
 
 
 def sweep_dir(results_root: Path, name: str) -> Path:
@@ -67,6 +70,11 @@ def sweep_dir(results_root: Path, name: str) -> Path:
 def trial_dir(sweep: Path, phase: str, number: int) -> Path:
     """The folder of trial ``number`` of ``phase`` (search or re-runs)."""
     return sweep_path(sweep, TRIALS_DIR[phase], str(number))
+
+
+def tensorboard_dir(sweep: Path, phase: str, number: int) -> Path:
+    """The TensorBoard run of trial ``number`` of ``phase``."""
+    return sweep_path(sweep, TENSORBOARD_DIR, phase, str(number))
 
 
 def live_path(sweep: Path, worker: str) -> Path:

@@ -29,12 +29,13 @@ import optuna
 from optuna.trial import TrialState
 
 from agents import get_agent
-from agents.base import use_one_core
+from agents.base import Episode, use_one_core
 from sweeper.results import journal
-from sweeper.results.layout import trial_dir
+from sweeper.results.layout import tensorboard_dir, trial_dir
 from sweeper.results.leaderboard import queue_reruns
 from sweeper.results.standing import standing
 from sweeper.results.study import RERUNS, SEARCH
+from sweeper.results.tensorboard import TrialBoard
 from sweeper.run.claims import HEARTBEAT_S, Claim, claim_batch, settle, worker_id
 from sweeper.run.phases import Phase
 from sweeper.run.progress import LiveStatus
@@ -134,14 +135,18 @@ STOP = StopFlag()
 
 
 class OptunaReporter:
-    """The agent-facing reporter of one trial: progress to the live panel, greedy
-    evaluations at its checkpoints to the study, whose pruner may stop it there."""
+    """The agent-facing reporter of one trial: progress to the live panel, every
+    episode to its TensorBoard run, greedy evaluations at its checkpoints to the
+    study, whose pruner may stop it there."""
 
-    def __init__(self, trial: optuna.Trial, live: LiveStatus) -> None:
-        self.trial, self.live = trial, live
+    def __init__(self, trial: optuna.Trial, live: LiveStatus, board: TrialBoard) -> None:
+        self.trial, self.live, self.board = trial, live, board
 
     def report(self, value: float, episodes: int, steps: int) -> None:
         self.live.update(self.trial.number, value, episodes, steps)
+
+    def episode(self, episode: Episode) -> None:
+        self.board.episode(episode)
 
     def should_stop(self) -> bool:
         if STOP.requested:
@@ -280,6 +285,7 @@ class Running:
         self.study, self.phase, self.heartbeat, self.live = study, phase, heartbeat, live
         self.pool = TrialPool(self.done)
         self.held: dict[int, Claim] = {}  # by trial number
+        self.boards: dict[int, TrialBoard] = {}  # their TensorBoard runs, by trial number
         self.left = False
         self.alone = False  # it holds a retry, which trains alone
 
@@ -303,8 +309,11 @@ class Running:
     def _admit(self, claims: list[Claim]) -> None:
         for trial, spec in claims:
             out_dir = trial_dir(self.phase.sweep_dir, self.phase.kind, trial.number)
-            reporter = OptunaReporter(trial, self.live)
-            self.pool.admit(spec, out_dir, reporter, tag=trial.number)
+            board = TrialBoard(tensorboard_dir(self.phase.sweep_dir, self.phase.kind,
+                                               trial.number))  # fmt: skip
+            self.boards[trial.number] = board
+            self.pool.admit(spec, out_dir, OptunaReporter(trial, self.live, board),
+                            tag=trial.number)  # fmt: skip
 
     def step(self) -> None:
         self.guarded(self.pool.step)
@@ -315,14 +324,18 @@ class Running:
                     "wall_time_s", "population"):  # fmt: skip
             value: Any = getattr(outcome, key)
             trial.set_user_attr(key, value)
-        self.release(trial)
+        self.release(trial, outcome.objective, outcome.steps)
         if outcome.pruned:
             self.study.tell(trial, state=TrialState.PRUNED)
         else:
             self.study.tell(trial, outcome.objective)
         print(progress_line(self.study, self.phase, number, spec, outcome), flush=True)
 
-    def release(self, trial: optuna.Trial) -> None:
+    def release(self, trial: optuna.Trial, objective: float | None = None,
+                steps: int = 0) -> None:  # fmt: skip
+        board = self.boards.pop(trial.number, None)
+        if board is not None:
+            board.close(objective, steps)
         self.heartbeat.release(trial)
         self.live.drop(trial.number)
         self.left = True
