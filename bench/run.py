@@ -18,6 +18,7 @@ import json
 import os
 import platform
 import pstats
+import shutil
 import subprocess
 import sys
 import time
@@ -42,6 +43,8 @@ ROWS: dict[str, dict[str, Any]] = {
                 "mix": True},
     "k128-mix": {"what": "K=128, the mix at random_dqn's default population", "agents": 128,
                  "mix": True},
+    "k32-mix-tb": {"what": "k32-mix, each agent writing its TensorBoard run as a sweep's do",
+                   "agents": 32, "mix": True, "tensorboard": True},
 }  # fmt: skip
 
 
@@ -58,10 +61,39 @@ def measure(row: str, steps: int) -> dict[str, Any]:
 
     configs = [make_config("dqn", values) for values in _row_values(spec)]
     seeds = list(range(len(configs)))
+    reporters = boards = None
+    if spec.get("tensorboard"):
+        import tempfile
+
+        from sweeper.results.tensorboard import TrialBoard
+
+        folder = Path(tempfile.mkdtemp(prefix="bench-tb-"))
+        boards = [TrialBoard(folder / str(k)) for k in seeds]
+        reporters = [_BoardReporter(board) for board in boards]
     start = time.perf_counter()
-    train_population(configs, seeds, EnvSpec(), Budget(max_steps=steps))
+    train_population(configs, seeds, EnvSpec(), Budget(max_steps=steps), reporters)
+    for board in boards or ():
+        board.close()  # the last events written: part of the cost
     seconds = time.perf_counter() - start
+    if boards:
+        shutil.rmtree(folder)
     return {"env_steps": steps * len(configs), "seconds": seconds}
+
+
+class _BoardReporter:
+    """What a worker's reporter does with each episode, without a study."""
+
+    def __init__(self, board: Any) -> None:
+        self.board = board
+
+    def report(self, value: float, episodes: int, steps: int) -> None:
+        pass
+
+    def should_stop(self) -> bool:
+        return False
+
+    def episode(self, episode: Any) -> None:
+        self.board.episode(episode)
 
 
 def _row_values(spec: dict[str, Any]) -> list[dict[str, Any]]:
