@@ -28,7 +28,8 @@ from agents.schema import clip
 
 ENTRY_POINT_GROUP = "lunar_sweeper.agents"
 # package.module:NAME with Python identifiers only: never a file path.
-_REFERENCE = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*")
+_MODULE = r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*"
+_REFERENCE = re.compile(_MODULE + r":[A-Za-z_]\w*")
 
 
 class PluginError(ValueError):
@@ -75,6 +76,9 @@ def outside_agent(name: str) -> AgentSpec:
 def import_module(module_name: str, name: str) -> ModuleType:
     """``module_name`` imported, for ``name`` (what the user wrote); PluginError,
     one line naming it, when it is not installed or its own code fails."""
+    if not re.fullmatch(_MODULE, module_name):
+        raise PluginError(f"expected a module name (dotted Python identifiers), "
+                          f"got {clip(repr(module_name))}")  # fmt: skip
     try:
         return importlib.import_module(module_name)
     except ModuleNotFoundError as error:
