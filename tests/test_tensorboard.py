@@ -7,18 +7,10 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from sweeper import api
+from tests.test_api import SPACE as NOTEBOOK
 
-SPACE = {
-    "name": "board",
-    "agent": "dqn",
-    "trials": 2,
-    "seed": 6,
-    "budget": {"max_steps": 1500},
-    "eval_episodes": 2,
-    "fixed": {"buffer_size": 2000, "learning_starts": 200, "hidden_size": 16},
-    "params": {"lr": [0.001, 0.0001]},
-    "leaderboard": {"top": 1, "seeds": 1},
-}
+SPACE = {**NOTEBOOK, "name": "board", "trials": 2, "seed": 6,
+         "leaderboard": {"top": 1, "seeds": 1}}  # fmt: skip
 SB3 = ["rollout/ep_rew_mean", "rollout/ep_len_mean", "rollout/exploration_rate", "train/loss",
        "time/fps"]  # fmt: skip
 CLEANRL = ["charts/episodic_return", "charts/episodic_length", "losses/td_loss", "charts/SPS"]
