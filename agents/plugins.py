@@ -53,7 +53,7 @@ def outside_agent(name: str) -> AgentSpec:
     if is_reference(name):
         if not _REFERENCE.fullmatch(name):
             raise PluginError(f"expected package.module:NAME (Python identifiers), "
-                                f"got {clip(repr(name))}")  # fmt: skip
+                              f"got {clip(repr(name))}")  # fmt: skip
         module_name, attribute = name.split(":")
         where = name
         module = import_module(module_name, name)
@@ -82,8 +82,9 @@ def import_module(module_name: str, name: str) -> ModuleType:
     try:
         return importlib.import_module(module_name)
     except ModuleNotFoundError as error:
-        if error.name and module_name.startswith(error.name):
-            raise PluginError(f"{clip(name)}: no module named {error.name} "
+        missing = error.name or ""
+        if module_name == missing or module_name.startswith(missing + "."):  # not a dependency
+            raise PluginError(f"{clip(name)}: no module named {missing} "
                               "(is its package installed?)") from None  # fmt: skip
         raise PluginError(f"{clip(name)}: importing {module_name} failed: "
                           f"{clip(str(error))}") from None  # fmt: skip
@@ -95,9 +96,9 @@ def import_module(module_name: str, name: str) -> ModuleType:
 def _checked(found: object, where: str) -> AgentSpec:
     if not isinstance(found, AgentSpec):
         raise PluginError(f"{clip(where)} is a {type(found).__name__}, "
-                            "expected an agents.AgentSpec")  # fmt: skip
+                          "expected an agents.AgentSpec")  # fmt: skip
     if found.contract != AGENT_CONTRACT:
         raise PluginError(f"{clip(where)} was written for agent contract {found.contract}; "
-                            f"this sweeper has contract {AGENT_CONTRACT} "
-                            "(docs/EXTENDING.md lists the changes)")  # fmt: skip
+                          f"this sweeper has contract {AGENT_CONTRACT} "
+                          "(docs/EXTENDING.md lists the changes)")  # fmt: skip
     return found

@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
+from agents.base import Episode
 from sweeper import api
+from sweeper.results.tensorboard import TrialBoard
 from tests.test_api import SPACE as NOTEBOOK
 
 SPACE = {**NOTEBOOK, "name": "board", "trials": 2, "seed": 6,
@@ -38,3 +40,14 @@ def test_every_trial_writes_the_scalars_sb3_and_cleanrl_name(tmp_path):
         (objective,) = events.Scalars("sweep/objective")
         trial = next(t for t in sweep.view.search if t.number == number)
         assert objective.value == pytest.approx(trial.value) and objective.step == 1500
+
+
+def test_a_run_that_cannot_be_written_is_given_up_and_the_trial_goes_on(tmp_path, capsys):
+    blocker = tmp_path / "tensorboard"
+    blocker.write_text("a file where the runs' folder would be")
+    board = TrialBoard(blocker / "search" / "0")
+    for steps in (10, 20):
+        board.episode(Episode(steps, 1.0, 10, 1.0, 10.0, 0.5, 0.9))
+    board.close(objective=3.0, steps=20)
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "TensorBoard events not written, given up" in err

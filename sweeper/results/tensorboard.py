@@ -12,32 +12,36 @@ CleanRL write, so dashboards and scripts made for either read these too:
     charts/episodic_return, charts/episodic_length   every episode (CleanRL)
     sweep/objective                            the trial's objective, at its end
 
-tensorboardX writes the files (its C CRC through the crc32c package): one
-event of all an episode's values, queued to its writer thread. An event file is
-an append-only log that TensorBoard reads up to its last whole record, so a
+tensorboardX's EventsWriter writes the files, in the trainer's own thread (its
+C CRC through the crc32c package): one event of all an episode's values,
+flushed every FLUSH_S seconds and at the trial's end. An event file is an
+append-only log that TensorBoard reads up to its last whole record, so a
 killed trial leaves a readable, shorter run (its retry is another trial, and
-another run).
+another run). TensorBoard is a view, never the results: a run that cannot be
+written (a full disk) is given up with one warning and the trial goes on.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from pathlib import Path
 
 from agents.base import Episode
 
 FLUSH_S = 30  # how stale a running trial's curves may be in TensorBoard
-QUEUE = 1000  # events a writer holds before the trainer would wait for it
 
 
 class TrialBoard:
-    """The TensorBoard run of one trial; its writer opens at the first episode."""
+    """The TensorBoard run of one trial; its file opens at the first episode."""
 
     def __init__(self, folder: Path) -> None:
         self.folder = folder
         self.writer = None
         self.start = time.perf_counter()
+        self.flushed = time.monotonic()
+        self.given_up = False
 
     def episode(self, episode: Episode) -> None:
         values = {
@@ -59,18 +63,34 @@ class TrialBoard:
         """The end of the trial: its objective, if it has one, then the file closed."""
         if objective is not None and math.isfinite(objective):
             self._write({"sweep/objective": objective}, steps)
-        if self.writer is not None:
-            self.writer.close()
-            self.writer = None
+        writer, self.writer = self.writer, None
+        if writer is not None and not self.given_up:
+            self._guarded(writer.close)
 
     def _write(self, values: dict[str, float], steps: int) -> None:
+        if self.given_up:
+            return
+        self._guarded(lambda: self._append(values, steps))
+
+    def _append(self, values: dict[str, float], steps: int) -> None:
+        from tensorboardX.event_file_writer import EventsWriter
+        from tensorboardX.proto.event_pb2 import Event
         from tensorboardX.proto.summary_pb2 import Summary
 
         if self.writer is None:
-            from tensorboardX import FileWriter
-
             self.folder.mkdir(parents=True, exist_ok=True)
-            self.writer = FileWriter(str(self.folder), max_queue=QUEUE, flush_secs=FLUSH_S)
+            self.writer = EventsWriter(str(self.folder / "events"))
         summary = Summary(value=[Summary.Value(tag=tag, simple_value=float(value))
                                  for tag, value in values.items()])  # fmt: skip
-        self.writer.add_summary(summary, int(steps))
+        self.writer.write_event(Event(wall_time=time.time(), step=int(steps), summary=summary))
+        if time.monotonic() - self.flushed >= FLUSH_S:
+            self.writer.flush()
+            self.flushed = time.monotonic()
+
+    def _guarded(self, write) -> None:
+        try:
+            write()
+        except OSError as error:
+            self.given_up = True
+            print(f"warning: {self.folder}: TensorBoard events not written, given up for "
+                  f"this trial ({error})", file=sys.stderr, flush=True)  # fmt: skip
