@@ -66,30 +66,32 @@ def sweeper(env: dict[str, str], *args: str, cwd: Path) -> subprocess.CompletedP
     return subprocess.run([SWEEPER, *args], env=env, cwd=cwd, capture_output=True, text=True)
 
 
-def test_an_installed_agent_and_env_are_swept_reported_and_replayed(plugin_env, tmp_path):
-    (tmp_path / "hill.yaml").write_text(SPACE)
-    listed = sweeper(plugin_env, "list", "--results", "results", cwd=tmp_path)
-    assert listed.returncode == 0, listed.stderr
-    line = next(row for row in listed.stdout.splitlines() if "hill_climb" in row)
+def test_an_installed_agent_and_env_are_swept_reported_and_replayed(plugin_env, on_path,
+                                                                     tmp_path, capsys):  # fmt: skip
+    results = tmp_path / "results"
+    assert main(["list", "--results", str(results)]) == 0
+    line = next(row for row in capsys.readouterr().out.splitlines() if "hill_climb" in row)
     assert "toy-sweeper-plugin (toy_plugin.agent:HILL_CLIMB)" in line
 
+    # The sweep runs as a user's would: its own process and workers find the plugin.
+    (tmp_path / "hill.yaml").write_text(SPACE)
     run = sweeper(plugin_env, "run", "hill.yaml", "--workers", "2", "--results", "results",
                   cwd=tmp_path)  # fmt: skip
     assert run.returncode == 0, run.stdout + run.stderr
-    folder = tmp_path / "results" / "hill"
+    folder = results / "hill"
     board = pd.read_csv(folder / "leaderboard.csv")
     assert len(board) == 2 and board["Runs"].tolist() == [2, 2]
     record = json.loads((folder / "trials" / "0" / "config.json").read_text())
     assert record["agent"] == "hill_climb"
     assert record["env"] == {"id": "ToyCorridor-v0", "kwargs": {}, "package": "toy_plugin.corridor"}
     # "Solved" is the env's own reward_threshold (0.9), not LunarLander's 200.
-    report = sweeper(plugin_env, "report", "hill", "--results", "results", cwd=tmp_path)
-    assert report.returncode == 0 and "Solved = Average >= 0.9)" in report.stdout
+    assert main(["report", "hill", "--results", str(results)]) == 0
+    assert "Solved = Average >= 0.9)" in capsys.readouterr().out
 
-    replay = sweeper(plugin_env, "replay", "hill", "--trial", "1", "--episodes", "2",
-                     "--results", "results", cwd=tmp_path)  # fmt: skip
-    assert replay.returncode == 0, replay.stderr
-    episodes = [line for line in replay.stdout.splitlines() if line.startswith("episode")]
+    assert main(["replay", "hill", "--trial", "1", "--episodes", "2", "--results",
+                 str(results)]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    episodes = [line for line in out.splitlines() if line.startswith("episode")]
     assert len(episodes) == 2
     for line in episodes:  # "episode 0: return 0.94 (its evaluation: 0.94)": the same episode
         played, evaluated = line.split("return ")[1].rstrip(")").split(" (its evaluation: ")
@@ -101,12 +103,11 @@ def test_an_installed_agent_and_env_are_swept_reported_and_replayed(plugin_env, 
     assert "sweep.json: agent: unknown agent 'hill_climb'; known agents: dqn" in alone.stderr
 
 
-def test_an_agent_and_an_env_named_by_module_train_and_plan(plugin_env, tmp_path):
+def test_an_agent_and_an_env_named_by_module_train_and_plan(on_path, tmp_path, capsys):
     out = tmp_path / "trained"
-    trained = sweeper(plugin_env, "train", "toy_plugin.agent:HILL_CLIMB", "--env",
-                      "toy_plugin.corridor:ToyCorridor-v0", "--episodes", "20", "--out", str(out),
-                      cwd=tmp_path)  # fmt: skip
-    assert trained.returncode == 0, trained.stderr
+    assert main(["train", "toy_plugin.agent:HILL_CLIMB", "--env",
+                 "toy_plugin.corridor:ToyCorridor-v0", "--episodes", "20", "--out",
+                 str(out)]) == 0  # fmt: skip
     assert json.loads((out / "config.json").read_text())["agent"] == "toy_plugin.agent:HILL_CLIMB"
     assert (out / "curves.png").stat().st_size > 0
 
@@ -114,10 +115,11 @@ def test_an_agent_and_an_env_named_by_module_train_and_plan(plugin_env, tmp_path
         "{id: ToyCorridor-v0, package: toy_plugin.corridor}", "toy_plugin.corridor:ToyCorridor-v0"
     )
     (tmp_path / "named.yaml").write_text(space)
-    plan = sweeper(plugin_env, "plan", "named.yaml", cwd=tmp_path)
-    assert plan.returncode == 0, plan.stderr
-    assert "agent: toy_plugin.agent:HILL_CLIMB" in plan.stdout
-    assert "package: toy_plugin.corridor" in plan.stdout
+    capsys.readouterr()
+    assert main(["plan", str(tmp_path / "named.yaml")]) == 0
+    plan = capsys.readouterr().out
+    assert "agent: toy_plugin.agent:HILL_CLIMB" in plan
+    assert "package: toy_plugin.corridor" in plan
 
 
 @pytest.mark.parametrize(
