@@ -54,9 +54,12 @@ def plugin_env(installed) -> dict[str, str]:
 def on_path(installed, monkeypatch):
     """The plugin importable in this process, and forgotten afterwards."""
     monkeypatch.syspath_prepend(str(installed))
+    forget = (plugins.registered.cache_clear, plugins.outside_agent.cache_clear)
+    for clear in forget:  # what an earlier test's lookups cached, without the plugin
+        clear()
     yield
-    plugins.registered.cache_clear()
-    plugins.outside_agent.cache_clear()
+    for clear in forget:
+        clear()
     for name in [name for name in sys.modules if name.split(".")[0] == "toy_plugin"]:
         del sys.modules[name]
     gym.registry.pop("ToyCorridor-v0", None)
