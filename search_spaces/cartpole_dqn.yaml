@@ -6,6 +6,10 @@
 # gradient step every 10 env steps, an MLP of 120 and 84 units, squared TD
 # error. The grid varies the two settings the update rate hangs on, around
 # CleanRL's values; its best 3 are re-run over 5 seeds (CleanRL reports 3).
+# Unlike CleanRL, a run stops once its last 100 training episodes average
+# the env's threshold (475 here), as Kancharla stopped at 200: DQN with a
+# 10,000-transition replay forgets CartPole late, and a run that solved it
+# would otherwise be scored on the policy it collapsed to.
 description: DQN on CartPole-v1 around CleanRL's dqn.py defaults (2^3 grid, 500k steps)
 source: CleanRL
 agent: dqn
@@ -14,6 +18,7 @@ sampler: grid
 seed: 1
 budget:
   max_steps: 500000
+  stop_above: 475
 eval_episodes: 20
 fixed:
   buffer_size: 10000
