@@ -9,6 +9,7 @@
     sweep.trials()                             # every search trial, best first
     sweep.curves(3)                            # {"scores": array, "losses": ..., "eval": ...}
     api.open_sweep("random_dqn").leaderboard() # a sweep run earlier, or elsewhere
+    api.create("random_dqn", storage=url)      # a sweep for workers elsewhere; runs nothing
 
 Bad input raises the same one-line errors the CLI prints (``SpaceError`` for a
 space, ``ValueError`` for a sweep that is not there); nothing is written then.
@@ -29,7 +30,7 @@ from sweeper.reports.report import SweepView, load_sweep, render_report, resolve
 from sweeper.results import artifacts, layout
 from sweeper.results.leaderboard import search_table
 from sweeper.results.study import RERUNS, SEARCH
-from sweeper.run.driver import run_sweep
+from sweeper.run.driver import create_sweep, run_sweep
 from sweeper.space import Space, load_space, parse_space
 
 RESULTS = Path("results")
@@ -112,6 +113,17 @@ def run(space: Space | str | Path | Mapping[str, Any], results: str | Path = RES
               interactive=progress)  # fmt: skip
     view = load_sweep(layout.sweep_dir(results, space.name), storage)
     return Sweep(view, plot_sweep(view) if plots else None)
+
+
+def create(space: Space | str | Path | Mapping[str, Any], results: str | Path = RESULTS, *,
+           storage: str | None = None) -> Sweep:  # fmt: skip
+    """Create a sweep without running any trial, for workers that join it from
+    elsewhere (``sweeper worker``, a cluster's job array). Again on an existing
+    sweep of the same space, it changes nothing."""
+    if not isinstance(space, Space):
+        space = load(space)
+    folder = create_sweep(space, Path(results), storage)
+    return Sweep(load_sweep(folder, storage))
 
 
 def open_sweep(name: str | None = None, results: str | Path = RESULTS, *,

@@ -1,4 +1,4 @@
-"""The ``sweeper`` command line: run, plan, report, plot, replay, train, worker, list.
+"""The ``sweeper`` command line: run, create, plan, report, plot, replay, train, worker, list.
 
 Bad input (a malformed space, a bad flag) is one line on stderr naming the
 file or flag, the key and what was expected, with exit code 2.
@@ -68,6 +68,7 @@ from sweeper.run.worker import (
     worker_job,
 )
 from sweeper.space import (
+    Space,
     SpaceError,
     available_spaces,
     build_env,
@@ -103,6 +104,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if getattr(args, "storage", None) is not None:
             parse_storage_url(args.storage)  # refused before anything is written
+        elif getattr(args, "storage_required", False):
+            raise UsageError(f"--storage: expected the sweep's storage URL (or ${STORAGE_VARIABLE})")
         return args.handler(args)
     except (SpaceError, UsageError, SweepMismatch, StorageMismatch, StorageUrlError,
             ResultsUnwritable, ResultsError) as error:  # fmt: skip
@@ -191,6 +194,25 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--name", help="sweep name (default: the space's name)")
     _results_flags(run, storage=True)
     run.set_defaults(handler=cmd_run)
+
+    create = commands.add_parser(
+        "create",
+        help="create a sweep for workers on other machines, running nothing",
+        description="Create a sweep in a shared storage without running any trial: its "
+        "tables, its studies, its space. Workers started together afterwards (`sweeper "
+        "worker`, a Slurm job array, a Kubernetes Job) only join it. Again on an existing "
+        "sweep of the same space, it changes nothing.",
+    )
+    create.add_argument("space", help="a space name from search_spaces/ or a path to a YAML file")
+    create.add_argument("--name", help="sweep name (default: the space's name)")
+    create.add_argument(
+        "--results",
+        type=folder,
+        default=Path("results"),
+        help="results folder on this machine (default: %(default)s)",
+    )
+    _storage_flag(create, None)
+    create.set_defaults(handler=cmd_create)
 
     plan = commands.add_parser(
         "plan",
@@ -311,11 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
         "parameters live in the storage.",
     )
     worker.add_argument("sweep", help="the sweep's name (its study in the storage)")
-    worker.add_argument(
-        "--storage",
-        required=True,
-        help="the sweep's Optuna storage URL, e.g. postgresql://user:pass@host/db",
-    )
+    _storage_flag(worker, None)
     worker.add_argument(
         "--results",
         type=folder,
@@ -345,23 +363,43 @@ def _results_flags(parser: argparse.ArgumentParser, *, storage: bool) -> None:
         help="results folder (default: %(default)s)",
     )
     if storage:
-        parser.add_argument(
-            "--storage",
-            help="Optuna storage URL (default: the sweep's "
-            "journal file); e.g. postgresql://user:pass@host/db",
-        )
+        _storage_flag(parser, "the sweep's journal file")
 
 
-def cmd_run(args: argparse.Namespace) -> int:
+STORAGE_VARIABLE = "SWEEPER_STORAGE"
+
+
+def _storage_flag(parser: argparse.ArgumentParser, otherwise: str | None) -> None:
+    """``--storage URL``, defaulting to ``$SWEEPER_STORAGE`` (where a cluster job
+    keeps it out of its command line and script), else ``otherwise``; without
+    one (None), a command that needs a storage refuses in ``main``."""
+    parser.add_argument(
+        "--storage",
+        default=os.environ.get(STORAGE_VARIABLE) or None,
+        help=f"Optuna storage URL, e.g. postgresql://user@host/db (default: ${STORAGE_VARIABLE}"
+        + (f", else {otherwise}" if otherwise else "")
+        + "; a password can come from PGPASSWORD or ~/.pgpass)",
+    )
+    if otherwise is None:
+        parser.set_defaults(storage_required=True)
+
+
+def named_space(args: argparse.Namespace) -> Space:
+    """The space of ``run`` or ``create``, under ``--name`` if given."""
     space = load_space(args.space)
     if args.name is not None:
         space = dataclasses.replace(space, name=flag(SweepName, args.name, "--name"))
-    flag(Workers, args.workers, "--workers")
-    flag(Population, args.population, "--population")
     try:
         sweep_dir(args.results, space.name)
     except ValueError as error:
         raise UsageError(f"--name: {error}") from None
+    return space
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    space = named_space(args)
+    flag(Workers, args.workers, "--workers")
+    flag(Population, args.population, "--population")
     sweep = api.run(space, args.results, storage=args.storage, workers=args.workers,
                     population=args.population, progress=None)  # fmt: skip
     print()
@@ -477,11 +515,27 @@ def cmd_replay(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_create(args: argparse.Namespace) -> int:
+    space = named_space(args)
+    sweep = api.create(space, args.results, storage=args.storage)
+    view = sweep.view
+    done = sum(1 for t in view.search if t.state.is_finished())
+    print(f"sweep {space.name} in {redact(args.storage)}: {space.trials} search trials "
+          f"planned ({done} finished), then {space.reruns} leaderboard re-runs; record in "
+          f"{sweep.folder}")  # fmt: skip
+    print(f"start workers on any machine that reaches the storage: sweeper worker "
+          f"{space.name} --storage URL (or ${STORAGE_VARIABLE}), or a Slurm array of "
+          "deploy/slurm/sweeper-worker.sbatch")  # fmt: skip
+    return 0
+
+
 def cmd_worker(args: argparse.Namespace) -> int:
     flag(Population, args.population, "--population")
     flag(SweepName, args.sweep, "sweep")
     try:
         space = space_from_storage(args.sweep, args.storage)
+    except StorageUrlError:
+        raise  # says --storage itself
     except ValueError as error:
         raise UsageError(f"--storage: {error}") from None
     folder = sweep_dir(args.results, space.name)

@@ -8,6 +8,8 @@ and ``sweeper worker`` do to the folder before any trial runs.
 from __future__ import annotations
 
 import json
+import os
+import re
 import shutil
 import sys
 from collections.abc import Callable
@@ -15,7 +17,7 @@ from pathlib import Path
 
 from sweeper.results import artifacts, journal
 from sweeper.results.layout import DAMAGED_FILE, JOURNAL_FILE, RUN_WRITES, SWEEP_RECORD, sweep_dir
-from sweeper.results.study import open_storage, resolve_storage, storage_record
+from sweeper.results.study import create_tables, resolve_storage, storage_record
 from sweeper.space import Space
 
 
@@ -48,6 +50,36 @@ def check_writable(folder: Path) -> None:
         )
 
 
+# File systems that several machines mount at once (Linux's names in /proc/mounts).
+NETWORK_FILE_SYSTEMS = frozenset({
+    "nfs", "nfs4", "cifs", "smb3", "smbfs", "9p", "afs", "ceph", "glusterfs", "lustre",
+    "gpfs", "beegfs", "panfs", "pvfs2", "orangefs", "wekafs", "fuse.sshfs",
+    "fuse.glusterfs", "fuse.ceph", "fuse.juicefs", "fuse.s3fs", "fuse.gcsfuse",
+})  # fmt: skip
+MOUNTS = Path("/proc/self/mounts")
+
+
+def network_file_system(path: Path, mounts: Path = MOUNTS) -> str | None:
+    """The type of the network file system ``path`` lies on, or None: a local one,
+    or a system without ``/proc/self/mounts`` (then nothing can be told)."""
+    try:
+        lines = mounts.read_text().splitlines()
+    except OSError:
+        return None
+    where = os.path.realpath(path)
+    best, kind = "", None
+    for line in lines:
+        fields = line.split()
+        if len(fields) < 3:
+            continue
+        # the kernel writes a space in a mount point as \040, a tab as \011...
+        point = re.sub(r"\\([0-7]{3})", lambda m: chr(int(m.group(1), 8)), fields[1])
+        inside = where == point or where.startswith(point.rstrip("/") + "/")
+        if inside and len(point) >= len(best):
+            best, kind = point, fields[2]
+    return kind if kind in NETWORK_FILE_SYSTEMS else None
+
+
 def prepare_sweep(
     space: Space, results_root: Path, storage_url: str | None
 ) -> tuple[Path, str | None]:
@@ -75,8 +107,13 @@ def prepare_sweep(
                 "use --name to start a new sweep"
             )
     if storage_url is not None:
-        open_storage(storage_url, folder)  # connects: a storage that does not answer stops here
+        create_tables(storage_url)  # connects: a storage that does not answer stops here
     check_writable(folder)
+    shared = None if storage_url is not None else network_file_system(folder)
+    if shared is not None:
+        warn(f"{folder / JOURNAL_FILE} is on a network file system ({shared}): its file "
+             "locks hold between the processes of one machine only, so run every worker of "
+             "this sweep on this machine, or give it --storage postgresql://... to share it")  # fmt: skip
     if record is None:
         artifacts.write_json_atomic(
             record_path,

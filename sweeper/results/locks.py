@@ -86,6 +86,18 @@ def sweep_lock(sweep_dir: Path, storage_url: str | None = None, name: str = "") 
         yield
 
 
+@contextmanager
+def database_lock(storage_url: str, key: str) -> Iterator[None]:
+    """Hold a lock named ``key`` on the database itself: a PostgreSQL advisory lock,
+    shared by every machine. Other databases get none (SQLite serialises its
+    writers itself; a MySQL server shared by many machines is not supported)."""
+    if not storage_url.startswith("postgresql"):
+        yield
+        return
+    with _advisory_lock(storage_url, key):
+        yield
+
+
 @functools.cache
 def _engine(url: str):
     import sqlalchemy

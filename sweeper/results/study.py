@@ -12,12 +12,14 @@ import sys
 from pathlib import Path
 
 import optuna
+import sqlalchemy
 from optuna.storages import BaseStorage, RDBStorage
 from sqlalchemy.engine import URL, make_url
 from sqlalchemy.exc import ArgumentError
 
 from sweeper.results.journal import open_journal, read_around
 from sweeper.results.layout import JOURNAL_FILE
+from sweeper.results.locks import database_lock
 from sweeper.space.model import Pruner
 
 SEARCH, RERUNS = "search", "reruns"
@@ -38,8 +40,34 @@ def _database(url: str) -> RDBStorage:
 
     Every RDBStorage holds a pool of connections until the garbage collector
     finds it, so a driver that opened one per progress refresh held dozens of
-    connections at once, and a few sweeps exhausted PostgreSQL's 100."""
-    return RDBStorage(url)
+    connections at once, and a few sweeps exhausted PostgreSQL's 100.
+
+    It never creates Optuna's tables: only ``create_tables`` does, once, when a
+    sweep is created. Many workers starting at once on a database without them
+    would race to create them (optuna pull requests 1536 and 1600), and a reader
+    must not write."""
+    engine = sqlalchemy.create_engine(url, poolclass=sqlalchemy.pool.NullPool)
+    try:
+        missing = not sqlalchemy.inspect(engine).has_table("version_info")
+    finally:
+        engine.dispose()
+    if missing:
+        raise NoSweepsHere(
+            f"--storage {redact(url)}: the database holds no sweeps yet (Optuna's tables "
+            "are missing); create one first with `sweeper create SPACE --storage URL`"
+        )
+    return RDBStorage(url, skip_table_creation=True)
+
+
+def create_tables(url: str) -> None:
+    """Create Optuna's tables in the database at ``url``, if they are missing.
+
+    On PostgreSQL this happens under an advisory lock, so several ``sweeper run``
+    or ``sweeper create`` commands started together on an empty database do not
+    race (Optuna creates its tables, then inserts its version row and stamps its
+    schema revision, each of which two processes can do at once)."""
+    with database_lock(url, "sweeper:tables"):
+        RDBStorage(url).engine.dispose()
 
 
 def read_storage(url: str | None, sweep_dir: Path) -> BaseStorage:
@@ -59,6 +87,10 @@ def read_storage(url: str | None, sweep_dir: Path) -> BaseStorage:
 
 class StorageUrlError(ValueError):
     """A ``--storage`` URL that cannot be used; the message never shows its password."""
+
+
+class NoSweepsHere(StorageUrlError):
+    """A database that no sweep was ever created in."""
 
 
 # What to install for a database when its default driver is missing.
@@ -163,6 +195,17 @@ def storage_record(url: str | None) -> str | None:
     return None if url is None else redact(url)
 
 
+def _identity(url: str) -> str:
+    """Which database ``url`` names, whatever password it carries (none, the real
+    one, or ***): a worker whose password comes from PGPASSWORD opens the same
+    sweep as the URL that created it."""
+    parsed = _parse(url)
+    kept = {k: v for k, v in parsed.query.items() if k not in _secret_keys(parsed)}
+    bare = URL.create(parsed.drivername, parsed.username, None, parsed.host, parsed.port,
+                      parsed.database, kept)  # fmt: skip
+    return bare.render_as_string(hide_password=False)
+
+
 def resolve_storage(recorded: str | None, given: str | None, where: Path) -> str | None:
     """The storage URL to open a sweep with, given what it recorded at creation.
 
@@ -172,7 +215,7 @@ def resolve_storage(recorded: str | None, given: str | None, where: Path) -> str
         if recorded is not None and "***" in recorded:
             raise StorageMismatch(f"{where} lives in {recorded}; pass --storage with the full URL")
         return recorded
-    if storage_record(given) != recorded:
+    if recorded is None or _identity(given) != _identity(recorded):
         raise StorageMismatch(
             f"{where} was created with storage {recorded or redact(None)}, not {redact(given)}"
         )

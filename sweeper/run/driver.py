@@ -53,6 +53,28 @@ def create_studies(phases: list[Phase]) -> None:
             study.set_user_attr("space", json.loads(json.dumps(phase.space.to_dict())))
 
 
+def create_sweep(space: Space, results_root: Path, storage_url: str | None = None) -> Path:
+    """Create a sweep and run nothing: its folder and record, its storage's tables,
+    its two studies (the search study recording the space). Workers started
+    together afterwards (``sweeper worker``, a Slurm array) then only join it,
+    and never race to create any of it. Again on an existing sweep, it checks
+    that the space is the same and changes nothing. Returns the sweep's folder."""
+    folder, storage_url = prepare_sweep(space, results_root, storage_url)
+    with driver_lock(folder):
+        _make_ready(worker_job(space, folder, storage_url))
+    return folder
+
+
+def _make_ready(job: WorkerJob) -> None:
+    """What ``create_sweep`` and ``run_sweep`` do under the driver lock before any
+    worker starts: the journal repaired and its reserve kept, the studies created."""
+    folder, storage_url = job.search.sweep_dir, job.search.storage_url
+    repair_storage(folder, storage_url, warn)
+    if storage_url is None:
+        journal.keep_reserve(folder)
+    create_studies([job.search, job.reruns])
+
+
 def expected_steps(space: Space) -> float | None:
     """The env steps a search trial spends on average under the space's pruner, for
     the ETA (None: every trial is counted at its whole budget)."""
@@ -87,10 +109,7 @@ def run_sweep(
     job = worker_job(space, folder, storage_url, population)
     search, reruns = job.search, job.reruns
     with driver_lock(folder):
-        repair_storage(folder, storage_url, warn)
-        if storage_url is None:
-            journal.keep_reserve(folder)
-        create_studies([search, reruns])
+        _make_ready(job)
         phases = [(SEARCH, space.trials, search.open_study()), (RERUNS, 0, reruns.open_study())]
         display = ProgressDisplay(folder, phases, interactive, expected_steps(space))
         log = display.log
