@@ -105,7 +105,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, "storage", None) is not None:
             parse_storage_url(args.storage)  # refused before anything is written
         elif getattr(args, "storage_required", False):
-            raise UsageError(f"--storage: expected the sweep's storage URL (or ${STORAGE_VARIABLE})")
+            raise UsageError(
+                f"--storage: expected the sweep's storage URL (or ${STORAGE_VARIABLE})"
+            )
         return args.handler(args)
     except (SpaceError, UsageError, SweepMismatch, StorageMismatch, StorageUrlError,
             ResultsUnwritable, ResultsError) as error:  # fmt: skip

@@ -280,7 +280,7 @@ def test_rdb_storage_is_recorded_and_reused(results, tmp_path, capsys):
 def test_storage_passwords_are_never_written(results, capsys, monkeypatch):
     url = "postgresql://sweeper:hunter2@db.example:5432/sweeps?password=hunter2"
     space = load_space("smoke")
-    monkeypatch.setattr("sweeper.results.folder.create_tables", lambda *_: None)  # as if it answered
+    monkeypatch.setattr("sweeper.results.folder.create_tables", lambda *_: None)  # it "answered"
     folder, _ = prepare_sweep(space, results, url)
     record = (folder / "sweep.json").read_text()
     assert "hunter2" not in record

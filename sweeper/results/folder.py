@@ -111,9 +111,11 @@ def prepare_sweep(
     check_writable(folder)
     shared = None if storage_url is not None else network_file_system(folder)
     if shared is not None:
-        warn(f"{folder / JOURNAL_FILE} is on a network file system ({shared}): its file "
-             "locks hold between the processes of one machine only, so run every worker of "
-             "this sweep on this machine, or give it --storage postgresql://... to share it")  # fmt: skip
+        warn(
+            f"{folder / JOURNAL_FILE} is on a network file system ({shared}): its file "
+            "locks hold between the processes of one machine only, so run every worker of "
+            "this sweep on this machine, or give it --storage postgresql://... to share it"
+        )
     if record is None:
         artifacts.write_json_atomic(
             record_path,
