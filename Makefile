@@ -38,10 +38,15 @@ smoke: $(STAMP)
 test: $(STAMP) test-deps
 	$(BIN)/python -m pytest $(ARGS)
 
-# The PostgreSQL tests start a real server and the HTML page is checked in a
-# real browser: Debian's postgresql and chromium packages.
+# The PostgreSQL tests start a real server, the HTML page is checked in a real
+# browser, and the cluster test runs a real single-node Slurm: Debian's
+# postgresql, chromium, and slurmctld, slurmd, slurm-client and munge packages.
 TEST_PACKAGES = $(if $(wildcard /usr/lib/postgresql/*/bin/initdb),,postgresql) \
-                $(if $(wildcard /usr/bin/chromium),,chromium)
+                $(if $(wildcard /usr/bin/chromium),,chromium) \
+                $(if $(wildcard /usr/sbin/slurmctld),,slurmctld) \
+                $(if $(wildcard /usr/sbin/slurmd),,slurmd) \
+                $(if $(wildcard /usr/bin/sbatch),,slurm-client) \
+                $(if $(wildcard /usr/sbin/munged),,munge)
 test-deps:
 	@if [ -n "$(strip $(TEST_PACKAGES))" ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \

@@ -13,6 +13,8 @@ from agents.base import use_one_core
 use_one_core()
 ROOT = Path(__file__).resolve().parent.parent
 SWEEPER = str(Path(sys.executable).parent / "sweeper")
+# A storage URL in the developer's own environment must not send the tests' sweeps there.
+os.environ.pop("SWEEPER_STORAGE", None)
 
 
 @pytest.fixture

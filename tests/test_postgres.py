@@ -16,7 +16,7 @@ import pytest
 from optuna.trial import TrialState
 
 from sweeper.results.standing import counts_towards_plan
-from sweeper.results.study import read_storage
+from sweeper.results.study import NoSweepsHere, read_storage
 from tests.conftest import SWEEPER, run_env
 from tests.postgres import PASSWORD, PostgresUnavailable, start_server
 from tests.test_sweep import SLOW_SPACE
@@ -38,7 +38,7 @@ def postgres():
 def trials(url: str, name: str) -> list[optuna.trial.FrozenTrial]:
     try:
         return optuna.load_study(study_name=name, storage=read_storage(url, Path("."))).get_trials()
-    except KeyError:
+    except (KeyError, NoSweepsHere):  # not created yet
         return []
 
 
