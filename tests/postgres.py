@@ -51,8 +51,9 @@ def _free_port() -> int:
 
 
 class Server:
-    def __init__(self, root: Path) -> None:
+    def __init__(self, root: Path, options: str = "") -> None:
         self.root = root
+        self.options = options  # more server settings, e.g. "-c max_connections=400"
         self.data = root / "data"
         self.port = _free_port()
         self.url = f"postgresql://sweeper:{PASSWORD}@127.0.0.1:{self.port}/sweeps"
@@ -69,7 +70,8 @@ class Server:
         self._run([_bin("initdb"), "-D", str(self.data), "-U", "postgres", "-A", "scram-sha-256",
                    f"--pwfile={pwfile}"])  # fmt: skip
         self._run([_bin("pg_ctl"), "-D", str(self.data), "-l", str(self.root / "log"), "-w",
-                   "-o", f"-p {self.port} -k {self.root} -c listen_addresses=127.0.0.1",
+                   "-o", f"-p {self.port} -k {self.root} -c listen_addresses=127.0.0.1 "
+                   f"{self.options}",
                    "start"])  # fmt: skip
         admin = {**os.environ, "PGPASSWORD": "postgres-admin"}
         psql = [_bin("psql"), "-h", "127.0.0.1", "-p", str(self.port), "-U", "postgres", "-q"]
@@ -97,9 +99,9 @@ class Server:
             raise PostgresUnavailable(f"{command[0]} failed: {done.stderr.strip()[-500:]}")
 
 
-def start_server() -> Server:
+def start_server(options: str = "") -> Server:
     """A fresh server in its own folder under /tmp (pytest's are private to root)."""
-    server = Server(Path(tempfile.mkdtemp(prefix="sweeper-pg-")))
+    server = Server(Path(tempfile.mkdtemp(prefix="sweeper-pg-")), options)
     deadline = time.monotonic() + 60
     while True:
         try:

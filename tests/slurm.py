@@ -11,6 +11,7 @@ as much memory as the template asks of each (memory is not a consumable here).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import socket
@@ -98,7 +99,8 @@ class Cluster:
                                          slurmd_port=_free_port()))  # fmt: skip
         self._run([programs["munged"], "--force", f"--socket={self.root}/munge.socket",
                    f"--key-file={key}", f"--log-file={self.root}/munged.log",
-                   f"--pid-file={self.root}/munged.pid", f"--seed-file={self.root}/munged.seed"])  # fmt: skip
+                   f"--pid-file={self.root}/munged.pid",
+                   f"--seed-file={self.root}/munged.seed"])  # fmt: skip
         self._run([programs["slurmctld"], "-f", str(self.conf)])
         self._run([programs["slurmd"], "-f", str(self.conf)])
         deadline = time.monotonic() + 60
@@ -131,10 +133,8 @@ class Cluster:
         subprocess.run(["scancel", "--full", "--user=root"], env=self.env, capture_output=True)
         for daemon in ("slurmd", "slurmctld", "munged"):
             pidfile = self.root / f"{daemon}.pid"
-            try:
+            with contextlib.suppress(OSError, ValueError):
                 os.kill(int(pidfile.read_text()), 15)
-            except (OSError, ValueError):
-                pass
         time.sleep(0.5)
         shutil.rmtree(self.root, ignore_errors=True)
 

@@ -98,10 +98,11 @@ def test_eight_workers_started_together_after_create_all_join(postgres, write_sp
     assert f"{planned} search trials planned (0 finished)" in created.stdout
     assert trials(url, name) == []  # nothing ran
     env = {**run_env(), "SWEEPER_STORAGE": without_password(url), "PGPASSWORD": PASSWORD}
+    command = [SWEEPER, "worker", name, "--population", "2", "--results", str(results)]
     workers = [
-        subprocess.Popen([SWEEPER, "worker", name, "--population", "2", "--results",
-                          str(results)], env=env, text=True, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE)  # fmt: skip
+        subprocess.Popen(
+            command, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        )
         for _ in range(8)
     ]
     outputs = [worker.communicate(timeout=600) for worker in workers]
