@@ -272,6 +272,17 @@ def queue_leaderboard(search: Phase, reruns: Phase) -> bool:
     return bool(rerun_study.get_trials(deepcopy=False))
 
 
+@dataclass
+class HeldTrial:
+    """One trial a worker holds, with what it takes: its memory (``Phase.memory``,
+    counted once when claimed) and, once training began, its TensorBoard run."""
+
+    trial: optuna.Trial
+    spec: TrialSpec
+    memory: int
+    board: TrialBoard | None = None
+
+
 class Running:
     """The trials a worker holds: claimed, training in its ``TrialPool``, not yet told.
 
@@ -284,8 +295,7 @@ class Running:
                  live: LiveStatus) -> None:  # fmt: skip
         self.study, self.phase, self.heartbeat, self.live = study, phase, heartbeat, live
         self.pool = TrialPool(self.done)
-        self.held: dict[int, Claim] = {}  # by trial number
-        self.boards: dict[int, TrialBoard] = {}  # their TensorBoard runs, by trial number
+        self.held: dict[int, HeldTrial] = {}  # by trial number
         self.left = False
         self.alone = False  # it holds a retry, which trains alone
 
@@ -295,12 +305,12 @@ class Running:
     @property
     def memory(self) -> int:
         """The memory the trials held allocate (``Phase.memory``)."""
-        return sum(self.phase.memory(spec) for _, spec in self.held.values())
+        return sum(held.memory for held in self.held.values())
 
     def admit(self, claims: list[Claim]) -> None:
         self.heartbeat.hold([trial for trial, _ in claims])
         for trial, spec in claims:
-            self.held[trial.number] = (trial, spec)
+            self.held[trial.number] = HeldTrial(trial, spec, self.phase.memory(spec))
             self.alone = self.alone or "retry_of" in trial.user_attrs
             self.live.track(self.phase.kind, trial.number, spec.meta["label"], spec.budget)
         self.live.write(force=True)
@@ -311,7 +321,7 @@ class Running:
             out_dir = trial_dir(self.phase.sweep_dir, self.phase.kind, trial.number)
             board = TrialBoard(tensorboard_dir(self.phase.sweep_dir, self.phase.kind,
                                                trial.number))  # fmt: skip
-            self.boards[trial.number] = board
+            self.held[trial.number].board = board
             self.pool.admit(spec, out_dir, OptunaReporter(trial, self.live, board),
                             tag=trial.number)  # fmt: skip
 
@@ -319,25 +329,26 @@ class Running:
         self.guarded(self.pool.step)
 
     def done(self, number: int, outcome: TrialOutcome) -> None:
-        trial, spec = self.held.pop(number)
+        held = self.held.pop(number)
+        trial, spec = held.trial, held.spec
         for key in ("stop_reason", "steps", "episodes", "train_last100", "eval_mean",
                     "wall_time_s", "population"):  # fmt: skip
             value: Any = getattr(outcome, key)
             trial.set_user_attr(key, value)
-        self.release(trial, outcome.objective, outcome.steps)
+        self.release(held, outcome.objective, outcome.steps)
         if outcome.pruned:
             self.study.tell(trial, state=TrialState.PRUNED)
         else:
             self.study.tell(trial, outcome.objective)
         print(progress_line(self.study, self.phase, number, spec, outcome), flush=True)
 
-    def release(self, trial: optuna.Trial, objective: float | None = None,
-                steps: int = 0) -> None:  # fmt: skip
-        board = self.boards.pop(trial.number, None)
-        if board is not None:
-            board.close(objective, steps)
-        self.heartbeat.release(trial)
-        self.live.drop(trial.number)
+    def release(self, held: HeldTrial, objective: float | None = None, steps: int = 0) -> None:
+        """What a trial no longer held leaves behind: its TensorBoard run closed (with
+        its objective, once it has one), its heartbeat and live line stopped."""
+        if held.board is not None:
+            held.board.close(objective, steps)
+        self.heartbeat.release(held.trial)
+        self.live.drop(held.trial.number)
         self.left = True
         if not self.held:
             self.alone = False
@@ -357,31 +368,35 @@ class Running:
             self.fail_all(error)
 
     def settle_all(self, reason: str, *, kind: str) -> None:
-        held, self.held = list(self.held.values()), {}
-        self.pool = TrialPool(self.done)
+        held = self._drop_all()
         try:
             with self.phase.lock():
-                for trial, _ in held:
-                    settle(self.study, trial, reason, kind=kind)
+                for each in held:
+                    settle(self.study, each.trial, reason, kind=kind)
         except OSError:
             # The storage cannot be written either (a full disk): the trials stay
             # RUNNING and the next run recovers them.
             pass
-        for trial, _ in held:
-            self.release(trial)
+        for each in held:
+            self.release(each)
 
     def fail_all(self, error: Exception) -> None:
         reason = "".join(traceback.format_exception_only(error)).strip()
+        held = self._drop_all()
+        with self.phase.lock():
+            for each in held:
+                retried = settle(self.study, each.trial, traceback.format_exc())
+                print(f"[{self.phase.study_name}] {each.spec.meta['label']} "
+                      f"(#{each.trial.number}) failed: {reason}"
+                      + ("; queued for one retry" if retried else ""), flush=True)  # fmt: skip
+        for each in held:
+            self.release(each)
+
+    def _drop_all(self) -> list[HeldTrial]:
+        """Every trial held, handed over; the pool that trained them is dropped."""
         held, self.held = list(self.held.values()), {}
         self.pool = TrialPool(self.done)
-        with self.phase.lock():
-            for trial, spec in held:
-                retried = settle(self.study, trial, traceback.format_exc())
-                print(f"[{self.phase.study_name}] {spec.meta['label']} (#{trial.number}) "
-                      f"failed: {reason}" + ("; queued for one retry" if retried else ""),
-                      flush=True)  # fmt: skip
-        for trial, _ in held:
-            self.release(trial)
+        return held
 
 
 def progress_line(
