@@ -56,7 +56,15 @@ def _database(url: str) -> RDBStorage:
             f"--storage {redact(url)}: the database holds no sweeps yet (Optuna's tables "
             "are missing); create one first with `sweeper create SPACE --storage URL`"
         )
-    return RDBStorage(url, skip_table_creation=True)
+    pool = {} if url.startswith("sqlite") else POOL
+    return RDBStorage(url, skip_table_creation=True, engine_kwargs=pool)
+
+
+# A process keeps one connection open between its storage calls; its heartbeat
+# thread opens a second only while it stamps (and a claim's advisory lock a
+# third, only while it claims). SQLAlchemy's default pool keeps up to five
+# open; connections per worker at peak are measured in docs/CLUSTER.md.
+POOL = {"pool_size": 1, "max_overflow": 8}
 
 
 def create_tables(url: str) -> None:
