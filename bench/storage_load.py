@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -141,6 +142,7 @@ def one_count(workers: int, per_worker: int, max_connections: int, python: str) 
         }
     finally:
         server.stop()
+        shutil.rmtree(root, ignore_errors=True)
 
 
 def main() -> int:

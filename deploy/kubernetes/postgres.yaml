@@ -30,8 +30,8 @@ spec:
       containers:
         - name: postgres
           image: postgres:16
-          # Each worker holds about 3 connections (docs/CLUSTER.md); PostgreSQL's
-          # default of 100 would stop a sweep near 30 workers.
+          # Each worker holds up to 2 connections (docs/CLUSTER.md); with
+          # PostgreSQL's default of 100, workers past about 45 are refused.
           args: ["-c", "max_connections=400"]
           env:
             - {name: POSTGRES_USER, value: sweeper}

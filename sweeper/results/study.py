@@ -61,9 +61,10 @@ def _database(url: str) -> RDBStorage:
 
 
 # A process keeps one connection open between its storage calls; its heartbeat
-# thread opens a second only while it stamps (and a claim's advisory lock a
-# third, only while it claims). SQLAlchemy's default pool keeps up to five
-# open; connections per worker at peak are measured in docs/CLUSTER.md.
+# thread opens a second only while it stamps, as does a claim's advisory lock
+# while it waits and claims. SQLAlchemy's default pool keeps up to five open:
+# 3 connections per worker at peak against 2 (bench/storage_load.py, 16
+# workers: 48 against 33; docs/CLUSTER.md).
 POOL = {"pool_size": 1, "max_overflow": 8}
 
 
