@@ -15,6 +15,7 @@ import socket
 import subprocess
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 PASSWORD = "s3cret-pw-do-not-print"
@@ -97,6 +98,18 @@ class Server:
         done = subprocess.run(_as_owner(command), capture_output=True, text=True)
         if check and done.returncode != 0:
             raise PostgresUnavailable(f"{command[0]} failed: {done.stderr.strip()[-500:]}")
+
+
+def server_or_skip() -> Iterator[Server]:
+    """A fixture's body: a fresh server, or the test skipped saying why there is none."""
+    import pytest
+
+    try:
+        server = start_server()
+    except PostgresUnavailable as error:
+        pytest.skip(f"no PostgreSQL server for this test: {error}")
+    yield server
+    server.stop()
 
 
 def start_server(options: str = "") -> Server:

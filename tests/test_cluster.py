@@ -17,7 +17,7 @@ from optuna.trial import TrialState
 
 from sweeper.results.study import read_storage
 from tests.conftest import ROOT, SWEEPER, run_env
-from tests.postgres import PASSWORD, PostgresUnavailable, start_server
+from tests.postgres import PASSWORD, server_or_skip
 from tests.slurm import SlurmUnavailable, start_cluster
 
 TEMPLATE = ROOT / "deploy" / "slurm" / "sweeper-worker.sbatch"
@@ -41,12 +41,7 @@ leaderboard: {{top: 2, seeds: 2}}
 @pytest.fixture
 def postgres():
     """A server of its own: the database starts empty, without Optuna's tables."""
-    try:
-        server = start_server()
-    except PostgresUnavailable as error:
-        pytest.skip(f"no PostgreSQL server for this test: {error}")
-    yield server
-    server.stop()
+    yield from server_or_skip()
 
 
 def without_password(url: str) -> str:

@@ -18,7 +18,7 @@ from optuna.trial import TrialState
 from sweeper.results.standing import counts_towards_plan
 from sweeper.results.study import NoSweepsHere, read_storage
 from tests.conftest import SWEEPER, run_env
-from tests.postgres import PASSWORD, PostgresUnavailable, start_server
+from tests.postgres import PASSWORD, server_or_skip
 from tests.test_sweep import SLOW_SPACE
 
 SPACE = (SLOW_SPACE.replace("trials: 6", "trials: 8").replace("{top: 0}", "{top: 2, seeds: 2}")
@@ -27,12 +27,7 @@ SPACE = (SLOW_SPACE.replace("trials: 6", "trials: 8").replace("{top: 0}", "{top:
 
 @pytest.fixture(scope="module")
 def postgres():
-    try:
-        server = start_server()
-    except PostgresUnavailable as error:
-        pytest.skip(f"no PostgreSQL server for this test: {error}")
-    yield server
-    server.stop()
+    yield from server_or_skip()
 
 
 def trials(url: str, name: str) -> list[optuna.trial.FrozenTrial]:
