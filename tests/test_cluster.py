@@ -82,6 +82,27 @@ def test_a_worker_on_an_empty_database_is_one_line_and_writes_nothing(postgres, 
     assert tables(postgres.url) == []  # a worker never creates Optuna's tables
 
 
+def test_tables_not_yet_stamped_are_not_opened_and_not_written(postgres):
+    """Between creating Optuna's tables and stamping them, `sweeper create` holds a
+    database that a reader must leave alone: Optuna's storage would insert the
+    version row and the stamp itself, racing their creator for both."""
+    from optuna.storages._rdb import models
+
+    from sweeper.results.study import NoSweepsHere, _database
+
+    engine = sqlalchemy.create_engine(postgres.url, poolclass=sqlalchemy.pool.NullPool)
+    try:
+        models.BaseModel.metadata.create_all(engine)  # the creator's first step only
+        with pytest.raises(NoSweepsHere):
+            _database(postgres.url)
+        with engine.connect() as connection:
+            rows = connection.execute(sqlalchemy.text("SELECT count(*) FROM version_info"))
+            assert rows.scalar() == 0
+        assert "alembic_version" not in tables(postgres.url)
+    finally:
+        engine.dispose()
+
+
 def test_eight_workers_started_together_after_create_all_join(postgres, write_space, tmp_path):
     url, name, planned = postgres.url, "together", 16
     path = write_space(SPACE.format(trials=planned, steps=600), name=name)

@@ -8,6 +8,8 @@ import signal
 import subprocess
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import optuna
@@ -37,49 +39,73 @@ def trials(url: str, name: str) -> list[optuna.trial.FrozenTrial]:
         return []
 
 
+@contextmanager
+def counting_connections(postgres) -> Iterator[list[int]]:
+    """The most connections to the database seen at once while the block runs."""
+    peak, done = [0], threading.Event()
+
+    def count() -> None:
+        while not done.wait(0.2):
+            peak[0] = max(peak[0], postgres.connections())
+
+    counter = threading.Thread(target=count, daemon=True)
+    counter.start()
+    try:
+        yield peak
+    finally:
+        done.set()
+        counter.join()
+
+
+@contextmanager
+def running(command: list[str], env: dict) -> Iterator[subprocess.Popen]:
+    """``command`` started, and killed if the block leaves it running (a failure)."""
+    process = subprocess.Popen(
+        command, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT
+    )
+    try:
+        yield process
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+
+
+def wait_for_sweep(url: str, name: str, driver: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 120
+    while not trials(url, name):
+        assert driver.poll() is None, driver.communicate()[0]
+        assert time.monotonic() < deadline
+        time.sleep(0.2)
+
+
 def test_two_machines_share_a_sweep_and_survive_a_killed_worker(postgres, write_space, tmp_path):
     url, name = postgres.url, "shared"
     path = write_space(SPACE, name=name)
     results = tmp_path / "results"
     env = {**run_env(), "SWEEPER_HEARTBEAT_S": "1", "SWEEPER_GRACE_S": "15"}
-    peak, done = [0], threading.Event()
+    driving = [SWEEPER, "run", str(path), "--storage", url, "--workers", "1",
+               "--population", "2", "--results", str(results)]  # fmt: skip
+    joining = [SWEEPER, "worker", name, "--storage", url, "--population", "2",
+               "--results", str(results)]  # fmt: skip
+    with counting_connections(postgres) as peak, running(driving, env) as driver:
+        wait_for_sweep(url, name, driver)
+        with running(joining, env) as other:  # the second machine
 
-    def count_connections() -> None:
-        while not done.wait(0.2):
-            peak[0] = max(peak[0], postgres.connections())
+            def others_running() -> list[optuna.trial.FrozenTrial]:
+                return [t for t in trials(url, name) if t.state == TrialState.RUNNING
+                        and t.user_attrs.get("claimed")
+                        and t.user_attrs.get("worker", "").endswith(f":{other.pid}")]  # fmt: skip
 
-    counter = threading.Thread(target=count_connections, daemon=True)
-    counter.start()
-    driver = subprocess.Popen(
-        [SWEEPER, "run", str(path), "--storage", url, "--workers", "1", "--population", "2",
-         "--results", str(results)],
-        env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-    )  # fmt: skip
-    deadline = time.monotonic() + 120
-    while not trials(url, name):
-        assert driver.poll() is None and time.monotonic() < deadline
-        time.sleep(0.2)
-    other = subprocess.Popen(  # the second machine
-        [SWEEPER, "worker", name, "--storage", url, "--population", "2", "--results",
-         str(results)],
-        env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-    )  # fmt: skip
-
-    def others_running() -> list[optuna.trial.FrozenTrial]:
-        return [t for t in trials(url, name) if t.state == TrialState.RUNNING
-                and t.user_attrs.get("claimed")
-                and t.user_attrs.get("worker", "").endswith(f":{other.pid}")]  # fmt: skip
-
-    while not others_running():
-        assert other.poll() is None, other.stdout.read()
-        assert time.monotonic() < deadline
-        time.sleep(0.1)
-    os.kill(other.pid, signal.SIGKILL)  # mid-trial
-    killed_out = other.communicate()[0]
-    out, _ = driver.communicate(timeout=600)
-    assert driver.returncode == 0, out
-    done.set()
-    counter.join()
+            deadline = time.monotonic() + 120
+            while not others_running():
+                assert other.poll() is None, other.stdout.read()
+                assert time.monotonic() < deadline
+                time.sleep(0.1)
+            os.kill(other.pid, signal.SIGKILL)  # mid-trial
+            killed_out = other.communicate()[0]
+        out, _ = driver.communicate(timeout=600)
+        assert driver.returncode == 0, out
     # One pool per process and database: the driver, the workers, this test and
     # the counter hold a few connections each however often they read the
     # storage, plus a worker's short-lived claim lock (measured: 10 at peak).

@@ -45,10 +45,17 @@ def _database(url: str) -> RDBStorage:
     It never creates Optuna's tables: only ``create_tables`` does, once, when a
     sweep is created. Many workers starting at once on a database without them
     would race to create them (optuna pull requests 1536 and 1600), and a reader
-    must not write."""
+    must not write.
+
+    Optuna's storage writes even when told to skip creating tables: it inserts
+    its version row and stamps its schema revision if they are missing. So the
+    tables count as there only once they are stamped, which their creator does
+    last; a process that opened them between their creation and the stamp would
+    race the creator for both rows, and one of the two would fail (in CI, a
+    test polling for a sweep made ``sweeper run``, its creator, fail so)."""
     engine = sqlalchemy.create_engine(url, poolclass=sqlalchemy.pool.NullPool)
     try:
-        missing = not sqlalchemy.inspect(engine).has_table("version_info")
+        missing = not _stamped(engine)
     finally:
         engine.dispose()
     if missing:
@@ -58,6 +65,15 @@ def _database(url: str) -> RDBStorage:
         )
     pool = {} if url.startswith("sqlite") else POOL
     return RDBStorage(url, skip_table_creation=True, engine_kwargs=pool)
+
+
+def _stamped(engine: sqlalchemy.Engine) -> bool:
+    """Whether Optuna's tables are there and stamped with their schema revision."""
+    if not sqlalchemy.inspect(engine).has_table("alembic_version"):
+        return False
+    with engine.connect() as connection:
+        stamp = connection.execute(sqlalchemy.text("SELECT version_num FROM alembic_version"))
+        return stamp.first() is not None
 
 
 # A process keeps one connection open between its storage calls; its heartbeat
