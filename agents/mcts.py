@@ -2,14 +2,19 @@
 
 At every real step a tree is grown from the current state, in a model env
 restored from a snapshot of the real one (``agents.lander_state``). Each
-simulation descends by UCB,
+simulation follows Diallo & Chupik's four steps (their figure 2):
 
-    a = argmax_a  Q(s, a) + c * sqrt(ln N(s) / N(s, a))         (Diallo & Chupik, eq. 6)
+1. select: descend from the root by UCB while the nodes are expanded,
 
-expands one untried action by stepping the model, values the new leaf with
-a heuristic instead of a random rollout, and backs the return up the path,
+       a = argmax_a  Q(s, a) + c * sqrt(ln N(s) / N(s, a))       (Diallo & Chupik, eq. 6)
 
-    Q(s, a) <- mean of  r + gamma * V(s')                        (eq. 7)
+2. expand the node reached "by every action it can take": step the model once
+   from it with each action;
+3. assign its Q values from the heuristic: Q(s, a) = r + gamma * V(s'_a), with
+   V(s'_a) the heuristic's value of the state each action leads to;
+4. back the node's value, max_a Q(s, a), up the path to the root,
+
+       Q(s, a) <- mean of  r + gamma * V(s')                      (eq. 7)
 
 After the per-action budget (a number of simulations, or milliseconds as
 Diallo & Chupik's 40 ms) the root action with the highest Q is played.
@@ -19,11 +24,17 @@ heuristic action values at the leaf, times ``leaf_scale``, as the paper
 describes; ``heuristic_rollout`` is the discounted return of following that
 heuristic for ``rollout_steps`` steps in the model (a heuristic rollout).
 
-Differences from Diallo & Chupik: the paper does not say how its tree expanded or
-valued leaves beyond "assigned values from the heuristic"; one action is
-expanded per simulation here (standard UCT), and the millisecond budget is
-optional because it makes results depend on the machine: the default budget
-is a fixed number of simulations, which is deterministic.
+``expand: one`` grows the tree as standard UCT does instead: one untried
+action per simulation, its new leaf valued and backed up alone.
+
+Where this differs from Diallo & Chupik, who say no more than the above:
+the paper does not give the heuristic's scale against the env's rewards
+(``leaf_scale``, 1 here), whether eq. 7's expectation is a mean over visits
+(it is here: the model is deterministic given a snapshot, so repeated visits
+back up the same leaf values until the subtree below grows), or what its
+40 ms bought in simulations on its machine. The millisecond budget is optional
+because it makes results depend on the machine and its load: the default
+budget is a fixed number of simulations, which is deterministic.
 """
 
 from __future__ import annotations
@@ -65,6 +76,8 @@ class MCTSConfig:
     """Scale of the heuristic value at a leaf."""
     rollout_steps: int = 20
     """Steps of the heuristic rollout when leaf is heuristic_rollout."""
+    expand: Literal["all", "one"] = "all"
+    """Expand a node by every action at once (Diallo & Chupik) or one per simulation (UCT)."""
 
     def __post_init__(self) -> None:
         check_range("c", self.c, 0.0)
@@ -118,15 +131,17 @@ class MCTSPolicy:
         c = self.config
         node, path, depth = root, [], 0
         while True:
-            untried = [a for a in range(self.n_actions) if a not in node.children]
-            if untried and not node.terminal and depth < c.max_depth:
-                action = untried[0]
-                child = self.expand(node, action)
-                path.append((node, action))
-                value = 0.0 if child.terminal else self.leaf_value(child)
-                break
             if node.terminal or depth >= c.max_depth:
                 value = 0.0 if node.terminal else self.leaf_value(node)
+                break
+            untried = [a for a in range(self.n_actions) if a not in node.children]
+            if untried and c.expand == "all":
+                value = self.expand_all(node)
+                break
+            if untried:
+                child = self.expand(node, untried[0])
+                path.append((node, untried[0]))
+                value = 0.0 if child.terminal else self.leaf_value(child)
                 break
             action = self.select(node)
             path.append((node, action))
@@ -134,11 +149,24 @@ class MCTSPolicy:
             depth += 1
         for parent, action in reversed(path):
             value = parent.children[action].reward + c.gamma * value
-            parent.visits += 1
-            count = parent.action_visits.get(action, 0) + 1
-            parent.action_visits[action] = count
-            mean = parent.action_values.get(action, 0.0)
-            parent.action_values[action] = mean + (value - mean) / count
+            self.record(parent, action, value)
+
+    def expand_all(self, node: Node) -> float:
+        """Expand ``node`` by every action, each valued by the heuristic; its value."""
+        for action in range(self.n_actions):
+            child = self.expand(node, action)
+            leaf = 0.0 if child.terminal else self.leaf_value(child)
+            self.record(node, action, child.reward + self.config.gamma * leaf)
+        return max(node.action_values.values())
+
+    @staticmethod
+    def record(node: Node, action: int, value: float) -> None:
+        """One more backed-up return of ``action`` at ``node``, into its mean."""
+        node.visits += 1
+        count = node.action_visits.get(action, 0) + 1
+        node.action_visits[action] = count
+        mean = node.action_values.get(action, 0.0)
+        node.action_values[action] = mean + (value - mean) / count
 
     def select(self, node: Node) -> int:
         log_visits = math.log(max(node.visits, 1))

@@ -102,3 +102,43 @@ def test_mcts_leaf_kinds_and_time_budget_run():
         policy = MCTSPolicy(make_config("mcts", values), env)
         assert 0 <= policy.act_env(real, obs) < 4
         assert policy.simulations_run >= 1
+
+
+def test_a_simulation_expands_a_node_by_every_action_valued_by_the_heuristic():
+    """Diallo & Chupik's steps 2-4: expand by every action, assign each Q from the
+    heuristic, back the node's best value up to the root."""
+    from agents.mcts import Node
+
+    env = EnvSpec()
+    real = env.make()
+    obs, _ = real.reset(seed=4)
+    policy = MCTSPolicy(MCTSConfig(simulations=1), env)
+    root = Node(snapshot(real), obs)
+    policy.simulate(root)
+    assert sorted(root.children) == [0, 1, 2, 3] and root.visits == 4
+    for action, child in root.children.items():
+        expected = child.reward + policy.config.gamma * policy.leaf_value(child)
+        assert root.action_values[action] == pytest.approx(expected)
+        assert root.action_visits[action] == 1 and not child.children
+    chosen = policy.select(root)
+    policy.simulate(root)
+    grown = root.children[chosen]
+    assert sorted(grown.children) == [0, 1, 2, 3]  # the selected child, whole
+    assert sum(bool(child.children) for child in root.children.values()) == 1
+    backed = grown.reward + policy.config.gamma * max(grown.action_values.values())
+    first = grown.reward + policy.config.gamma * policy.leaf_value(grown)
+    assert root.action_values[chosen] == pytest.approx((first + backed) / 2)
+    assert root.action_visits[chosen] == 2
+
+
+def test_uct_expansion_grows_one_action_per_simulation():
+    from agents.mcts import Node
+
+    env = EnvSpec()
+    real = env.make()
+    obs, _ = real.reset(seed=4)
+    policy = MCTSPolicy(MCTSConfig(simulations=1, expand="one"), env)
+    root = Node(snapshot(real), obs)
+    for grown in range(1, 5):
+        policy.simulate(root)
+        assert len(root.children) == grown
