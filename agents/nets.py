@@ -3,15 +3,16 @@
 All parameters of K independent MLPs live in one ``[K, P]`` float32 array.
 A forward pass is one batched matmul per layer for the whole population; the
 backward pass is written out by hand (three matmul-sized ops per layer), and
-an Adam step is a handful of elementwise ops on that one array, whatever the
-depth. A single run is simply a population of one.
+an Adam step is one pass over that one array, whatever the depth. A single
+run is simply a population of one.
 
 Forward and backward run in numpy: at these sizes (hidden 32-128, batches of
 32-128, a few agents per shape) the per-op cost of PyTorch's eager CPU
 kernels and its autograd bookkeeping dominate the arithmetic, and numpy's
 matmul is as fast or faster (docs/PERFORMANCE.md). torch draws the initial
-weights (``torch.nn.Linear``'s distribution, per-agent generators), runs Adam
-and the target update on views of the same memory, and stores ``weights.pt``.
+weights (``torch.nn.Linear``'s distribution, per-agent generators), runs the
+target update on views of the same memory, and stores ``weights.pt``; Adam is
+one compiled pass over that memory (``agents.kernels``).
 """
 
 from __future__ import annotations
@@ -153,11 +154,12 @@ class StackedAdam:
     """Adam over a ``[K, P]`` parameter tensor with a learning rate per agent.
 
     ``params`` and ``grad`` are torch tensors (usually sharing memory with the
-    numpy arrays the forward and backward passes use). Only the agents in
-    ``active`` move (their moments and step counts too), so agents that are
-    not due for an update are untouched. The arithmetic is
-    ``torch.optim.Adam``'s; the per-agent bias corrections are computed in
-    numpy, which keeps a step to eight tensor ops whatever K is.
+    numpy arrays the forward and backward passes use), contiguous float32.
+    Only the agents in ``active`` move (their moments and step counts too), so
+    agents that are not due for an update are untouched. The arithmetic is
+    ``torch.optim.Adam``'s, in one compiled pass over the arrays (eight torch
+    ops over the whole ``[K, P]`` arrays cost a quarter of all learning time in
+    a profile, issue 20); the per-agent bias corrections are computed in numpy.
     """
 
     def __init__(
@@ -196,39 +198,24 @@ class StackedAdam:
         grown.steps = np.append(self.steps, steps)
         return grown
 
-    @staticmethod
-    def _column(values: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(values.astype(np.float32)[:, None])
-
     @torch.no_grad()
     def step(self, active: np.ndarray | None = None) -> None:
         """One Adam update for the agents where ``active`` (bool ``[K]``) is true; all if None.
 
-        The agents that move get exactly the arithmetic of a whole-population
-        step (their rows are taken out, updated and put back), so an agent's
-        weights never depend on whether its neighbours were due too.
+        One compiled pass per agent row (``agents.kernels.adam_rows``): the rows
+        that do not move are not touched, and a row's arithmetic is the same
+        whether its neighbours were due too or not.
         """
-        if active is None or active.all():
-            self._update(self.params, self.grad, self.exp_avg, self.exp_avg_sq, slice(None))
-            return
-        rows = np.flatnonzero(active)
-        index = torch.as_tensor(rows)
-        params, exp_avg, exp_avg_sq = (
-            t[index] for t in (self.params, self.exp_avg, self.exp_avg_sq)
-        )
-        self._update(params, self.grad[index], exp_avg, exp_avg_sq, rows)
-        self.params[index], self.exp_avg[index], self.exp_avg_sq[index] = (
-            params,
-            exp_avg,
-            exp_avg_sq,
-        )
+        from agents.kernels import adam_rows
 
-    def _update(self, params, grad, exp_avg, exp_avg_sq, rows: np.ndarray | slice) -> None:
+        rows = np.arange(len(self.lr)) if active is None else np.flatnonzero(active)
+        if rows.size == 0:
+            return
         self.steps[rows] += 1
         steps = self.steps[rows]
-        exp_avg.lerp_(grad, 1 - self.beta1)
-        exp_avg_sq.mul_(self.beta2).addcmul_(grad, grad, value=1 - self.beta2)
-        step_size = self.lr[rows] / (1 - self.beta1**steps)
-        bias2_sqrt = np.sqrt(1 - self.beta2**steps)
-        denom = exp_avg_sq.sqrt().div_(self._column(bias2_sqrt)).add_(self.eps)
-        params.addcdiv_(exp_avg * self._column(step_size), denom, value=-1.0)
+        step_size = (self.lr[rows] / (1 - self.beta1**steps)).astype(np.float32)
+        bias2_sqrt = np.sqrt(1 - self.beta2**steps).astype(np.float32)
+        adam_rows(self.params.numpy(), self.grad.numpy(), self.exp_avg.numpy(),
+                  self.exp_avg_sq.numpy(), rows, step_size, bias2_sqrt,
+                  np.float32(1 - self.beta1), np.float32(self.beta2),
+                  np.float32(1 - self.beta2), np.float32(self.eps))  # fmt: skip
