@@ -100,12 +100,12 @@ class Server:
             raise PostgresUnavailable(f"{command[0]} failed: {done.stderr.strip()[-500:]}")
 
 
-def server_or_skip() -> Iterator[Server]:
+def server_or_skip(options: str = "") -> Iterator[Server]:
     """A fixture's body: a fresh server, or the test skipped saying why there is none."""
     import pytest
 
     try:
-        server = start_server()
+        server = start_server(options)
     except PostgresUnavailable as error:
         pytest.skip(f"no PostgreSQL server for this test: {error}")
     yield server

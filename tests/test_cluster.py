@@ -132,6 +132,88 @@ def test_eight_workers_started_together_after_create_all_join(postgres, write_sp
 
 
 @pytest.fixture
+def full_postgres():
+    """A server with room for three clients of the sweeper user (6 less 3 reserved)."""
+    yield from server_or_skip("-c max_connections=6 -c superuser_reserved_connections=3")
+
+
+def hold_every_slot(url: str) -> list:
+    """Connections of the sweeper user until the server refuses the next one."""
+    import psycopg
+
+    held = []
+    while True:
+        try:
+            held.append(psycopg.connect(url))
+        except psycopg.OperationalError as error:
+            assert "remaining connection slots are reserved" in str(error) or (
+                "too many clients" in str(error)
+            ), error
+            return held
+        assert len(held) < 10
+
+
+def create_sweep(url: str, name: str, write_space, results: Path) -> None:
+    path = write_space(SPACE.format(trials=2, steps=600), name=name)
+    created = subprocess.run([SWEEPER, "create", str(path), "--storage", url, "--results",
+                              str(results)], env=run_env(), capture_output=True, text=True,
+                             timeout=120)  # fmt: skip
+    assert created.returncode == 0, created.stderr
+
+
+def test_a_worker_refused_by_a_full_server_waits_for_a_slot(full_postgres, write_space,
+                                                            tmp_path):  # fmt: skip
+    url, name, results = full_postgres.url, "full", tmp_path / "results"
+    create_sweep(url, name, write_space, results)
+    held = hold_every_slot(url)
+    errors = tmp_path / "worker.err"
+    with open(errors, "w") as err:
+        worker = subprocess.Popen(
+            [SWEEPER, "worker", name, "--storage", url, "--population", "2", "--results",
+             str(results)], env={**run_env(), "SWEEPER_CONNECT_WAIT_S": "300"},
+            stdout=subprocess.PIPE, stderr=err, text=True,
+        )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while "no free connection" not in errors.read_text():
+            assert worker.poll() is None, errors.read_text()
+            assert time.monotonic() < deadline
+            time.sleep(0.2)
+        time.sleep(2)
+        assert worker.poll() is None  # still waiting, not failed
+    finally:
+        for connection in held:
+            connection.close()
+    out, _ = worker.communicate(timeout=600)
+    assert worker.returncode == 0, errors.read_text()
+    assert errors.read_text().count("no free connection") == 1  # said once
+    assert PASSWORD not in out + errors.read_text()
+    assert_ran_as_planned(url, name, 2)
+
+
+def test_a_worker_gives_up_on_a_full_server_after_its_wait_with_one_line(
+    full_postgres, write_space, tmp_path
+):
+    url, name, results = full_postgres.url, "full", tmp_path / "results"
+    create_sweep(url, name, write_space, results)
+    held = hold_every_slot(url)
+    try:
+        done = subprocess.run(
+            [SWEEPER, "worker", name, "--storage", url, "--results", str(results)],
+            env={**run_env(), "SWEEPER_CONNECT_WAIT_S": "3"}, capture_output=True, text=True,
+            timeout=120,
+        )  # fmt: skip
+    finally:
+        for connection in held:
+            connection.close()
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.splitlines()
+    assert len(lines) == 2 and "no free connection" in lines[0], done.stderr  # warning, error
+    assert lines[1].startswith("sweeper: error: --storage") and "connection slots" in lines[1]
+    assert PASSWORD not in done.stderr + done.stdout
+
+
+@pytest.fixture
 def slurm():
     try:
         cluster = start_cluster(cpus=8)

@@ -102,6 +102,8 @@ def database_lock(storage_url: str, key: str) -> Iterator[None]:
 def _engine(url: str):
     import sqlalchemy
 
+    from sweeper.results import connections  # noqa: F401 - it waits for a free slot
+
     return sqlalchemy.create_engine(url, poolclass=sqlalchemy.pool.NullPool)
 
 

@@ -17,6 +17,7 @@ from optuna.storages import BaseStorage, RDBStorage
 from sqlalchemy.engine import URL, make_url
 from sqlalchemy.exc import ArgumentError
 
+from sweeper.results import connections  # noqa: F401 - every engine waits for a free slot
 from sweeper.results.journal import open_journal, read_around
 from sweeper.results.layout import JOURNAL_FILE
 from sweeper.results.locks import database_lock
