@@ -54,6 +54,13 @@ ROWS: list[tuple[str, str, list[str]]] = [
      ["ddqn", "--set", "buffer_size=100000", "--set", "batch_size=256", "--set", "gamma=0.999",
       "--set", "lr=1e-4", "--set", "tau=0.001", "--set", "target_update_interval=4",
       "--set", "hidden_size=64", "--episodes", "2000"]),
+    ("powered_dqn", "Powered Landing: DQN average 86 after 171,911 steps, 50% solved",
+     ["dqn", "--set", "epsilon_decay=0.996", "--set", "lr=1e-3", "--set", "buffer_size=1000000",
+      "--set", "batch_size=64", "--set", "hidden_size=64", "--steps", "171911"]),
+    ("powered_ddqn", "Powered Landing: DDQN -228 after 487,000 steps (failed)",
+     ["ddqn", "--set", "epsilon_start=0.9", "--set", "epsilon_decay=0.9993", "--set", "lr=1e-4",
+      "--set", "buffer_size=5000", "--set", "batch_size=64", "--set", "hidden_size=64",
+      "--steps", "487000"]),
 ]  # fmt: skip
 
 
