@@ -36,6 +36,27 @@ DEFAULT_ENV_ID = "LunarLander-v3"
 AGENT_CONTRACT = 1
 
 
+class QuickDiscrete(gym.spaces.Discrete):
+    """A ``Discrete`` action space whose membership check of a plain int is two comparisons.
+
+    Gymnasium's envs assert ``action_space.contains(action)`` at every step, and
+    ``Discrete.contains`` goes through numpy's integer types (about 3 us of
+    LunarLander's 30 us step; issue 20's profile). The trainers hand over plain
+    ints; anything else takes ``Discrete``'s own check. The space is the same
+    otherwise: same size, start, dtype, and the same generator for ``sample()``.
+    """
+
+    def __init__(self, space: gym.spaces.Discrete) -> None:
+        super().__init__(int(space.n), start=int(space.start), dtype=space.dtype)
+        self._np_random = space._np_random  # sample() draws as the original would
+        self._low, self._high = int(space.start), int(space.start) + int(space.n)
+
+    def contains(self, x: Any) -> bool:
+        if type(x) is int:
+            return self._low <= x < self._high
+        return super().contains(x)
+
+
 def env_dims(instance: gym.Env) -> tuple[int, int]:
     """The observation size and the number of (discrete) actions of a built env."""
     observations = instance.observation_space
@@ -71,7 +92,11 @@ class EnvSpec:
 
     def make(self, **extra: Any) -> gym.Env:
         """A fresh environment. ``extra`` is for things like ``render_mode``."""
-        return gym.make(self.registered(), **dict(self.kwargs), **extra)
+        instance = gym.make(self.registered(), **dict(self.kwargs), **extra)
+        space = instance.unwrapped.action_space
+        if type(space) is gym.spaces.Discrete:
+            instance.unwrapped.action_space = QuickDiscrete(space)
+        return instance
 
     @property
     def solved_threshold(self) -> float | None:

@@ -225,3 +225,23 @@ def test_memory_sizes_read_in_binary_units():
         "512 bytes", "1.0 GiB", "1.5 TiB", "over 1024 EiB",
     ]  # fmt: skip
     assert machine_memory() is None or machine_memory() > 2**20
+
+
+@pytest.mark.parametrize("env_id", ["LunarLander-v3", "CartPole-v1"])
+def test_the_quick_action_check_agrees_with_gymnasiums_and_samples_alike(env_id):
+    import gymnasium as gym
+
+    from agents.base import QuickDiscrete
+
+    made = EnvSpec(env_id).make()
+    quick, plain = made.unwrapped.action_space, gym.make(env_id).unwrapped.action_space
+    assert type(quick) is QuickDiscrete and quick == plain and made.action_space is quick
+    values = [-1, 0, 1, 3, 4, 2**70, True, 2.0, "1", None, np.int64(1), np.int32(5),
+              np.uint8(0), np.array(1), np.array([1]), np.float32(1)]  # fmt: skip
+    assert [quick.contains(v) for v in values] == [plain.contains(v) for v in values]
+    quick.seed(3)
+    plain.seed(3)
+    assert [quick.sample() for _ in range(20)] == [plain.sample() for _ in range(20)]
+    made.reset(seed=0)
+    with pytest.raises(AssertionError):
+        made.step(int(quick.n))  # an action out of range is still refused
