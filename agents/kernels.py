@@ -12,10 +12,21 @@ import numpy as np
 # error_model="numpy": a float division by zero gives inf, as in numpy, instead
 # of a check per element that raises; without it the loop is not vectorised
 # (3.4x slower at hidden 128).
-COMPILE = {"cache": True, "nogil": True, "error_model": "numpy"}
+COMPILE = {"nogil": True, "error_model": "numpy"}
 
 
-@numba.njit(**COMPILE)
+def compiled(function):
+    """``function`` compiled, its machine code kept on disk where numba finds a
+    writable place (beside this file, or the user's cache folder), so a worker
+    loads it instead of compiling; compiled afresh in each process (about a
+    second) where there is none, a read-only install with a read-only home."""
+    try:
+        return numba.njit(cache=True, **COMPILE)(function)
+    except RuntimeError:  # numba's "cannot cache function ...: no locator available"
+        return numba.njit(**COMPILE)(function)
+
+
+@compiled
 def _adam_row(params, grad, exp_avg, exp_avg_sq, step_size, bias2_sqrt, weight1, beta2, weight2,
               eps) -> None:  # fmt: skip
     for j in range(params.size):
@@ -27,7 +38,7 @@ def _adam_row(params, grad, exp_avg, exp_avg_sq, step_size, bias2_sqrt, weight1,
         params[j] -= (m * step_size) / (np.sqrt(v) / bias2_sqrt + eps)
 
 
-@numba.njit(**COMPILE)
+@compiled
 def adam_rows(params: np.ndarray, grad: np.ndarray, exp_avg: np.ndarray,
               exp_avg_sq: np.ndarray, rows: np.ndarray, step_size: np.ndarray,
               bias2_sqrt: np.ndarray, weight1: np.float32, beta2: np.float32,

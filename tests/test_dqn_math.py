@@ -204,3 +204,36 @@ def test_truncation_is_stored_as_non_terminal_and_termination_as_terminal():
     # Only the last transition of each terminating episode is terminal; the
     # truncated ones bootstrap (stored as non-terminal).
     assert terminated == [0, 0, 1, 0, 0, 0, 0, 0] * 3
+
+
+def test_adam_compiles_where_numba_has_nowhere_to_cache_it(monkeypatch):
+    """A read-only install with a read-only home: numba refuses to cache; Adam
+    is compiled in the process instead, and moves the same."""
+    import importlib
+
+    import numba.core.caching
+
+    import agents.kernels
+
+    def nowhere(self, py_func):
+        raise RuntimeError("cannot cache function: no locator available")
+
+    monkeypatch.setattr(numba.core.caching.FunctionCache, "__init__", nowhere)
+    uncached = importlib.reload(agents.kernels).adam_rows
+    monkeypatch.undo()
+    cached = importlib.reload(agents.kernels).adam_rows
+    assert type(uncached._cache).__name__ == "NullCache"
+    assert type(cached._cache).__name__ == "FunctionCache"
+    rng = np.random.default_rng(0)
+    arrays = [rng.standard_normal((2, 5)).astype(np.float32) for _ in range(2)]
+    results = []
+    for adam_rows in (uncached, cached):
+        params, grad = (a.copy() for a in arrays)
+        moments = [np.zeros_like(params), np.zeros_like(params)]
+        adam_rows(params, grad, *moments, np.array([1]), np.float32([0.01]),
+                          np.float32([0.5]), np.float32(0.1), np.float32(0.999),
+                          np.float32(0.001), np.float32(1e-8))  # fmt: skip
+        results.append(params)
+    assert np.array_equal(results[0], results[1])
+    assert np.array_equal(results[0][0], arrays[0][0])  # row 0 was not due
+    assert not np.array_equal(results[0][1], arrays[0][1])
