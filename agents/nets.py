@@ -198,7 +198,6 @@ class StackedAdam:
         grown.steps = np.append(self.steps, steps)
         return grown
 
-    @torch.no_grad()
     def step(self, active: np.ndarray | None = None) -> None:
         """One Adam update for the agents where ``active`` (bool ``[K]``) is true; all if None.
 
