@@ -84,6 +84,11 @@ def test_smoke_sweep_leaderboard_reruns_the_top_configs(smoke):
     assert all(t.state == TrialState.COMPLETE for t in reruns)
     # The two workers share the re-runs: neither trains more than its half at once.
     assert max(t.user_attrs["population"] for t in reruns) == 2
+    # Queued run by run, so each worker's half mixes the configurations.
+    queued = [
+        (t.user_attrs["rank"], t.user_attrs["run"]) for t in sorted(reruns, key=lambda t: t.number)
+    ]
+    assert queued == [(1, 1), (2, 1), (1, 2), (2, 2)]
     search = {t.number: t for t in trials_of(smoke, "smoke")}
     for run in reruns:
         source = search[run.user_attrs["source_trial"]]

@@ -51,13 +51,19 @@ def distinct_configs(trials: list[FrozenTrial]) -> list[Candidate]:
 def queue_reruns(rerun_study: optuna.Study, search_study: optuna.Study, space: Space) -> int:
     """Queue the re-runs of the top configurations, once. Call under the sweep lock.
 
-    Returns how many were queued (0 if they already were)."""
+    They are queued run by run (every configuration's first run, then every
+    second run...), so the workers that claim them in turn each get a mix of
+    configurations: queued configuration by configuration, one worker took the
+    five runs of the slowest ones and trained on alone while the other idled
+    (mountaincar_dqn, a gradient step every 4 env steps against every 10).
+    Each re-run's seed depends on its configuration and run only, so the order
+    changes no result. Returns how many were queued (0 if they already were)."""
     if rerun_study.get_trials(deepcopy=False):
         return 0
     candidates = distinct_configs(search_study.get_trials(deepcopy=False))
     queued = 0
-    for rank, candidate in enumerate(candidates[: space.leaderboard_top], start=1):
-        for run in range(1, space.leaderboard_seeds + 1):
+    for run in range(1, space.leaderboard_seeds + 1):
+        for rank, candidate in enumerate(candidates[: space.leaderboard_top], start=1):
             seed = seeding.rerun_seed(space.seed, candidate.best.number, run)
             rerun_study.enqueue_trial(
                 candidate.params,
