@@ -44,9 +44,11 @@ ROWS: list[tuple[str, str, list[str]]] = [
      ["qlearning_tabular", "--set", "alpha=0.2", "--set", "gamma=0.95", "--episodes", "20000"]),
     ("sarsa_linear", "Slides 2019: -126.87 mean of the last 100 of 10000 training episodes",
      ["sarsa_linear", "--set", "alpha=0.1", "--set", "gamma=0.9", "--episodes", "10000"]),
+    # 28 simulations of a full expansion take about Diallo & Chupik's 40 ms an action on
+    # this project's machine; a fixed count makes the result the same on any machine.
     ("mcts", "Diallo & Chupik: 64.2 over 1000 episodes (c 600, depth 100, 40 ms an action)",
-     ["mcts", "--set", "c=600", "--set", "max_depth=100", "--set", "per_action=ms",
-      "--set", "time_ms=40", "--episodes", "1"]),
+     ["mcts", "--set", "c=600", "--set", "max_depth=100", "--set", "simulations=28",
+      "--episodes", "1"]),
     ("dqn", "Gülsøy: Configuration-3 averages 238.46 over 5 seeds",
      ["dqn", "--set", "lr=5e-4", "--set", "gamma=0.99", "--set", "batch_size=128",
       "--set", "hidden_size=128"]),
@@ -94,8 +96,8 @@ def measure(name: str, args: list[str]) -> dict:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", help="comma-separated row names")
-    parser.add_argument("--mcts-episodes", type=int, default=20,
-                        help="evaluation episodes of the MCTS row (40 ms an action)")  # fmt: skip
+    parser.add_argument("--mcts-episodes", type=int, default=150,
+                        help="evaluation episodes of the MCTS row (~40 ms an action)")  # fmt: skip
     args = parser.parse_args()
     wanted = set(args.only.split(",")) if args.only else None
     target = ROOT / "results" / "bench" / "reproduce.json"
