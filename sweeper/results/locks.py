@@ -99,7 +99,9 @@ def database_lock(storage_url: str, key: str) -> Iterator[None]:
 
 
 @functools.cache
-def _engine(url: str):
+def unpooled_engine(url: str):
+    """One engine per database URL and process, for short single connections
+    (a lock, a look at the tables): each opens its own and closes it after."""
     import sqlalchemy
 
     from sweeper.results import connections  # noqa: F401 - it waits for a free slot
@@ -112,7 +114,7 @@ def _advisory_lock(url: str, key: str) -> Iterator[None]:
     import sqlalchemy
 
     number = int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "big", signed=True)
-    with _engine(url).connect() as connection:
+    with unpooled_engine(url).connect() as connection:
         connection.execute(sqlalchemy.text("SELECT pg_advisory_lock(:k)"), {"k": number})
         try:
             yield

@@ -20,7 +20,7 @@ from sqlalchemy.exc import ArgumentError
 from sweeper.results import connections  # noqa: F401 - every engine waits for a free slot
 from sweeper.results.journal import open_journal, read_around
 from sweeper.results.layout import JOURNAL_FILE
-from sweeper.results.locks import database_lock
+from sweeper.results.locks import database_lock, unpooled_engine
 from sweeper.space.model import Pruner
 
 SEARCH, RERUNS = "search", "reruns"
@@ -54,12 +54,7 @@ def _database(url: str) -> RDBStorage:
     last; a process that opened them between their creation and the stamp would
     race the creator for both rows, and one of the two would fail (in CI, a
     test polling for a sweep made ``sweeper run``, its creator, fail so)."""
-    engine = sqlalchemy.create_engine(url, poolclass=sqlalchemy.pool.NullPool)
-    try:
-        missing = not _stamped(engine)
-    finally:
-        engine.dispose()
-    if missing:
+    if not _stamped(unpooled_engine(url)):
         raise NoSweepsHere(
             f"--storage {redact(url)}: the database holds no sweeps yet (Optuna's tables "
             "are missing); create one first with `sweeper create SPACE --storage URL`"
