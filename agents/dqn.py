@@ -223,9 +223,9 @@ class _Group:
         empty = torch.zeros((0, self.net.num_params))
         self.optimizer = StackedAdam(empty, torch.zeros_like(empty), [])
         self.target = empty.clone()
-        self.gamma = np.zeros((0, 1), dtype=np.float32)
+        self.gamma = np.zeros(0, dtype=np.float32)
         self.tau = torch.zeros((0, 1))
-        self.huber = np.zeros((0, 1), dtype=bool)
+        self.huber = np.zeros(0, dtype=bool)
         self.double = np.zeros((0, 1), dtype=bool)
         # Denormal floats (tiny Adam moments late in training) take a slow path
         # on x86; flushing them to zero (this thread's FPU flags, so numpy too)
@@ -240,7 +240,6 @@ class _Group:
         self.online_layers = self.net.views(self.online)
         self.grad_layers = self.net.views(self.grad)
         self.target_layers = self.net.views(self.target.numpy())
-        self.any_huber = bool(self.huber.any())
         self.any_double = bool(self.double.any())
 
     def add(self, member: int, config: DQNConfig, state: _NetState) -> None:
@@ -255,7 +254,8 @@ class _Group:
         for name, value, dtype in (("gamma", config.gamma, np.float32),
                                    ("huber", config.loss == "huber", bool),
                                    ("double", config.double, bool)):  # fmt: skip
-            setattr(self, name, np.append(getattr(self, name), np.array([[value]], dtype), 0))
+            column = getattr(self, name)  # gamma and huber [K], double [K, 1]
+            setattr(self, name, np.append(column, np.full((1,) * column.ndim, value, dtype), 0))
         self._bind()
 
     def state(self, member: int) -> _NetState:
@@ -301,13 +301,8 @@ class _Group:
             best_next = np.where(
                 self.double[rows], next_state_value(q_next, online_next), best_next
             )
-        target_q = td_target(batch.rewards, batch.terminated, best_next, self.gamma[rows])
-        taken = batch.actions[:, :, None]
-        q = np.take_along_axis(outputs[-1], taken, 2)[:, :, 0]
-        huber = self.huber[rows] if self.any_huber else None
-        per_agent, grad_taken = td_loss(q, target_q, huber)
-        grad_q = np.zeros_like(outputs[-1])
-        np.put_along_axis(grad_q, taken, grad_taken[:, :, None], 2)
+        per_agent, grad_q = td_loss(outputs[-1], batch.actions, batch.rewards, batch.terminated,
+                                    best_next, self.gamma[rows], self.huber[rows])  # fmt: skip
         self.net.backward(online, outputs, grad_q, grads)
         if whole:
             self.optimizer.step()
@@ -575,37 +570,34 @@ def next_state_value(
     return np.take_along_axis(q_target_next, chosen, -1)[..., 0]
 
 
-def td_loss(
-    q: np.ndarray, target: np.ndarray, huber: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Mean TD loss per agent over ``[K, B]`` predictions, and its gradient with
-    respect to ``q``: squared error, or Huber (smooth L1 with beta 1) for the
-    agents where ``huber`` (bool ``[K, 1]``) is set.
+def td_loss(q: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: np.ndarray,
+            next_value: np.ndarray, gamma: np.ndarray, huber: np.ndarray,
+            ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Mean TD loss per agent over a ``[K, B]`` batch, and its gradient with respect to
+    the Q-values ``q [K, B, actions]`` of the online network.
 
-    >>> loss, grad = td_loss(np.array([[0.0, 0.0]]), np.array([[0.5, 3.0]]))
-    >>> loss.tolist(), grad.tolist()
-    ([4.625], [[-0.5, -3.0]])
+    The target of draw b is ``r + gamma_k * (1 - terminated) * V(s')``: no
+    bootstrapping through a true terminal (a time-limit truncation is stored
+    with ``terminated = 0``, so it bootstraps). The loss is the squared error of
+    ``q`` at the action taken (``actions``, stored as float32), or Huber (smooth
+    L1 with beta 1) for the agents where ``huber [K]`` is set. The arithmetic is
+    ``agents.kernels.td_errors``, one compiled pass.
+
+    >>> q = np.zeros((1, 2, 2), dtype=np.float32)
+    >>> one = np.ones((1, 2), dtype=np.float32)
+    >>> loss, grad = td_loss(q, one * 0, one, one * [0, 1], one * 10, np.float32([0.5]),
+    ...                      np.array([False]))
+    >>> loss.tolist(), grad[0, :, 0].tolist()  # targets 1 + 0.5 * 10 and 1 (terminal)
+    ([18.5], [-6.0, -1.0])
     """
-    error = q - target
-    batch = q.shape[-1]
-    loss = (error * error).mean(-1)
-    grad = error * (2.0 / batch)
-    if huber is None:
-        return loss, grad
+    from agents.kernels import td_errors
+
+    error = np.empty(rewards.shape, dtype=np.float32)
+    grad_q = np.empty_like(q)
+    td_errors(q, actions, rewards, terminated, next_value, gamma, huber, error, grad_q)
+    squared = (error * error).mean(-1)
+    if not huber.any():
+        return squared, grad_q
     absolute = np.abs(error)
     smooth = np.where(absolute < 1.0, 0.5 * error * error, absolute - 0.5).mean(-1)
-    smooth_grad = np.clip(error, -1.0, 1.0) * (1.0 / batch)
-    return np.where(huber[:, 0], smooth, loss), np.where(huber, smooth_grad, grad)
-
-
-def td_target(
-    rewards: np.ndarray, terminated: np.ndarray, next_value: np.ndarray, gamma: np.ndarray
-) -> np.ndarray:
-    """``r + gamma * (1 - terminated) * V(s')``: no bootstrapping through a true terminal.
-
-    A time-limit truncation is stored with ``terminated = 0``, so it bootstraps.
-
-    >>> td_target(np.array([1.0, 1.0]), np.array([0.0, 1.0]), np.array([10.0, 10.0]), 0.9)
-    array([10.,  1.])
-    """
-    return rewards + gamma * (1.0 - terminated) * next_value
+    return np.where(huber, smooth, squared), grad_q

@@ -62,3 +62,39 @@ def adam_rows(params: np.ndarray, grad: np.ndarray, exp_avg: np.ndarray,
         k = rows[i]
         _adam_row(params[k], grad[k], exp_avg[k], exp_avg_sq[k], step_size[i], bias2_sqrt[i],
                   weight1, beta2, weight2, eps)  # fmt: skip
+
+
+@compiled
+def td_errors(q: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: np.ndarray,
+              next_value: np.ndarray, gamma: np.ndarray, huber: np.ndarray, error: np.ndarray,
+              grad_q: np.ndarray) -> None:  # fmt: skip
+    """The TD errors of a batch and the loss's gradient with respect to the Q-values.
+
+    For agent k and draw b, with ``a = actions[k, b]`` (stored as float32):
+
+        target       = r + gamma_k (1 - terminated) V(s')     (no bootstrap past a true end)
+        error[k, b]  = q[k, b, a] - target
+        grad_q[k, b] = 0 but at a: 2 error / B (squared error), or
+                       clip(error, -1, 1) / B where ``huber[k]`` (smooth L1, beta 1)
+
+    ``q`` is ``[K, B, actions]``; every entry of ``grad_q`` (same shape) is
+    written. Each operation is float32 and in the order numpy evaluates
+    ``rewards + gamma * (1.0 - terminated) * next_value`` (no fused
+    multiply-add: no fast-math), so the result is numpy's, bit for bit, in one
+    pass instead of a dozen whole-array operations."""
+    agents, batch, n_actions = q.shape
+    one = np.float32(1.0)
+    mse_scale, huber_scale = np.float32(2.0 / batch), np.float32(1.0 / batch)
+    for k in range(agents):
+        g = gamma[k]
+        for b in range(batch):
+            a = int(actions[k, b])
+            target = rewards[k, b] + g * (one - terminated[k, b]) * next_value[k, b]
+            e = q[k, b, a] - target
+            error[k, b] = e
+            for j in range(n_actions):
+                grad_q[k, b, j] = 0.0
+            if huber[k]:
+                grad_q[k, b, a] = np.minimum(np.maximum(e, -one), one) * huber_scale
+            else:
+                grad_q[k, b, a] = e * mse_scale

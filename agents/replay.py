@@ -25,7 +25,7 @@ class Batch(NamedTuple):
     """A sampled minibatch, shaped ``[agents, batch, ...]``."""
 
     obs: np.ndarray  # float32 [K, B, obs_dim]
-    actions: np.ndarray  # int64 [K, B]
+    actions: np.ndarray  # float32 [K, B], as stored (small integers, exact)
     rewards: np.ndarray  # float32 [K, B]
     next_obs: np.ndarray  # float32 [K, B, obs_dim]
     terminated: np.ndarray  # float32 [K, B]: 1.0 where the episode truly ended
@@ -141,7 +141,7 @@ class ReplayRing:
             np.take(ring.rows, index, axis=0, out=rows[row])
         return Batch(
             obs=rows[:, :, :d],
-            actions=rows[:, :, 2 * d].astype(np.int64),
+            actions=rows[:, :, 2 * d],
             rewards=rows[:, :, 2 * d + 1],
             next_obs=rows[:, :, d : 2 * d],
             terminated=rows[:, :, 2 * d + 2],

@@ -11,18 +11,30 @@ import pytest
 import torch
 
 from agents import Budget, EnvSpec, make_config
-from agents.dqn import DQNLearner, next_state_value, td_loss, td_target
+from agents.dqn import DQNLearner, next_state_value, td_loss
 from agents.nets import StackedAdam, StackedMLP
 from agents.population import Population
 
 
+def _f32(rows) -> np.ndarray:
+    return np.array(rows, dtype=np.float32)
+
+
+def _td_targets(rewards, terminated, next_value, gamma) -> np.ndarray:
+    """The targets td_loss trains towards, read back from its gradient: with q = 0
+    and squared error the gradient at the action taken is -2 target / B."""
+    rewards = _f32(rewards)
+    q = np.zeros((*rewards.shape, 2), dtype=np.float32)
+    actions = np.ones(rewards.shape, dtype=np.float32)
+    huber = np.zeros(len(rewards), dtype=bool)
+    _, grad = td_loss(q, actions, rewards, _f32(terminated), _f32(next_value), _f32(gamma), huber)
+    assert not grad[:, :, 0].any(), "only the action taken has a gradient"
+    return grad[:, :, 1] * -rewards.shape[1] / 2
+
+
 def test_td_target_bootstraps_unless_terminated():
-    rewards = np.array([[1.0, -2.0, 0.5]], dtype=np.float32)
-    terminated = np.array([[0.0, 1.0, 0.0]], dtype=np.float32)
-    next_value = np.array([[10.0, 10.0, -4.0]], dtype=np.float32)
-    gamma = np.array([[0.9]], dtype=np.float32)
-    expected = np.array([[1.0 + 0.9 * 10.0, -2.0, 0.5 + 0.9 * -4.0]])
-    assert np.allclose(td_target(rewards, terminated, next_value, gamma), expected)
+    targets = _td_targets([[1.0, -2.0, 0.5]], [[0.0, 1.0, 0.0]], [[10.0, 10.0, -4.0]], [0.9])
+    assert np.allclose(targets, [[1.0 + 0.9 * 10.0, -2.0, 0.5 + 0.9 * -4.0]])
 
 
 def test_dqn_next_value_is_max_of_target_network():
@@ -40,30 +52,60 @@ def test_double_dqn_next_value_uses_online_argmax_evaluated_by_target():
 def test_double_dqn_target_on_a_hand_computed_batch():
     q_target = np.array([[[2.0, 4.0]], [[2.0, 4.0]]])  # [K=2, B=1, A=2]
     q_online = np.array([[[1.0, 0.0]], [[1.0, 0.0]]])
-    reward, terminated, gamma = np.ones((2, 1)), np.zeros((2, 1)), np.full((2, 1), 0.5)
-    dqn = td_target(reward, terminated, next_state_value(q_target), gamma)
-    ddqn = td_target(reward, terminated, next_state_value(q_target, q_online), gamma)
+    reward, terminated, gamma = np.ones((2, 1)), np.zeros((2, 1)), [0.5, 0.5]
+    dqn = _td_targets(reward, terminated, next_state_value(q_target), gamma)
+    ddqn = _td_targets(reward, terminated, next_state_value(q_target, q_online), gamma)
     assert dqn.flatten().tolist() == [3.0, 3.0]  # 1 + 0.5 * max(2, 4)
     assert ddqn.flatten().tolist() == [2.0, 2.0]  # 1 + 0.5 * Q_target(s', argmax online = 0)
 
 
 def test_td_loss_mse_and_huber_and_their_gradients():
-    q = np.zeros((2, 2))
-    target = np.array([[0.5, 3.0], [0.5, 3.0]])
-    huber = np.array([[False], [True]])
-    loss, grad = td_loss(q, target, huber)
+    # Two agents, two draws, three actions; q = 0 and targets 0.5 and 3 (r, no bootstrap).
+    q = np.zeros((2, 2, 3), dtype=np.float32)
+    actions = _f32([[2, 0], [1, 1]])
+    rewards, terminated = _f32([[0.5, 3.0], [0.5, 3.0]]), np.ones((2, 2), dtype=np.float32)
+    huber = np.array([False, True])
+    loss, grad = td_loss(q, actions, rewards, terminated, rewards, _f32([0.9, 0.9]), huber)
     assert loss[0] == pytest.approx((0.25 + 9.0) / 2)  # squared error
     assert loss[1] == pytest.approx((0.125 + 2.5) / 2)  # 0.5 e^2 below 1, |e| - 0.5 above
-    mse_loss, _ = td_loss(q, target)
+    mse_loss, _ = td_loss(q, actions, rewards, terminated, rewards, _f32([0.9, 0.9]),
+                           np.zeros(2, dtype=bool))
     assert mse_loss.tolist() == [(0.25 + 9.0) / 2] * 2
-    # The gradients are autograd's for the same losses.
-    q_t = torch.zeros(2, 2, dtype=torch.float64, requires_grad=True)
-    error = q_t - torch.from_numpy(target)
-    squared = (error**2).mean(1)
-    smooth = torch.nn.functional.smooth_l1_loss(q_t, torch.from_numpy(target),
-                                                reduction="none").mean(1)  # fmt: skip
+    # The gradients are autograd's for the same losses, at the actions taken only.
+    q_t = torch.zeros(2, 2, 3, dtype=torch.float64, requires_grad=True)
+    taken = q_t.gather(2, torch.from_numpy(actions).long()[:, :, None])[:, :, 0]
+    target = torch.from_numpy(rewards).double()
+    squared = ((taken - target) ** 2).mean(1)
+    smooth = torch.nn.functional.smooth_l1_loss(taken, target, reduction="none").mean(1)
     (squared[0] + smooth[1]).backward()
     assert np.allclose(grad, q_t.grad.numpy())
+
+
+def test_td_loss_is_numpys_arithmetic_bit_for_bit():
+    # The compiled pass against the same formula as whole-array numpy operations, in
+    # float32, on random batches with terminals, mixed losses and a non-finite value.
+    rng = np.random.default_rng(3)
+    k, b, n = 5, 64, 4
+    q = rng.standard_normal((k, b, n), dtype=np.float32) * 30
+    actions = rng.integers(0, n, (k, b)).astype(np.float32)
+    rewards = rng.standard_normal((k, b), dtype=np.float32) * 100
+    terminated = (rng.random((k, b)) < 0.2).astype(np.float32)
+    next_value = rng.standard_normal((k, b), dtype=np.float32) * 50
+    next_value[4, 7], terminated[4, 7] = np.inf, 0.0
+    gamma = rng.uniform(0.8, 0.999, k).astype(np.float32)
+    huber = np.array([False, True, False, True, False])
+    with np.errstate(invalid="ignore"):
+        loss, grad = td_loss(q, actions, rewards, terminated, next_value, gamma, huber)
+        target = rewards + gamma[:, None] * (1.0 - terminated) * next_value
+        taken = actions.astype(np.int64)[:, :, None]
+        error = np.take_along_axis(q, taken, 2)[:, :, 0] - target
+        per_draw = np.where(huber[:, None], np.clip(error, -1.0, 1.0) * (1.0 / b),
+                            error * (2.0 / b))  # fmt: skip
+    expected = np.zeros_like(q)
+    np.put_along_axis(expected, taken, per_draw[:, :, None], 2)
+    assert grad.dtype == np.float32 and grad.tobytes() == expected.tobytes()
+    assert np.array_equal(loss[[0, 2]], (error[[0, 2]] ** 2).mean(-1))
+    assert np.isfinite(loss[:4]).all() and not np.isfinite(loss[4])  # what stops a diverging agent
 
 
 def _torch_mlp(net: StackedMLP, params: np.ndarray, agent: int) -> torch.nn.Sequential:
