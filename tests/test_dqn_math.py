@@ -68,8 +68,9 @@ def test_td_loss_mse_and_huber_and_their_gradients():
     loss, grad = td_loss(q, actions, rewards, terminated, rewards, _f32([0.9, 0.9]), huber)
     assert loss[0] == pytest.approx((0.25 + 9.0) / 2)  # squared error
     assert loss[1] == pytest.approx((0.125 + 2.5) / 2)  # 0.5 e^2 below 1, |e| - 0.5 above
-    mse_loss, _ = td_loss(q, actions, rewards, terminated, rewards, _f32([0.9, 0.9]),
-                           np.zeros(2, dtype=bool))
+    mse_loss, _ = td_loss(
+        q, actions, rewards, terminated, rewards, _f32([0.9, 0.9]), np.zeros(2, dtype=bool)
+    )
     assert mse_loss.tolist() == [(0.25 + 9.0) / 2] * 2
     # The gradients are autograd's for the same losses, at the actions taken only.
     q_t = torch.zeros(2, 2, 3, dtype=torch.float64, requires_grad=True)
