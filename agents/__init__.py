@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
+
 from agents import dqn, heuristics, linear_sarsa, mcts, plugins, random_agent, tabular
 from agents.base import (
     AGENT_CONTRACT,
@@ -32,6 +34,11 @@ DQN_BUDGET = Budget(max_steps=600_000)
 CLASSIC_CONTROL_BUDGET = Budget(max_steps=500_000)
 DQN_ENV_BUDGETS = {env: CLASSIC_CONTROL_BUDGET for env in ("CartPole-v1", "Acrobot-v1",
                                                            "MountainCar-v0")}  # fmt: skip
+
+# LunarLander-v3 with v2's wind, which carries over between episodes (agents.lunar_wind).
+if "LunarLanderCarriedWind-v3" not in gym.registry:
+    gym.register("LunarLanderCarriedWind-v3", "agents.lunar_wind:CarriedWindLunarLander",
+                 max_episode_steps=1000, reward_threshold=200, kwargs={"enable_wind": True})  # fmt: skip
 
 # Agents that do not learn play a short budget of episodes, then are evaluated.
 PLAY_BUDGET = Budget(max_episodes=10)

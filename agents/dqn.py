@@ -492,12 +492,14 @@ class DQNLearner:
         for group in self.groups.values():
             rows = np.searchsorted(members, group.members)
             actions[rows] = group.greedy(obs[rows])
-        for row, k in enumerate(members):
-            if self.linear[k]:
-                self.epsilon[k] = self.schedules[k].value(int(self.episodes[k]),
-                                                          int(self.steps[k]))  # fmt: skip
+        for k in members[self.linear[members]].tolist():
+            self.epsilon[k] = self.schedules[k].value(int(self.episodes[k]), int(self.steps[k]))
+        # Each member's own generator, one draw a step (two when it explores):
+        # plain Python floats and ints here, as numpy scalars cost more than the draw.
+        epsilon = self.epsilon[members].tolist()
+        for row, k in enumerate(members.tolist()):
             rng = self.rngs[k]
-            if rng.random() < self.epsilon[k]:
+            if rng.random() < epsilon[row]:
                 actions[row] = rng.integers(self.n_actions)
         return actions
 

@@ -245,3 +245,30 @@ def test_the_quick_action_check_agrees_with_gymnasiums_and_samples_alike(env_id)
     made.reset(seed=0)
     with pytest.raises(AssertionError):
         made.step(int(quick.n))  # an action out of range is still refused
+
+
+def _wind_phases(env_id: str, **kwargs) -> list[tuple[int, int]]:
+    """The wind and turbulence indices at the start of three consecutive episodes of
+    40 no-op steps each (the lander is still in the air: every step advances them)."""
+    env = EnvSpec(env_id, kwargs).make()
+    phases = []
+    env.reset(seed=7)
+    for _ in range(3):
+        phases.append((int(env.unwrapped.wind_idx), int(env.unwrapped.torque_idx)))
+        for _ in range(40):
+            env.step(0)
+        env.reset()
+    return phases
+
+
+def test_v2s_wind_carries_over_between_episodes_where_v3_draws_it_afresh():
+    carried = _wind_phases("LunarLanderCarriedWind-v3")
+    fresh = _wind_phases("LunarLander-v3", enable_wind=True)
+    assert carried[0] == fresh[0]  # the first phase: v3's own draw from the env's seed
+    assert carried[1:] == [(carried[0][0] + 40 * n, carried[0][1] + 40 * n) for n in (1, 2)]
+    assert fresh[1] != (fresh[0][0] + 40, fresh[0][1] + 40)
+    assert _wind_phases("LunarLanderCarriedWind-v3") == carried  # reproducible from the seed
+    instance = EnvSpec("LunarLanderCarriedWind-v3").make()
+    problems = {name: spec.env_problem("LunarLanderCarriedWind-v3", instance)
+                for name, spec in AGENTS.items()}  # fmt: skip
+    assert problems["heuristic_value"] is None and problems["mcts"] is None
