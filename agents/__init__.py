@@ -37,8 +37,13 @@ DQN_ENV_BUDGETS = {env: CLASSIC_CONTROL_BUDGET for env in ("CartPole-v1", "Acrob
 
 # LunarLander-v3 with v2's wind, which carries over between episodes (agents.lunar_wind).
 if "LunarLanderCarriedWind-v3" not in gym.registry:
-    gym.register("LunarLanderCarriedWind-v3", "agents.lunar_wind:CarriedWindLunarLander",
-                 max_episode_steps=1000, reward_threshold=200, kwargs={"enable_wind": True})  # fmt: skip
+    gym.register(
+        "LunarLanderCarriedWind-v3",
+        "agents.lunar_wind:CarriedWindLunarLander",
+        max_episode_steps=1000,
+        reward_threshold=200,
+        kwargs={"enable_wind": True},
+    )
 
 # Agents that do not learn play a short budget of episodes, then are evaluated.
 PLAY_BUDGET = Budget(max_episodes=10)
