@@ -171,39 +171,46 @@ class Population:
 
     def step(self) -> None:
         """One env step (and its learning) of every member."""
-        live = np.fromiter(self.members, dtype=np.int64, count=len(self.members))
+        # The per-member loops run on plain Python values: numpy's scalar indexing
+        # costs more than the bookkeeping it serves.
+        ids = list(self.members)
+        live = np.array(ids, dtype=np.int64)
         assert self.obs is not None
-        actions = self.learner.act(live, self.obs[live])
-        count = len(live)
-        rewards = np.zeros(count, dtype=np.float32)
-        terminated = np.zeros(count, dtype=np.float32)
-        ended = np.zeros(count, dtype=bool)
-        next_obs = self.obs[live]  # a copy (fancy indexing)
-        resets = {}
-        for row, k in enumerate(live):
-            observation, reward, term, trunc, _ = self.members[k].env.step(int(actions[row]))
-            next_obs[row] = observation
-            rewards[row], terminated[row], ended[row] = reward, term, term or trunc
-            if ended[row]:
-                resets[row] = self.members[k].env.reset()[0]
-        self.learner.observe(live, self.obs[live], actions, rewards, next_obs, terminated)
+        obs = self.obs[live]  # a copy (fancy indexing)
+        actions = self.learner.act(live, obs)
+        observations, rewards, terminated, ended, resets = [], [], [], [], {}
+        for row, (k, action) in enumerate(zip(ids, actions.tolist(), strict=True)):
+            env = self.members[k].env
+            observation, reward, term, trunc, _ = env.step(action)
+            observations.append(observation)
+            rewards.append(reward)
+            terminated.append(term)
+            ended.append(bool(term or trunc))
+            if ended[-1]:  # copied first: an env may reuse its buffer for reset's observation
+                observations[-1] = np.array(observation, dtype=np.float32)
+                resets[row] = env.reset()[0]
+        next_obs = np.array(observations, dtype=np.float32)
+        stored_rewards = np.array(rewards, dtype=np.float32)
+        self.learner.observe(live, obs, actions, stored_rewards, next_obs,
+                             np.array(terminated, dtype=np.float32))  # fmt: skip
         for row, observation in resets.items():
             next_obs[row] = observation
         self.obs[live] = next_obs
 
         finished = []
-        for row, k in enumerate(live):
+        # an episode's return sums the rewards as stored (float32), as the learner saw them
+        for k, reward, episode_ended in zip(ids, stored_rewards.tolist(), ended, strict=True):
             member = self.members[k]
             member.steps += 1
-            member.episode_return += float(rewards[row])
-            if ended[row]:
-                loss = self.learner.end_episode(int(k))
-                rate = self.exploration(int(k)) if self.exploration else None
+            member.episode_return += reward
+            if episode_ended:
+                loss = self.learner.end_episode(k)
+                rate = self.exploration(k) if self.exploration else None
                 member.log.end_episode(member.episode_return, member.steps, loss, rate)
                 member.episode_return = 0.0
-            reason = self._stop_reason(int(k), member, bool(ended[row]))
+            reason = self._stop_reason(k, member, episode_ended)
             if reason is not None:
-                finished.append((int(k), reason))
+                finished.append((k, reason))
         if finished:
             self._finish(finished)
 
