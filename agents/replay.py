@@ -114,12 +114,15 @@ class ReplayRing:
         d = self.obs_dim
         rows[:, :d], rows[:, d : 2 * d] = obs, next_obs
         rows[:, 2 * d], rows[:, 2 * d + 1], rows[:, 2 * d + 2] = actions, rewards, terminated
-        for row, agent in enumerate(agents):
-            ring = self.rings[int(agent)]
+        sizes = []
+        for row, agent in enumerate(agents.tolist()):
+            ring = self.rings[agent]
+            capacity = len(ring.rows)
             ring.rows[ring.position] = rows[row]
-            ring.position = (ring.position + 1) % ring.capacity
-            ring.size = min(ring.size + 1, ring.capacity)
-            self.size[agent] = ring.size
+            ring.position = (ring.position + 1) % capacity
+            ring.size = min(ring.size + 1, capacity)
+            sizes.append(ring.size)
+        self.size[agents] = sizes
 
     def sample(
         self,
@@ -133,8 +136,8 @@ class ReplayRing:
         """
         d = self.obs_dim
         rows = np.empty((len(agents), batch_size, 2 * d + 3), dtype=np.float32)
-        for row, agent in enumerate(agents):
-            ring = self.rings[int(agent)]
+        for row, agent in enumerate(agents.tolist()):
+            ring = self.rings[agent]
             if ring.size == 0:
                 raise ValueError(f"agent {agent} has an empty replay buffer")
             index = rngs[agent].integers(0, ring.size, size=batch_size)
