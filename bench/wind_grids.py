@@ -1,4 +1,4 @@
-"""Diallo & Chupik's four grids side by side: each grid point's score without wind against with wind.
+"""Diallo & Chupik's four grids side by side: each point's score without wind against with wind.
 
 Reads the search trials of ``grid_dqn``, ``grid_dqn_wind``, ``grid_ddqn`` and
 ``grid_ddqn_wind`` from a results folder (each run to the end with ``make
@@ -41,7 +41,7 @@ def paired_scores(results: Path, calm: str, windy: str):
         if not (results / name).is_dir():
             return None
         trials = api.open_sweep(name, results).trials()
-        tables.append(trials[KEYS + ["Score"]].rename(columns={"Score": column}))
+        tables.append(trials[[*KEYS, "Score"]].rename(columns={"Score": column}))
     joined = pd.merge(*tables, on=KEYS, how="inner")
     return joined if len(joined) else None
 
