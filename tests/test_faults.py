@@ -233,14 +233,18 @@ def test_a_full_disk_stops_the_sweep_without_corrupting_it(mounts, write_space):
     folder = results / "full"
     process = start(path, results, "--population", "2")
     wait_for(lambda: len(list(folder.glob("trials/*/result.json"))) >= 1, process)
+    # The whole sweep (driver and workers: one process group) is held while the
+    # disk fills, so that it meets a full disk mid-run however fast it trains.
+    os.killpg(process.pid, signal.SIGSTOP)
     filler = where / "filler"
-    fd = os.open(filler, os.O_WRONLY | os.O_CREAT)  # fill the disk to the last byte, at once
+    fd = os.open(filler, os.O_WRONLY | os.O_CREAT)  # fill the disk to the last byte
     with contextlib.suppress(OSError):  # tmpfs keeps a little back
         os.posix_fallocate(fd, 0, shutil.disk_usage(where).free - 2**20)
     with contextlib.suppress(OSError):
         while True:
             os.write(fd, b"\0" * 4096)
     os.close(fd)
+    os.killpg(process.pid, signal.SIGCONT)
     out, _ = process.communicate(timeout=300)
     assert process.returncode == 1, out
     assert "could not be written" in out
