@@ -61,10 +61,7 @@ def main() -> int:
                         default=ROOT / "docs" / "images" / "tpe_against_random.png")  # fmt: skip
     parser.add_argument("--target", type=float, default=240.0)
     args = parser.parse_args()
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from sweeper.reports.plots import plt, save_figure  # matplotlib, files only
 
     figure, axis = plt.subplots(figsize=(9, 5))
     print(f"| sweep | trials (to full budget) | env steps | first config averaging >= "
@@ -90,8 +87,7 @@ def main() -> int:
     axis.legend(fontsize=8, loc="lower right")
     axis.set_title("Best configuration found so far, at equal compute")
     figure.tight_layout()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(args.out, dpi=110)
+    save_figure(figure, args.out)
     print(f"\nwritten to {args.out}")
     return 0
 

@@ -51,10 +51,7 @@ def main() -> int:
     parser.add_argument("--results", type=Path, default=ROOT / "results")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "images" / "wind_grids.png")
     args = parser.parse_args()
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from sweeper.reports.plots import plt, save_figure  # matplotlib, files only
 
     figure, axes = plt.subplots(1, len(LEARNERS), figsize=(11, 5.2), sharex=True, sharey=True)
     for axis, (learner, (calm, windy, document)) in zip(axes, LEARNERS.items(), strict=True):
@@ -92,8 +89,7 @@ def main() -> int:
     figure.suptitle("Diallo & Chupik's 2^4 grids on LunarLander-v3: wind against no wind "
                     "(dotted: solved at 200)")  # fmt: skip
     figure.tight_layout()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(args.out, dpi=110)
+    save_figure(figure, args.out)
     print(f"\nwritten to {args.out}")
     return 0
 

@@ -73,7 +73,7 @@ def picture_path(view: SweepView, *parts: str) -> Path:
     return artifacts.sweep_path(view.folder, layout.PLOTS_DIR, *parts)
 
 
-def _save(fig: plt.Figure, path: Path) -> None:
+def save_figure(fig: plt.Figure, path: Path) -> None:
     """Atomically: a reader never sees half a picture, and a failed write leaves none."""
     tmp = path.with_name(f".{path.name}.tmp.png")
     try:
@@ -118,7 +118,7 @@ def plot_trial(trial_folder: Path, path: Path, title: str, threshold: float | No
         bottom.set_yticks([])
     bottom.set_xlabel("episode")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def _curves(trial_folder: Path) -> tuple[np.ndarray, np.ndarray | None]:
@@ -180,7 +180,7 @@ def plot_leaderboard(view: SweepView, path: Path) -> str | None:
                  f"{len(runs)} seeds each", fontsize=10)  # fmt: skip
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     return None
 
 
@@ -206,7 +206,7 @@ def plot_top_curves(view: SweepView, path: Path) -> str | None:
     ax.set_title(f"{view.space.name}: the {len(curves)} best trials", fontsize=10)
     ax.legend(fontsize=7, ncol=2 if len(curves) > 8 else 1)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     return None
 
 
@@ -249,7 +249,7 @@ def plot_param_effects(view: SweepView, path: Path) -> str | None:
     fig.suptitle(f"{view.space.name}: objective by hyperparameter ({len(trials)} trials)",
                  fontsize=11)  # fmt: skip
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     return None
 
 
@@ -274,7 +274,7 @@ def _optuna_plot(draw: Callable[[optuna.Study], plt.Axes], view: SweepView,
     fig = ax.figure
     fig.set_size_inches(8, 5)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     return None
 
 
@@ -324,7 +324,7 @@ def plot_checkpoints(view: SweepView, path: Path) -> str | None:
                  fontsize=10)  # fmt: skip
     ax.legend(fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
     return None
 
 
