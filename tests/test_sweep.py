@@ -180,7 +180,10 @@ leaderboard: {top: 0}
 def test_killed_sweep_resumes_without_repeating_or_losing_trials(write_space, results):
     path = write_space(SLOW_SPACE, name="resume")
     folder = results / "resume"
-    command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2"]
+    # One trial at a time a worker: trials admitted together end on the same tick,
+    # so a population of 3 could write all 6 results before the kill below.
+    command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2",
+               "--population", "1"]  # fmt: skip
     process = subprocess.Popen(
         command,
         env=run_env(),
