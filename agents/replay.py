@@ -117,7 +117,7 @@ class ReplayRing:
         sizes = []
         for row, agent in enumerate(agents.tolist()):
             ring = self.rings[agent]
-            capacity = len(ring.rows)
+            capacity = ring.capacity
             ring.rows[ring.position] = rows[row]
             ring.position = (ring.position + 1) % capacity
             ring.size = min(ring.size + 1, capacity)
