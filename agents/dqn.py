@@ -19,19 +19,20 @@ trajectory depends only on its own config and seed.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
-from typing import Literal
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
 import torch
 
 from agents.base import Budget, EnvSpec, Reporter, RunResult
-from agents.config import check_range
+from agents.config import check_range, config_to_dict
 from agents.nets import StackedAdam, StackedMLP
 from agents.population import FinishCallback, train_together
 from agents.replay import ReplayRing, Ring, replay_bytes
@@ -243,7 +244,9 @@ class _Group:
         self.any_double = bool(self.double.any())
 
     def add(self, member: int, config: DQNConfig, state: _NetState) -> None:
-        """A new last row for ``member`` (ids only grow, so ``members`` stays sorted)."""
+        """A row for ``member``, in id order: the last one for a new id (ids given
+        out only grow), else moved into place (a member put back by
+        ``DQNLearner.replace_member``)."""
         self.members = np.append(self.members, member)
         params = torch.cat([self.optimizer.params, state.params])
         self.optimizer = self.optimizer.append(params, torch.zeros_like(params), config.lr,
@@ -256,7 +259,10 @@ class _Group:
                                    ("double", config.double, bool)):  # fmt: skip
             column = getattr(self, name)  # gamma and huber [K], double [K, 1]
             setattr(self, name, np.append(column, np.full((1,) * column.ndim, value, dtype), 0))
-        self._bind()
+        if len(self.members) > 1 and member < self.members[-2]:
+            self._take(np.argsort(self.members, kind="stable"))
+        else:
+            self._bind()
 
     def state(self, member: int) -> _NetState:
         """``member``'s networks and optimizer state, copied."""
@@ -328,9 +334,11 @@ class _Group:
 
     def drop(self, agents: np.ndarray) -> None:
         """Remove members that left from every stacked array."""
-        keep_mask = ~np.isin(self.members, agents)
-        rows = np.flatnonzero(keep_mask)
-        self.members = self.members[keep_mask]
+        self._take(np.flatnonzero(~np.isin(self.members, agents)))
+
+    def _take(self, rows: np.ndarray) -> None:
+        """Keep only these rows of every stacked array, in this order."""
+        self.members = self.members[rows]
         keep = torch.as_tensor(rows, dtype=torch.int64)
         params = self.optimizer.params[keep]
         self.optimizer = self.optimizer.keep(rows, params, torch.zeros_like(params))
@@ -368,6 +376,39 @@ class DQNMemberState:
     loss_sum: float
     loss_count: int
     diverged: bool
+
+    def to_plain(self) -> dict[str, Any]:
+        """This state as dicts, lists, numbers and tensors (``from_plain`` reads it)."""
+        nets, ring = self.nets, self.ring
+        return {"config": config_to_dict(self.config),
+                "nets": {"params": nets.params, "target": nets.target, "exp_avg": nets.exp_avg,
+                         "exp_avg_sq": nets.exp_avg_sq, "adam_steps": nets.adam_steps},
+                "rng": self.rng,
+                "ring": {"rows": torch.from_numpy(ring.rows[: ring.size].copy()),
+                         "capacity": ring.capacity, "position": ring.position},
+                "epsilon": self.epsilon, "steps": self.steps, "episodes": self.episodes,
+                "loss_sum": self.loss_sum, "loss_count": self.loss_count,
+                "diverged": self.diverged}  # fmt: skip
+
+    @classmethod
+    def from_plain(cls, plain: dict[str, Any], obs_dim: int) -> DQNMemberState:
+        values = dict(plain["config"])
+        values["hidden_sizes"] = tuple(values.get("hidden_sizes", ()))
+        saved = plain["ring"]
+        ring = Ring(int(saved["capacity"]), obs_dim)
+        rows = saved["rows"].numpy()
+        if rows.shape[0] > ring.capacity or rows.shape[1:] != ring.rows.shape[1:]:
+            raise ValueError(f"a replay memory of shape {tuple(rows.shape)} does not fit "
+                             f"{ring.capacity} rows of {ring.rows.shape[1]}")  # fmt: skip
+        ring.rows[: len(rows)] = rows
+        ring.size, ring.position = len(rows), int(saved["position"])
+        nets = plain["nets"]
+        return cls(DQNConfig(**values),
+                   _NetState(nets["params"], nets["target"], nets["exp_avg"],
+                             nets["exp_avg_sq"], int(nets["adam_steps"])),
+                   plain["rng"], ring, float(plain["epsilon"]), int(plain["steps"]),
+                   int(plain["episodes"]), float(plain["loss_sum"]), int(plain["loss_count"]),
+                   bool(plain["diverged"]))  # fmt: skip
 
 
 # Per-member counters and settings of a DQNLearner, indexed by member id.
@@ -446,6 +487,30 @@ class DQNLearner:
             episodes=int(self.episodes[member]), loss_sum=float(self.loss_sum[member]),
             loss_count=int(self.loss_count[member]), diverged=bool(self.is_diverged[member]),
         )  # fmt: skip
+
+    def inherit(self, member: int, source: int, changes: dict[str, Any],
+                replay: str = "copy") -> None:  # fmt: skip
+        """PBT's exploit: ``member`` takes ``source``'s networks, Adam moments,
+        exploration state, counters and (``replay`` "copy") replay memory, with its
+        config changed by ``changes``; it keeps its own generator, so that it does
+        not draw the same exploration and minibatches as ``source`` from here on.
+        Changes that would change the network's shape are refused."""
+        state, own = self.export_member(source), self.configs[member]
+        if "buffer_size" in changes:
+            raise ValueError("buffer_size cannot change: it is the replay memory's size")
+        if replay == "keep":
+            state.ring = self.replay.member(member)
+            changes = {**changes, "buffer_size": own.buffer_size}
+        state.config = dataclasses.replace(state.config, **changes)
+        shape = state.config.network_sizes(self.obs_dim, self.n_actions)
+        if shape != own.network_sizes(self.obs_dim, self.n_actions):
+            raise ValueError(f"member {member} cannot take weights of shape {shape}")
+        state.rng = self.rngs[member].bit_generator.state
+        self.release(np.array([member], dtype=np.int64))
+        self.import_member(member, state)
+
+    def member_from_plain(self, plain: dict[str, Any]) -> DQNMemberState:
+        return DQNMemberState.from_plain(plain, self.obs_dim)
 
     def _join(self, member: int, config: DQNConfig, nets: _NetState, rng, ring: Ring,
               **counters) -> None:  # fmt: skip

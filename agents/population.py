@@ -31,6 +31,11 @@ integer ids the engine gives out, ascending, never reused.
   (networks, optimizer moments, counters, generator, replay memory) as plain data,
   and a member admitted with such a state, which then trains on bit for bit as
   the exported one would have.
+- for population-based training (``agents.pbt``), also ``inherit(member, source,
+  changes, replay)``: ``member`` takes ``source``'s whole learning state, its
+  config changed by ``changes``, keeping its own generator (and its own replay
+  memory when ``replay`` is "keep"); and ``member_from_plain(plain)``, a state
+  back from its ``to_plain()`` (checkpoints on disk hold plain data only).
 
 **Each member trains bitwise as alone.** A member's arithmetic may never depend
 on who else is in the population: the learner gives each member its own
@@ -100,6 +105,17 @@ class _Member:
         return self.checkpoints is not None and self.steps in self.checkpoints.steps
 
 
+@dataclass
+class MemberRecord:
+    """A member's engine-side state at an episode boundary (``Population.record``)."""
+
+    steps: int
+    scores: list[float]
+    losses: list[float] | None
+    lengths: list[int]
+    evaluations: list[tuple[int, float]]
+
+
 class Population:
     """Members trained in lockstep: one env step of every member per tick.
 
@@ -108,12 +124,16 @@ class Population:
     of that tick and its ``RunResult`` handed to ``on_finish(id, result)``, or,
     without one, kept in ``results[id]`` (a long-lived population with a
     callback keeps nothing of the members that left). ``steps[id]`` and
-    ``greedy_policy(id)`` look at a member while it trains.
+    ``greedy_policy(id)`` look at a member while it trains. With
+    ``keep_diverged``, a member whose learning diverged trains on (PBT
+    replaces it at its next round) instead of leaving.
     """
 
     def __init__(self, learner: StackedLearner, env: EnvSpec,
-                 on_finish: FinishCallback | None = None) -> None:  # fmt: skip
+                 on_finish: FinishCallback | None = None, *,
+                 keep_diverged: bool = False) -> None:  # fmt: skip
         self.learner, self.env, self.on_finish = learner, env, on_finish
+        self.keep_diverged = keep_diverged  # PBT replaces a diverged member instead
         self.exploration = getattr(learner, "exploration", None)  # an optional method
         self.members: dict[int, _Member] = {}  # the live ones, by id
         self.results: dict[int, RunResult] = {}
@@ -158,6 +178,45 @@ class Population:
     def export_member(self, member: int) -> Any:
         """A live member's learning state (see ``StackedLearner``)."""
         return self.learner.export_member(member)
+
+    def restart_episode(self, member: int, seed: int) -> None:
+        """End ``member``'s episode here, as a time limit would (the return so far
+        is logged as an episode; its last transition already bootstraps), and
+        reset its env with ``seed``: from here on, what it sees depends on
+        ``seed`` and its learning state alone, so a run restored at this point
+        goes on exactly as the original (``agents.pbt``)."""
+        record = self.members[member]
+        if record.steps > record.log.steps_so_far:  # mid-episode
+            loss = self.learner.end_episode(member)
+            rate = self.exploration(member) if self.exploration else None
+            record.log.end_episode(record.episode_return, record.steps, loss, rate)
+            record.episode_return = 0.0
+        assert self.obs is not None
+        self.obs[member] = np.asarray(record.env.reset(seed=int(seed))[0], dtype=np.float32)
+
+    def record(self, member: int) -> MemberRecord:
+        """What the engine keeps of a live member between episodes, as plain data
+        (with ``export_member``, all a checkpoint needs; see ``restart_episode``)."""
+        record = self.members[member]
+        if record.steps != record.log.steps_so_far:
+            raise ValueError(f"member {member} is mid-episode: restart its episode first")
+        log = record.log
+        return MemberRecord(record.steps, list(log.scores), None if log.losses is None
+                            else list(log.losses), list(log.lengths),
+                            list(record.evaluations))  # fmt: skip
+
+    def restore(self, member: int, record: MemberRecord, seed: int) -> None:
+        """Put a record back on a member just admitted (``admit(state=...)``), its
+        env reset with ``seed`` as ``restart_episode`` did when it was taken."""
+        live = self.members[member]
+        live.steps, live.evaluations = record.steps, [tuple(e) for e in record.evaluations]
+        log = live.log
+        log.scores = list(record.scores)
+        log.losses = None if record.losses is None else list(record.losses)
+        log.lengths.extend(record.lengths)
+        log.steps_so_far = record.steps
+        assert self.obs is not None
+        self.obs[member] = np.asarray(live.env.reset(seed=int(seed))[0], dtype=np.float32)
 
     def greedy_policy(self, member: int) -> Policy:
         """A live member's greedy policy at its current weights (a copy: training goes on)."""
@@ -215,7 +274,7 @@ class Population:
             self._finish(finished)
 
     def _stop_reason(self, k: int, member: _Member, ended: bool) -> str | None:
-        if self.learner.diverged(k):
+        if not self.keep_diverged and self.learner.diverged(k):
             return "diverged"
         reason = member.log.after_step(member.budget, member.steps, ended)
         if reason is None and member.due_checkpoint() and self._checkpoint(k, member):

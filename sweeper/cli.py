@@ -45,7 +45,7 @@ from sweeper.reports.report import (
 from sweeper.results import artifacts
 from sweeper.results.artifacts import ResultsError
 from sweeper.results.folder import ResultsUnwritable, SweepMismatch, check_writable
-from sweeper.results.layout import VIDEOS_DIR, sweep_dir, trial_dir
+from sweeper.results.layout import VIDEOS_DIR, member_dir, sweep_dir, trial_dir
 from sweeper.results.leaderboard import params_text
 from sweeper.results.locks import DriverBusy
 from sweeper.results.study import (
@@ -75,6 +75,7 @@ from sweeper.space import (
     load_space,
 )
 from sweeper.space.schema import (
+    MAX_TRIALS,
     EnvDocument,
     EvalEpisodes,
     Population,
@@ -273,6 +274,9 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--trial", type=int, help="trial number (required with a sweep name)")
     replay.add_argument(
         "--rerun", action="store_true", help="the trial is a leaderboard re-run (reruns/<N>)"
+    )
+    replay.add_argument(
+        "--member", type=int, help="a member of a PBT population (the trial's own: its best)"
     )
     replay.add_argument("--episodes", type=int, default=5, help="episodes (default: %(default)s)")
     replay.add_argument(
@@ -477,6 +481,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     flag(EvalEpisodes, args.episodes, "--episodes")
     flag(bounded(0, MAX_SEED - args.episodes), args.seed, "--seed")  # one seed per episode
+    flag(bounded(0, MAX_TRIALS), args.member, "--member")
     given = Path(args.sweep)
     try:
         one_trial = args.trial is None and (given / "config.json").is_file()
@@ -500,7 +505,14 @@ def cmd_replay(args: argparse.Namespace) -> int:
             raise UsageError(f"--trial {args.trial}: {folder} does not exist (not finished, "
                              "pruned before its files, or run on another machine)")  # fmt: skip
         videos = f"{'rerun' if args.rerun else 'trial'}-{args.trial}"
+        if args.member is not None:
+            folder, videos = member_dir(folder, args.member), f"{videos}-member-{args.member}"
+            if not folder.is_dir():
+                raise UsageError(f"--member {args.member}: {folder} does not exist (trial "
+                                 f"{args.trial} is not a PBT population, or has fewer members)")
         video_dir = artifacts.sweep_path(sweep, VIDEOS_DIR, videos) if args.video else None
+    if one_trial and args.member is not None:
+        raise UsageError("--member: goes with a sweep name and --trial")
     try:
         result = replay(folder, args.episodes, video_dir, args.seed)
     except ReplayError as error:

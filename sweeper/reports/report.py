@@ -11,7 +11,7 @@ from optuna.trial import FrozenTrial
 
 from sweeper.results import artifacts, layout
 from sweeper.results.history import read_runs, runs_summary
-from sweeper.results.leaderboard import leaderboard, search_table
+from sweeper.results.leaderboard import completed, leaderboard, search_table
 from sweeper.results.standing import Standing, standing
 from sweeper.results.study import (
     RERUNS,
@@ -183,6 +183,8 @@ def render_report(view: SweepView, top: int | None = None) -> str:
         csv = view.folder / layout.LEADERBOARD_CSV
         if csv.exists():
             lines.append(f"\nsaved as {csv}")
+    elif getattr(space, "pbt", None) is not None:
+        lines.extend(population_report(view, top))
     else:
         if space.leaderboard_top == 0:
             lines.append("\nThis space has no leaderboard phase (leaderboard.top: 0).")
@@ -204,3 +206,46 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     else:
         lines.append(f"no plots yet: `sweeper plot {space.name}` draws them")
     return "\n".join(lines)
+
+
+def population_report(view: SweepView, top: int) -> list[str]:
+    """A PBT sweep (``sampler: pbt``): for each finished population, its best
+    members and the schedule its best member trained with (its lineage)."""
+    space = view.space
+    pbt = space.pbt
+    lines = [f"\nPopulation-based training: {space.trials} population(s) of {pbt.population} "
+             f"members, a round every {pbt.interval:,} env steps (the bottom "
+             f"{pbt.quantile:.0%} copy the top {pbt.quantile:.0%}, then explore "
+             f"{', '.join(pbt.mutate)}); no leaderboard re-runs."]  # fmt: skip
+    for trial in sorted(completed(view.search), key=lambda t: -t.value):
+        folder = layout.trial_dir(view.folder, SEARCH, trial.number)
+        try:
+            result = artifacts.read_json(folder / "result.json")
+            lineage = artifacts.read_json(folder / layout.LINEAGE_FILE)
+        except (OSError, artifacts.DamagedFile) as error:
+            lines.append(f"\n{trial.user_attrs.get('label')} (#{trial.number}): its files "
+                         f"cannot be read here ({error})")  # fmt: skip
+            continue
+        members = pd.DataFrame(result["members"])
+        best = result["best_member"]
+        lines.append(
+            f"\n{trial.user_attrs.get('label')} (#{trial.number}): best member {best}, "
+            f"greedy mean {trial.value:.2f} over {space.eval_episodes} episodes; median member "
+            f"{members['eval_mean'].median():.2f}; {int(members['copies'].sum())} copies"
+        )
+        table = pd.DataFrame([{"Member": m["member"], **m["end"], "Score": m["eval_mean"],
+                               "Copies": m["copies"]} for m in result["members"]])  # fmt: skip
+        table = table.sort_values("Score", ascending=False, kind="stable").head(top)
+        lines.append(format_table(table))
+        lines.append(f"best member {best}'s schedule (hyperparameters from each round on):")
+        lines.append(format_table(schedule(lineage, best)))
+    return lines
+
+
+def schedule(lineage: list[dict], member: int) -> pd.DataFrame:
+    """One member's rounds: the env step, its score there, whom it copied, and the
+    hyperparameters it trained with from there on."""
+    rows = [{"Steps": e["steps"], **e["params"], "Score": e["score"],
+             "Copied": "-" if e["copied"] is None else str(e["copied"])}
+            for e in lineage if e["member"] == member]  # fmt: skip
+    return pd.DataFrame(rows)

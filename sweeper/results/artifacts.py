@@ -47,7 +47,7 @@ class DamagedFile(ResultsError):
 
     def __init__(self, path: Path, problem: str) -> None:
         super().__init__(f"{path}: {problem}")
-        self.path = path
+        self.path, self.problem = path, problem
 
 
 class Unwritable(ResultsError):
@@ -269,23 +269,32 @@ def _archive_problem(data: bytes) -> str | None:
     return None
 
 
-def load_weights(path: Path) -> dict[str, torch.Tensor]:
-    """Trained weights, as names -> tensors; ``weights_only`` so a results folder can
-    never run code. DamagedFile for anything else (whether the tensors fit the trial's
-    network is the agent's ``load_policy`` to say)."""
+def load_plain(path: Path, expected: str = "plain data") -> Any:
+    """What ``torch_bytes`` wrote, if it is plain data (dicts, lists, numbers,
+    strings, tensors): read with ``weights_only``, so that a results folder can
+    never run code. DamagedFile for anything else."""
     data = _read_bytes(path)
     problem = _archive_problem(data)
     if problem:
-        raise DamagedFile(path, f"not a weights file ({problem})")
+        raise DamagedFile(path, problem)
     try:
         with warnings.catch_warnings():  # e.g. "Detected pickle protocol 4": not a second line
             warnings.simplefilter("ignore")
-            weights = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError:  # weights_only refused an object other than tensors
-        raise DamagedFile(path, "not a weights file (it holds objects other than tensors; "
-                                "not loaded)") from None  # fmt: skip
+            return torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:  # weights_only refused an object
+        raise DamagedFile(path, f"it holds objects other than {expected}; not loaded") from None
     except Exception as error:  # torch.load's many ways to fail: zip, EOF, KeyError...
-        raise DamagedFile(path, f"not a weights file ({error_text(error)})") from None
+        raise DamagedFile(path, error_text(error)) from None
+
+
+def load_weights(path: Path) -> dict[str, torch.Tensor]:
+    """Trained weights, as names -> tensors (``load_plain``: a results folder can never
+    run code). DamagedFile for anything else (whether the tensors fit the trial's
+    network is the agent's ``load_policy`` to say)."""
+    try:
+        weights = load_plain(path, "tensors")
+    except DamagedFile as error:
+        raise DamagedFile(path, f"not a weights file ({error.problem})") from None
     if not isinstance(weights, dict) or not all(
         isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in weights.items()
     ):

@@ -13,7 +13,12 @@ code that reads it back alike. ``results/<sweep>/`` holds::
         config.json            resolved config, params, seed, env, budget
         result.json            objective, stop reason, steps, wall time
         weights.pt             trained weights (a state_dict)
+        lineage.json           a PBT population's lineage (sampler: pbt; its own
+                               files are its best member's)
+        members/<k>/           each member of a PBT population: the same files
     reruns/<number>/           one leaderboard re-run, same files
+    populations/<slot>.pt      a training PBT population's last round (agents.pbt),
+                               which a resumed or retried trial goes on from
     leaderboard.csv            the top configurations over several seeds
     runs.json                  every `sweeper run` of the sweep: its wall time
     plots/                     PNGs (sweeper.reports.plots)
@@ -41,6 +46,9 @@ TRIALS_DIR = {"search": "trials", "reruns": "reruns"}  # by phase
 LEADERBOARD_CSV = "leaderboard.csv"
 RUNS_JSON = "runs.json"
 PLOTS_DIR = "plots"
+POPULATIONS_DIR = "populations"
+LINEAGE_FILE = "lineage.json"
+MEMBERS_DIR = "members"
 TENSORBOARD_DIR = "tensorboard"
 PAGE = "report.html"
 VIDEOS_DIR = "videos"
@@ -53,8 +61,8 @@ JOURNAL_RESERVE = ".journal-reserve"  # room kept for the journal's last words o
 
 # What a run writes in the sweep's folder (besides files it replaces atomically,
 # which replace a symlink rather than write through it).
-RUN_WRITES = (*TRIALS_DIR.values(), PLOTS_DIR, TENSORBOARD_DIR, LIVE_DIR, WORKER_LOG,
-              JOURNAL_FILE, DAMAGED_FILE, JOURNAL_RESERVE, JOURNAL_LOCK, CLAIM_LOCK,
+RUN_WRITES = (*TRIALS_DIR.values(), POPULATIONS_DIR, PLOTS_DIR, TENSORBOARD_DIR, LIVE_DIR,
+              WORKER_LOG, JOURNAL_FILE, DAMAGED_FILE, JOURNAL_RESERVE, JOURNAL_LOCK, CLAIM_LOCK,
               DRIVER_LOCK)  # fmt: skip
 
 
@@ -70,6 +78,16 @@ def sweep_dir(results_root: Path, name: str) -> Path:
 def trial_dir(sweep: Path, phase: str, number: int) -> Path:
     """The folder of trial ``number`` of ``phase`` (search or re-runs)."""
     return sweep_path(sweep, TRIALS_DIR[phase], str(number))
+
+
+def population_checkpoint(sweep: Path, slot: int) -> Path:
+    """The last round of the PBT population in search slot ``slot``."""
+    return sweep_path(sweep, POPULATIONS_DIR, f"{slot}.pt")
+
+
+def member_dir(trial: Path, member: int) -> Path:
+    """Member ``member``'s files inside a PBT population's trial folder."""
+    return trial / MEMBERS_DIR / str(member)
 
 
 def tensorboard_dir(sweep: Path, phase: str, number: int) -> Path:

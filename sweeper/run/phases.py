@@ -6,11 +6,14 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import optuna
 
 from agents import Budget, get_agent, make_config
 from agents.base import Checkpoints, trial_memory
+from agents.pbt import Mutable, PBTPlan
+from sweeper.results.layout import population_checkpoint
 from sweeper.results.locks import sweep_lock
 from sweeper.results.study import (
     RERUNS,
@@ -20,6 +23,7 @@ from sweeper.results.study import (
     open_storage,
     study_name,
 )
+from sweeper.run.populations import PopulationSpec
 from sweeper.run.trial import TrialSpec
 from sweeper.space import Space, seeding
 
@@ -54,8 +58,9 @@ class Phase:
         sampler takes the sweep seed itself: it shuffles the grid once with it
         and hands out its points in that order, so every claim must see the
         same shuffle."""
-        if self.kind == RERUNS:
-            return quiet_sampler()  # never samples: every re-run is queued
+        if self.kind == RERUNS or self.space.sampler == "pbt":
+            # re-runs are all queued; a population draws its members itself
+            return quiet_sampler()
         if self.space.sampler == "grid":
             return make_sampler("grid", self.space.seed, self.space.grid())
         return make_sampler(self.space.sampler, seeding.sampler_seed(self.space.seed, slot))
@@ -67,9 +72,12 @@ class Phase:
     def memory(self, spec: TrialSpec) -> int:
         """Bytes a trial's agent will allocate, by the agent's own account of its
         config (``memory_parts``), its defaults included; 0 for agents that declare
-        none."""
-        config = make_config(spec.agent, spec.values)
-        return sum(trial_memory(config, *self.dims).values())
+        none. A PBT population: all its members, twice (a round's checkpoint
+        copies them)."""
+        members = spec.population.members if spec.population else (spec.values,)
+        total = sum(sum(trial_memory(make_config(spec.agent, values), *self.dims).values())
+                    for values in members)  # fmt: skip
+        return total * (2 if spec.population else 1)
 
     def open_study(self) -> optuna.Study:
         storage = open_storage(self.storage_url, self.sweep_dir)
@@ -86,7 +94,7 @@ class Phase:
         A queued trial (a retry, a re-run) brings them in its user attrs
         (re-runs have no slot: their seed and label were set when queued)."""
         space = self.space
-        params = space.suggest(trial)
+        params = {} if self.population_based else space.suggest(trial)
         attrs = trial.user_attrs
         slot = attrs.get("slot", slot)
         seed = attrs["seed"] if "seed" in attrs else seeding.trial_seed(space.seed, slot)
@@ -100,7 +108,9 @@ class Phase:
             else seeding.rerun_eval_seed(space.seed, attrs["run"])
         )
         agent, values, budget = space.setup(params)
+        population = self.population(slot) if self.population_based else None
         return TrialSpec(
+            population=population,
             checkpoints=self.checkpoints(agent, budget),
             agent=agent,
             values=values,
@@ -119,6 +129,33 @@ class Phase:
             },
         )
 
+    @property
+    def population_based(self) -> bool:
+        return self.kind == SEARCH and getattr(self.space, "pbt", None) is not None
+
+    def population(self, slot: int) -> PopulationSpec:
+        """The PBT population in search slot ``slot``: members ``slot x size`` to
+        ``slot x size + size - 1`` of the sweep, each drawn, seeded and labelled as
+        the random sampler's trial of that slot would be (so a random search of
+        the same space and seed starts from the same configurations)."""
+        space = self.space
+        assert space.pbt is not None
+        size = space.pbt.population
+        members = range(slot * size, (slot + 1) * size)
+        params = [draw(space, seeding.sampler_seed(space.seed, m)) for m in members]
+        by_name = {p.name: p for p in space.params}
+        mutables = tuple(Mutable(name, p.choices, p.low, p.high, p.log, p.integer)
+                         for name in space.pbt.mutate for p in [by_name[name]])  # fmt: skip
+        plan = PBTPlan(space.pbt.interval, mutables, space.pbt.quantile,
+                       space.pbt.resample_probability, space.pbt.perturb,
+                       space.pbt.eval_episodes, space.pbt.replay,
+                       seeding.population_seed(space.seed, slot))  # fmt: skip
+        return PopulationSpec(plan, tuple(space.setup(p)[1] for p in params),
+                              tuple(seeding.trial_seed(space.seed, m) for m in members),
+                              tuple(params),
+                              tuple(f"population {slot} member {k}" for k in range(size)),
+                              population_checkpoint(self.sweep_dir, slot))  # fmt: skip
+
     def checkpoints(self, agent: str, budget: Budget) -> Checkpoints | None:
         """Where a search trial is evaluated for the space's pruner (re-runs never are)."""
         pruner = self.space.pruner
@@ -127,6 +164,12 @@ class Phase:
         assert budget.max_steps is not None  # the space checked it
         return Checkpoints(pruner.checkpoints(budget.max_steps), pruner.eval_episodes,
                            seeding.checkpoint_eval_seed(self.space.seed))  # fmt: skip
+
+
+def draw(space: Space, seed: int) -> dict[str, Any]:
+    """The searched values the random sampler seeded ``seed`` draws first."""
+    study = optuna.create_study(sampler=make_sampler("random", seed))
+    return space.suggest(study.ask())
 
 
 def quiet_sampler() -> optuna.samplers.BaseSampler:

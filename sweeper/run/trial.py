@@ -21,8 +21,11 @@ from agents import Budget, EnvSpec, Reporter, RunResult, get_agent, make_config
 from agents.base import Checkpoints
 from agents.config import config_to_dict
 from agents.evaluation import evaluate
+from agents.pbt import PBTResult
 from agents.population import Population
 from sweeper.results import artifacts
+from sweeper.results.layout import LINEAGE_FILE, member_dir
+from sweeper.run.populations import PopulationSpec, train_population
 
 # Stop reasons that end a trial as PRUNED in the study: its score is not comparable.
 PRUNED_REASONS = ("pruned", "diverged")
@@ -41,6 +44,7 @@ class TrialSpec:
     eval_episodes: int = 100
     objective: str = "eval"  # "eval": greedy evaluation mean; "train_last100"
     checkpoints: Checkpoints | None = None  # greedy evaluations for the pruner (population agents)
+    population: PopulationSpec | None = None  # a whole PBT population, trained as one trial
     meta: dict[str, Any] = field(default_factory=dict)  # trial number, label, params...
 
 
@@ -58,6 +62,9 @@ class TrialOutcome:
     # [env steps, mean greedy return] at each checkpoint it reached; a pruned
     # trial stopped at the last one
     checkpoints: list[list[float]] = field(default_factory=list)
+    # a PBT population: which member is best, and each member's summary
+    best_member: int | None = None
+    members: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -91,8 +98,10 @@ class TrialPool:
         agent = get_agent(spec.agent)
         held = _Held(spec, make_config(spec.agent, spec.values), out_dir, reporter, tag,
                      time.perf_counter(), peak=1)  # fmt: skip
-        if agent.learner is None:
-            self.alone.append(held)  # trained alone, after the trials admitted before it
+        if agent.learner is None or spec.population is not None:
+            # trained alone (a PBT population: as its own population), after the
+            # trials admitted before it
+            self.alone.append(held)
             return
         population = self.populations.get(spec.agent)
         if population is None or population.env != spec.env:
@@ -111,6 +120,15 @@ class TrialPool:
         """One tick of every population, or one whole trial of an agent without one."""
         if self.alone:
             held = self.alone.pop(0)
+            spec = held.spec
+            if spec.population is not None:
+                trained = train_population(spec.agent, spec.env, spec.budget, spec.population,
+                                           held.reporter, spec.meta.get("label", ""))  # fmt: skip
+                outcome = _write_population(spec, trained, held.out_dir, held.start)
+                spec.population.checkpoint.unlink(missing_ok=True)  # its files say it all now
+                if self.on_done is not None:
+                    self.on_done(held.tag, outcome)
+                return
             result = get_agent(held.spec.agent).train(held.config, held.spec.env, held.spec.seed,
                                                       held.spec.budget, held.reporter)  # fmt: skip
             self._done(held, result)
@@ -202,15 +220,64 @@ def _objective(name: str, result: RunResult, eval_mean: float | None) -> float:
     return value
 
 
-def _write(
-    out_dir: Path,
-    spec: TrialSpec,
-    config: Any,
-    result: RunResult,
-    returns: np.ndarray,
-    outcome: TrialOutcome,
-) -> None:
-    record = {
+def _write_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
+                      start: float) -> TrialOutcome:  # fmt: skip
+    """Evaluate every member of a PBT population as a trial is evaluated; write each
+    member's files under ``members/<k>/``, the lineage, and the best member's
+    files as the trial's own (so that replay, plots and reports of the trial show
+    its best member). The trial's objective is the best member's."""
+    job = spec.population
+    assert job is not None
+    evaluations = [evaluate(r.policy, spec.env, spec.eval_episodes, spec.eval_seed)
+                   for r in trained.results]  # fmt: skip
+    means = [float(returns.mean()) for returns in evaluations]
+    best = max(range(len(means)), key=lambda k: (means[k], -k))
+    copies = [sum(1 for e in trained.lineage if e["member"] == k and e["copied"] is not None)
+              for k in range(len(means))]  # fmt: skip
+    wall = time.perf_counter() - start
+    outcomes, configs = [], []
+    for k, result in enumerate(trained.results):
+        configs.append(make_config(spec.agent, {**job.members[k], **trained.params[k]}))
+        outcomes.append(TrialOutcome(
+            objective=_objective(spec.objective, result, means[k]), pruned=False,
+            stop_reason=result.stop_reason, steps=result.steps, episodes=result.episodes,
+            train_last100=result.last100_mean, eval_mean=means[k], wall_time_s=wall,
+            population=len(means)))  # fmt: skip
+    summary = [{"member": k, "label": job.labels[k], "objective": outcomes[k].objective,
+                "eval_mean": means[k], "train_last100": outcomes[k].train_last100,
+                "start": job.params[k], "end": trained.params[k], "copies": copies[k]}
+               for k in range(len(means))]  # fmt: skip
+    head = dataclasses.replace(outcomes[best], best_member=best, members=summary)
+
+    def member_record(k: int) -> dict[str, Any]:
+        return {
+            **_record(spec, configs[k]),
+            "seed": job.seeds[k],
+            "member": k,
+            "label": job.labels[k],
+            "start": job.params[k],
+            "params": trained.params[k],
+        }
+
+    def fill(folder: Path) -> None:
+        _fill(
+            folder,
+            {**member_record(best), "label": spec.meta.get("label"), "best_member": best},
+            trained.results[best],
+            evaluations[best],
+            head,
+        )
+        artifacts.write_json_atomic(folder / LINEAGE_FILE, trained.lineage)
+        for k, result in enumerate(trained.results):
+            _fill(member_dir(folder, k), member_record(k), result, evaluations[k], outcomes[k])
+
+    artifacts.write_dir_atomic(out_dir, fill)
+    return head
+
+
+def _record(spec: TrialSpec, config: Any) -> dict[str, Any]:
+    """What a trial's ``config.json`` says: what it trained, with what, how long."""
+    return {
         "agent": spec.agent,
         "config": config_to_dict(config),
         "seed": spec.seed,
@@ -223,16 +290,29 @@ def _write(
         **spec.meta,
     }
 
-    def fill(folder: Path) -> None:
-        artifacts.write_file_atomic(folder / "scores.npy", artifacts.npy_bytes(result.scores))
-        if result.losses is not None:
-            artifacts.write_file_atomic(folder / "losses.npy", artifacts.npy_bytes(result.losses))
-        artifacts.write_file_atomic(folder / "eval.npy", artifacts.npy_bytes(returns))
-        if result.weights is not None:
-            artifacts.write_file_atomic(
-                folder / "weights.pt", artifacts.torch_bytes(result.weights)
-            )
-        artifacts.write_json_atomic(folder / "config.json", record)
-        artifacts.write_json_atomic(folder / "result.json", outcome.to_dict())
 
-    artifacts.write_dir_atomic(out_dir, fill)
+def _write(
+    out_dir: Path,
+    spec: TrialSpec,
+    config: Any,
+    result: RunResult,
+    returns: np.ndarray,
+    outcome: TrialOutcome,
+) -> None:
+    artifacts.write_dir_atomic(
+        out_dir, lambda folder: _fill(folder, _record(spec, config), result, returns, outcome)
+    )
+
+
+def _fill(folder: Path, record: dict[str, Any], result: RunResult, returns: np.ndarray,
+          outcome: TrialOutcome) -> None:  # fmt: skip
+    """One run's files in ``folder`` (``sweeper.results.layout``)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    artifacts.write_file_atomic(folder / "scores.npy", artifacts.npy_bytes(result.scores))
+    if result.losses is not None:
+        artifacts.write_file_atomic(folder / "losses.npy", artifacts.npy_bytes(result.losses))
+    artifacts.write_file_atomic(folder / "eval.npy", artifacts.npy_bytes(returns))
+    if result.weights is not None:
+        artifacts.write_file_atomic(folder / "weights.pt", artifacts.torch_bytes(result.weights))
+    artifacts.write_json_atomic(folder / "config.json", record)
+    artifacts.write_json_atomic(folder / "result.json", outcome.to_dict())

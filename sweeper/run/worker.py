@@ -45,7 +45,7 @@ from sweeper.space import Space
 # Trials one worker trains side by side (agents that support populations).
 # 32 is where throughput stops growing (docs/PERFORMANCE.md: the K=128 mix is
 # no faster); TPE learns from finished trials, so it gets smaller populations.
-DEFAULT_POPULATION = {"random": 32, "grid": 32, "tpe": 16}
+DEFAULT_POPULATION = {"random": 32, "grid": 32, "tpe": 16, "pbt": 1}
 # Memory one worker's population may take (its agents' own account: replay rings,
 # networks, batches); a batch stops growing there.
 DEFAULT_POPULATION_MEMORY = 4 * 2**30
@@ -94,10 +94,11 @@ def worker_job(
     ``sweeper worker``'s alike: both phases, up to ``population`` trials at once
     (default: by sampler, ``DEFAULT_POPULATION``). Agents that train one run at a
     time claim one at a time: a worker holding 32 tabular trials would train them
-    one after another while no other worker could take any. The driver adds its
-    workers' quotas and log file (``dataclasses.replace``)."""
+    one after another while no other worker could take any; so does a PBT sweep,
+    whose every trial is a whole population. The driver adds its workers' quotas
+    and log file (``dataclasses.replace``)."""
     population = population or DEFAULT_POPULATION[space.sampler]
-    if not all(get_agent(agent).learner for agent in space.agents):
+    if space.sampler == "pbt" or not all(get_agent(agent).learner for agent in space.agents):
         population = 1
     return WorkerJob(Phase(SEARCH, space, folder, storage_url),
                      Phase(RERUNS, space, folder, storage_url),

@@ -12,7 +12,7 @@ and what was expected, with at most a short excerpt of the offending value.
 A space file looks like this (see ``search_spaces/`` for real ones)::
 
     agent: dqn
-    sampler: random            # random | grid | tpe
+    sampler: random            # random | grid | tpe | pbt
     trials: 400                # or experiments x trials_per_experiment
     seed: 1
     budget: {max_steps: 500000}
@@ -42,7 +42,7 @@ from sweeper.space.files import (
     read_document,
     resolve_space_path,
 )
-from sweeper.space.model import Arm, ComparisonSpace, Param, Pruner, SearchSpace, Space
+from sweeper.space.model import PBT, Arm, ComparisonSpace, Param, Pruner, SearchSpace, Space
 from sweeper.space.schema import (
     MAX_EVAL_EPISODES,
     MAX_TRIALS,
@@ -103,13 +103,34 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
     _check_configs(document.agent, fixed, params, dims, check_memory)
     top = document.leaderboard.top
     budget = document.budget.budget()
+    pbt = _pbt(document)
     return SearchSpace(
         **common, agent=document.agent, env=env, trials=_planned(document, params),
         pruner=_pruner(document.pruner, document.agent, budget),
         budget=budget, fixed=fixed, params=params,
-        trials_per_experiment=document.trials_per_experiment,
-        leaderboard_top=DEFAULT_TOP if top is None else top,
+        trials_per_experiment=document.trials_per_experiment, pbt=pbt,
+        leaderboard_top=(0 if pbt else DEFAULT_TOP) if top is None else top,
     )  # fmt: skip
+
+
+def _pbt(document: SearchDocument) -> PBT | None:
+    """Population-based training's settings, checked against the agent: its learner
+    must let one member take another's state (``agents.pbt``)."""
+    settings = document.pbt
+    if settings is None:
+        return None
+    learner = get_agent(document.agent).learner
+    if learner is None or not hasattr(learner, "inherit"):
+        able = ", ".join(
+            name
+            for name, spec in AGENTS.items()
+            if spec.learner is not None and hasattr(spec.learner, "inherit")
+        )
+        raise ConfigError("sampler", f"pbt needs an agent whose members can copy each other "
+                          f"({able}); {document.agent} cannot")  # fmt: skip
+    return PBT(settings.population, settings.interval, tuple(document.mutated),
+               settings.quantile, settings.resample_probability, tuple(settings.perturb),
+               settings.eval_episodes, settings.replay)  # fmt: skip
 
 
 def _comparison(

@@ -102,6 +102,27 @@ class Pruner:
 
 
 @dataclass(frozen=True)
+class PBT:
+    """Population-based training's settings (``sampler: pbt``; ``agents.pbt``): each
+    trial of the search is a population of ``population`` members."""
+
+    population: int
+    interval: int
+    mutate: tuple[str, ...]
+    quantile: float = 0.25
+    resample_probability: float = 0.25
+    perturb: tuple[float, ...] = (0.8, 1.2)
+    eval_episodes: int = 10
+    replay: str = "copy"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"population": self.population, "interval": self.interval,
+                "quantile": self.quantile, "resample_probability": self.resample_probability,
+                "perturb": list(self.perturb), "mutate": list(self.mutate),
+                "eval_episodes": self.eval_episodes, "replay": self.replay}  # fmt: skip
+
+
+@dataclass(frozen=True)
 class Arm:
     """One agent of a comparison, at its own settings and budget."""
 
@@ -193,6 +214,7 @@ class SearchSpace(Space):
     fixed: dict[str, Any] = field(default_factory=dict)
     params: tuple[Param, ...] = ()
     trials_per_experiment: int | None = None
+    pbt: PBT | None = None
 
     @property
     def searched(self) -> tuple[Param, ...]:
@@ -210,7 +232,9 @@ class SearchSpace(Space):
         return self.agent, {**self.fixed, **params}, self.budget
 
     def label(self, number: int, params: Mapping[str, Any] | None = None) -> str:
-        """Gülsøy counted 'experiment 13, trial 10'."""
+        """Gülsøy counted 'experiment 13, trial 10'; a PBT trial is a population."""
+        if self.pbt:
+            return f"population {number}"
         if self.trials_per_experiment:
             experiment, trial = divmod(number, self.trials_per_experiment)
             return f"exp {experiment + 1} trial {trial + 1}"
@@ -225,6 +249,8 @@ class SearchSpace(Space):
         if self.trials_per_experiment:
             out["experiments"] = self.trials // self.trials_per_experiment
             out["trials_per_experiment"] = self.trials_per_experiment
+        if self.pbt:
+            out["pbt"] = self.pbt.to_dict()
         return out
 
 

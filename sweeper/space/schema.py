@@ -45,7 +45,12 @@ MAX_EVAL_EPISODES = 10_000
 # they only compete (and each loads torch: about 300 MB).
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
 
-SAMPLERS = ("random", "grid", "tpe")
+SAMPLERS = ("random", "grid", "tpe", "pbt")
+# Hyperparameters that fix what a member's state is (its networks' shape, its
+# replay memory's size): population-based training copies states between
+# members, so it never mutates these.
+PBT_FIXED_KEYS = ("hidden_size", "layers", "hidden_sizes", "buffer_size")
+MAX_PBT_FACTORS = 16
 # Each pruner's settings and their defaults (None: required), all counted in env
 # steps; they are Optuna's own pruners' arguments (``sweeper.results.study``),
 # plus how often the median pruner evaluates. Every pruner but none compares
@@ -169,6 +174,39 @@ class IntRangeDocument(RangeDocument):
     step: Integer | None = None
 
 
+def _fraction(low_open: bool, high: float):
+    def check(value: float) -> float:
+        low_ok = value > 0 if low_open else value >= 0
+        if not (low_ok and value <= high):
+            bound = "(0" if low_open else "[0"
+            raise ConfigError("", f"expected a number in {bound}, {high}], got {show(value)}")
+        return value
+
+    return Annotated[Number, AfterValidator(check)]
+
+
+def _factor(value: float) -> float:
+    if not 0 < value < 1e6:
+        raise ConfigError("", f"expected a positive factor below 1e6, got {show(value)}")
+    return value
+
+
+class PBTDocument(Document):
+    """Population-based training's settings (``sampler: pbt``), all in env steps
+    and members: ``agents.pbt`` says what each does."""
+
+    population: bounded(2, MAX_TRIALS) = 32
+    interval: Positive
+    quantile: _fraction(True, 0.5) = 0.25
+    resample_probability: _fraction(False, 1.0) = 0.25
+    perturb: Annotated[list[Annotated[Number, AfterValidator(_factor)]],
+                       Field(min_length=1, max_length=MAX_PBT_FACTORS)] = Field(
+        default_factory=lambda: [0.8, 1.2])  # fmt: skip
+    mutate: Annotated[list[Text], Field(min_length=1)] | None = None  # default: all it may
+    eval_episodes: EvalEpisodes = DEFAULT_CHECKPOINT_EPISODES
+    replay: Literal["copy", "keep"] = "copy"
+
+
 class PrunerDocument(Document):
     """A pruner and its settings (``pruner: median`` is short for ``{name: median}``);
     which settings a pruner takes, and their defaults, are ``PRUNER_SETTINGS``."""
@@ -257,6 +295,63 @@ class SearchDocument(SpaceDocument):
     budget: BudgetDocument
     fixed: dict[Text, Any] = Field(default_factory=dict)
     params: dict[Text, Any] = Field(default_factory=dict)
+    pbt: PBTDocument | None = None
+
+    @model_validator(mode="after")
+    def _population_based(self) -> SearchDocument:
+        """``sampler: pbt`` and its ``pbt:`` settings go together, and what PBT
+        cannot do is said here. Each trial of a pbt sweep is a whole population
+        of ``pbt.population`` members."""
+        if self.sampler == "pbt" and self.pbt is None:
+            raise ConfigError("pbt", "missing; sampler: pbt needs its settings (at least "
+                              "interval, in env steps)")  # fmt: skip
+        if self.pbt is None:
+            return self
+        if self.sampler != "pbt":
+            raise ConfigError("pbt", f"settings of sampler: pbt, but the sampler is "
+                              f"{self.sampler}")  # fmt: skip
+        if self.pruner.name != "none":
+            raise ConfigError("pruner", "a pbt sweep replaces its weak members instead of "
+                              "pruning them; expected none")  # fmt: skip
+        if self.leaderboard.top not in (None, 0):
+            raise ConfigError(
+                "leaderboard.top",
+                "a pbt member's hyperparameters change as it "
+                "trains, so there is no configuration to re-run; expected 0",
+            )
+        budget = self.budget
+        if budget.max_steps is None or budget.max_episodes is not None or (
+                budget.stop_above is not None or budget.stop_below is not None):  # fmt: skip
+            raise ConfigError("budget", "a pbt population trains in lockstep: expected "
+                              "max_steps alone")  # fmt: skip
+        if self.pbt.interval >= budget.max_steps:
+            raise ConfigError("pbt.interval", f"must be below budget.max_steps "
+                              f"({budget.max_steps}), got {self.pbt.interval}")  # fmt: skip
+        for i, name in enumerate(self.pbt.mutate or ()):
+            if name in PBT_FIXED_KEYS:
+                raise ConfigError(
+                    f"pbt.mutate[{i}]",
+                    f"{name} fixes a member's networks or "
+                    "replay memory, which members copy: it cannot be mutated",
+                )
+            if name not in self.params:
+                raise ConfigError(f"pbt.mutate[{i}]", f"{show(name)} is not searched; "
+                                  f"searched: {', '.join(self.params) or 'none'}")  # fmt: skip
+        if self.pbt.mutate is not None and len(set(self.pbt.mutate)) != len(self.pbt.mutate):
+            raise ConfigError("pbt.mutate", "a hyperparameter is named twice")
+        if not self.mutated:
+            raise ConfigError("params", "a pbt sweep needs a searched hyperparameter it may "
+                              f"mutate (not one of {', '.join(PBT_FIXED_KEYS)})")  # fmt: skip
+        return self
+
+    @property
+    def mutated(self) -> list[str]:
+        """The hyperparameters PBT mutates: as named, or every searched one it may."""
+        if self.pbt is None:
+            return []
+        if self.pbt.mutate is not None:
+            return list(self.pbt.mutate)
+        return [name for name in self.params if name not in PBT_FIXED_KEYS]
 
     @model_validator(mode="after")
     def _trials(self) -> SearchDocument:

@@ -11,7 +11,7 @@ import numpy as np
 # A run seed, as trials get them (derive_seed) and `sweeper train --seed` takes them.
 MAX_SEED = 2**32 - 1
 # Streams, so that no two uses of the sweep seed ever collide.
-TRIAL, EVAL, SAMPLER, RERUN, RERUN_EVAL, CHECKPOINT_EVAL = range(6)
+TRIAL, EVAL, SAMPLER, RERUN, RERUN_EVAL, CHECKPOINT_EVAL, POPULATION = range(7)
 
 
 def derive_seed(*parts: int) -> int:
@@ -52,3 +52,9 @@ def rerun_eval_seed(sweep_seed: int, run: int) -> int:
     Run k of every configuration meets the same episodes; runs differ, so a
     deterministic policy (a heuristic) still shows its spread over episodes."""
     return derive_seed(sweep_seed, RERUN_EVAL, run)
+
+
+def population_seed(sweep_seed: int, slot: int) -> int:
+    """A PBT population's own draws (whom to copy, how to explore) and its rounds'
+    evaluation episodes (``agents.pbt.PBTPlan.seed``)."""
+    return derive_seed(sweep_seed, POPULATION, slot)

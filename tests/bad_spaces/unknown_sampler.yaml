@@ -1,4 +1,4 @@
-# expect: sampler: expected one of random, grid, tpe, got 'bayes'
+# expect: sampler: expected one of random, grid, tpe, pbt, got 'bayes'
 agent: dqn
 sampler: bayes
 trials: 2

@@ -1,0 +1,277 @@
+"""Population-based training on the population engine (Jaderberg et al. 2017).
+
+A population of members trains side by side (``agents.population``). Every
+``interval`` env steps, a *round*:
+
+1. each member's running episode is cut, as a time limit would cut it, and its
+   env reset with a seed of its own for that round (so a run restored from the
+   round's checkpoint goes on exactly as the original: no env state to save);
+2. each member's greedy policy plays the same ``eval_episodes`` episodes (new
+   ones each round): its score, not the noisy training mean;
+3. *exploit*: within each group of members of one network shape (weights
+   copy only between networks of one shape), the bottom ``quantile`` take the
+   whole learning state of a member drawn from the top ``quantile``:
+   online and target networks, Adam's moments, the exploration state and
+   counters, and its replay memory (``replay: copy``; ``keep`` keeps one's
+   own). The member keeps its own generator, so that a copy and its source do
+   not draw the same exploration and minibatches from there on;
+4. *explore*: each hyperparameter in ``mutables`` of a member that copied is,
+   with probability ``resample_probability``, drawn afresh from the space;
+   else a numeric one is multiplied by a factor drawn from ``factors`` (0.8
+   or 1.2) and kept inside its range, and a list of choices moves to a
+   neighbouring choice;
+5. the round's ``PBTCheckpoint`` (every member's state, the lineage, the
+   generator) is handed to ``on_round``, which the sweeper writes atomically.
+
+Every member's *lineage* is data: at step 0 and at every round, its score, the
+hyperparameters it trains with from there on and whom it copied.
+
+Where this differs from the paper: members are stepped in lockstep, so every
+member is "ready" at once (its asynchronous readiness does not arise);
+truncation selection is taken within a network shape; a member whose learning
+diverged stays in the population and ranks last at the next round, so that it
+is replaced rather than lost.
+
+Agents never write files: checkpoints leave through ``on_round`` as plain
+data (``PBTCheckpoint.to_plain``: dicts, lists, numbers and tensors, which
+``torch.load(weights_only=True)`` reads back without running code).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from agents.base import Budget, EnvSpec, Reporter, RunResult
+from agents.evaluation import evaluate
+from agents.population import MemberRecord, Population, StackedLearner
+
+ReplayRule = Literal["copy", "keep"]
+
+
+@dataclass(frozen=True)
+class Mutable:
+    """A hyperparameter PBT may change, and the space it stays in: a list of
+    ``choices`` (in their order), or a range ``low``..``high`` (log-scaled,
+    integer)."""
+
+    name: str
+    choices: tuple[Any, ...] = ()
+    low: float | None = None
+    high: float | None = None
+    log: bool = False
+    integer: bool = False
+
+    def sample(self, rng: np.random.Generator) -> Any:
+        """A value drawn afresh from the space."""
+        if self.choices:
+            return self.choices[int(rng.integers(len(self.choices)))]
+        assert self.low is not None and self.high is not None
+        if self.log:
+            value = math.exp(rng.uniform(math.log(self.low), math.log(self.high)))
+        else:
+            value = float(rng.uniform(self.low, self.high))
+        return self._inside(value)
+
+    def perturb(self, value: Any, factors: Sequence[float], rng: np.random.Generator) -> Any:
+        """``value`` moved: to a neighbouring choice, or times one of ``factors``."""
+        if self.choices:
+            here = self.choices.index(value)
+            if len(self.choices) == 1:
+                return value
+            step = 1 if rng.random() < 0.5 else -1
+            if not 0 <= here + step < len(self.choices):
+                step = -step  # at an end, the only neighbour
+            return self.choices[here + step]
+        factor = float(factors[int(rng.integers(len(factors)))])
+        return self._inside(float(value) * factor)
+
+    def _inside(self, value: float) -> Any:
+        assert self.low is not None and self.high is not None
+        value = min(max(value, self.low), self.high)
+        return round(value) if self.integer else float(value)
+
+
+@dataclass(frozen=True)
+class PBTPlan:
+    """How a population is trained: see the module docstring."""
+
+    interval: int
+    mutables: tuple[Mutable, ...]
+    quantile: float = 0.25
+    resample_probability: float = 0.25
+    factors: tuple[float, ...] = (0.8, 1.2)
+    eval_episodes: int = 10
+    replay: ReplayRule = "copy"
+    seed: int = 0  # the exploit and explore draws, the rounds' evaluation episodes
+
+    def explore(self, params: Mapping[str, Any], rng: np.random.Generator) -> dict[str, Any]:
+        """The hyperparameters a member that copied ``params`` trains with."""
+        moved = dict(params)
+        for mutable in self.mutables:
+            if rng.random() < self.resample_probability:
+                moved[mutable.name] = mutable.sample(rng)
+            else:
+                moved[mutable.name] = mutable.perturb(params[mutable.name], self.factors, rng)
+        return moved
+
+    def eval_seed(self, round_: int) -> int:
+        """The first seed of round ``round_``'s shared evaluation episodes."""
+        return derived_seed(self.seed, round_, 1)
+
+
+def derived_seed(*key: int) -> int:
+    """A 32-bit seed from a tuple of non-negative integers (numpy's SeedSequence)."""
+    return int(np.random.SeedSequence([int(k) for k in key]).generate_state(1)[0])
+
+
+def restart_seed(member_seed: int, round_: int) -> int:
+    """The seed a member's env is reset with at round ``round_``."""
+    return derived_seed(member_seed, round_, 2)
+
+
+def pairs(scores: Mapping[int, float], shapes: Mapping[int, Any], quantile: float,
+          rng: np.random.Generator) -> list[tuple[int, int]]:  # fmt: skip
+    """(member, source) for every member that copies this round: within each
+    shape, the ``floor(n x quantile)`` lowest scores each copy one of as many
+    highest, drawn uniformly (ties broken by member id, so the result is a
+    function of the scores and the generator alone)."""
+    chosen = []
+    for shape in sorted({shapes[k] for k in scores}, key=repr):
+        ranked = sorted((k for k in scores if shapes[k] == shape), key=lambda k: (scores[k], k))
+        cut = math.floor(len(ranked) * quantile)
+        if cut == 0:
+            continue
+        top = ranked[-cut:]
+        for member in ranked[:cut]:
+            chosen.append((member, top[int(rng.integers(len(top)))]))
+    return chosen
+
+
+@dataclass
+class PBTCheckpoint:
+    """A population at the end of a round: all that training on needs."""
+
+    round: int
+    learners: list[Any]  # each member's learner state, as plain data
+    records: list[MemberRecord]
+    params: list[dict[str, Any]]  # the hyperparameters each member trains with now
+    lineage: list[dict[str, Any]]
+    rng: dict
+
+    def to_plain(self) -> dict[str, Any]:
+        return {"round": self.round, "learners": self.learners,
+                "records": [dataclasses.asdict(r) for r in self.records],
+                "params": self.params, "lineage": self.lineage, "rng": self.rng}  # fmt: skip
+
+    @classmethod
+    def from_plain(cls, plain: Mapping[str, Any]) -> PBTCheckpoint:
+        return cls(plain["round"], list(plain["learners"]),
+                   [MemberRecord(**r) for r in plain["records"]], list(plain["params"]),
+                   list(plain["lineage"]), plain["rng"])  # fmt: skip
+
+
+@dataclass
+class PBTResult:
+    """Every member's run (in member order) and the population's lineage."""
+
+    results: list[RunResult]
+    params: list[dict[str, Any]]  # each member's hyperparameters at the end
+    lineage: list[dict[str, Any]]
+
+
+RoundCallback = Callable[[PBTCheckpoint], None]
+
+
+def train_pbt(
+    learner: StackedLearner,
+    configs: Sequence[Any],
+    seeds: Sequence[int],
+    env: EnvSpec,
+    budget: Budget,
+    plan: PBTPlan,
+    reporters: Sequence[Reporter | None] | None = None,
+    on_round: RoundCallback | None = None,
+    resume: PBTCheckpoint | None = None,
+) -> PBTResult:
+    """Train ``configs`` (member k starts from ``configs[k]`` and ``seeds[k]``) as one
+    population under ``plan``, for ``budget.max_steps`` env steps each; from
+    ``resume`` (a round's checkpoint) when given.
+
+    The learner must offer ``inherit(member, source, changes, replay)`` (a member
+    takes another's learning state with its config changed) and
+    ``member_from_plain`` (a state back from ``to_plain``): ``DQNLearner`` does."""
+    if budget.max_steps is None or budget.max_episodes is not None:
+        raise ValueError("population-based training needs a budget of max_steps alone")
+    if not 0 < plan.interval < budget.max_steps:
+        raise ValueError(f"interval must be below the budget's {budget.max_steps} steps")
+    names = [m.name for m in plan.mutables]
+    reporters = list(reporters or [None] * len(configs))
+    population = Population(learner, env, keep_diverged=True)
+    shapes = [_shape(config) for config in configs]
+    if resume is None:
+        for config, seed, reporter in zip(configs, seeds, reporters, strict=True):
+            population.admit(config, seed, budget, reporter)
+        params = [{name: getattr(config, name) for name in names} for config in configs]
+        lineage = [_entry(0, k, None, p, None) for k, p in enumerate(params)]
+        rng = np.random.default_rng(derived_seed(plan.seed, 0, 3))
+        round_ = 0
+    else:
+        round_, params, lineage = resume.round, resume.params, list(resume.lineage)
+        rng = np.random.default_rng()
+        rng.bit_generator.state = resume.rng
+        for k, (state, record) in enumerate(zip(resume.learners, resume.records, strict=True)):
+            member = population.admit(None, seeds[k], budget, reporters[k],
+                                      state=learner.member_from_plain(state))  # fmt: skip
+            assert member == k  # ids are given out in order
+            population.restore(k, record, restart_seed(seeds[k], round_))
+
+    while population.running:
+        boundary = (round_ + 1) * plan.interval
+        while population.running and min(population.steps.values()) < boundary:
+            population.step()
+        if not population.running or boundary >= budget.max_steps:
+            continue  # the last tick took everyone out
+        round_ += 1
+        live = sorted(population.members)
+        for k in live:
+            population.restart_episode(k, restart_seed(seeds[k], round_))
+        scores = {k: float(evaluate(population.greedy_policy(k), env, plan.eval_episodes,
+                                    plan.eval_seed(round_)).mean()) for k in live}  # fmt: skip
+        # a member whose learning diverged ranks last, whatever its NaN weights scored
+        ranking = {k: -math.inf if learner.diverged(k) else scores[k] for k in live}
+        copies = dict(pairs(ranking, {k: shapes[k] for k in live}, plan.quantile, rng))
+        for k in live:
+            source = copies.get(k)
+            if source is not None:
+                params[k] = plan.explore(params[source], rng)
+                learner.inherit(k, source, params[k], plan.replay)
+            lineage.append(_entry(boundary, k, scores[k], params[k], source))
+        if on_round is not None:
+            on_round(_checkpoint(population, round_, params, lineage, rng))
+
+    return PBTResult([population.results[k] for k in range(len(configs))], params, lineage)
+
+
+def _shape(config: Any) -> Any:
+    """What a member's weights fit: the network its config builds."""
+    sizes = getattr(config, "network_sizes", None)
+    return sizes(0, 0) if sizes is not None else None
+
+
+def _entry(steps: int, member: int, score: float | None, params: Mapping[str, Any],
+           source: int | None) -> dict[str, Any]:  # fmt: skip
+    return {"steps": steps, "member": member, "score": score, "params": dict(params),
+            "copied": source}  # fmt: skip
+
+
+def _checkpoint(population: Population, round_: int, params, lineage, rng) -> PBTCheckpoint:
+    members = sorted(population.members)
+    return PBTCheckpoint(round_, [population.export_member(k).to_plain() for k in members],
+                         [population.record(k) for k in members], [dict(p) for p in params],
+                         list(lineage), rng.bit_generator.state)  # fmt: skip

@@ -1,0 +1,9 @@
+# expect: pbt.resample_probability: expected a finite number, got nan
+sampler: pbt
+agent: dqn
+trials: 1
+budget: {max_steps: 10000}
+params:
+  lr: [0.001, 0.0005]
+  hidden_size: [32, 64]
+pbt: {interval: 1000, resample_probability: .nan}

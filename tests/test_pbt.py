@@ -1,0 +1,270 @@
+"""Population-based training: exploit, explore, lineage, checkpoints and resume."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+
+import numpy as np
+import pytest
+import torch
+from optuna.trial import TrialState
+
+from agents import Budget, EnvSpec, make_config
+from agents.dqn import DQNLearner
+from agents.pbt import Mutable, PBTCheckpoint, PBTPlan, pairs, train_pbt
+from agents.population import Population
+from tests.test_faults import start, wait_for, workers_of
+from tests.test_sweep import trials_of
+
+ENV = EnvSpec("LunarLander-v3")
+LRS = (1e-4, 5e-4, 1e-3, 5e-3)
+MUTABLES = (Mutable("lr", choices=LRS), Mutable("gamma", low=0.9, high=0.999),
+            Mutable("batch_size", choices=(16, 32)))  # fmt: skip
+
+
+def tiny(**values):
+    base = {"learning_starts": 100, "buffer_size": 2000, "hidden_size": 16, "batch_size": 16}
+    return make_config("dqn", {**base, **values})
+
+
+def population(seeds=(1, 2, 3, 4)):
+    return [tiny(lr=LRS[k % 4], gamma=0.95 + 0.01 * k) for k in range(len(seeds))], list(seeds)
+
+
+def plan(seed: int = 3, **changes) -> PBTPlan:
+    return PBTPlan(**{"interval": 400, "mutables": MUTABLES, "eval_episodes": 2, "seed": seed,
+                      **changes})  # fmt: skip
+
+
+def run(seed: int = 3, **kwargs):
+    configs, seeds = population()
+    return train_pbt(DQNLearner(ENV), configs, seeds, ENV, Budget(max_steps=1600), plan(seed),
+                     **kwargs)  # fmt: skip
+
+
+def same_weights(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def same_results(a, b) -> bool:
+    return all(np.array_equal(x.scores, y.scores) and same_weights(x.weights, y.weights)
+               for x, y in zip(a.results, b.results, strict=True))  # fmt: skip
+
+
+def test_exploit_copies_a_members_whole_state_and_the_two_then_act_and_learn_alike():
+    learner = DQNLearner(ENV)
+    engine = Population(learner, ENV)
+    for config, seed in ((tiny(lr=1e-3), 1), (tiny(lr=5e-4, gamma=0.9), 2)):
+        engine.admit(config, seed, Budget(max_steps=10_000))
+    for _ in range(600):
+        engine.step()
+    learner.inherit(1, 0, {}, "copy")
+    source, copy = learner.export_member(0), learner.export_member(1)
+    assert copy.config == source.config  # lr and gamma came with the state
+    for name in ("params", "target", "exp_avg", "exp_avg_sq"):
+        assert torch.equal(getattr(copy.nets, name), getattr(source.nets, name))
+    assert copy.nets.adam_steps == source.nets.adam_steps > 0
+    assert np.array_equal(copy.ring.rows, source.ring.rows) and copy.ring.size == 600
+    for name in ("epsilon", "steps", "episodes", "loss_sum", "loss_count"):
+        assert getattr(copy, name) == getattr(source, name)
+    assert copy.rng != source.rng  # its own generator: it does not draw as its source does
+    # Given the same draws and the same transitions, the two act and learn bitwise alike.
+    learner.rngs[1].bit_generator.state = learner.rngs[0].bit_generator.state
+    env = ENV.make()
+    obs = env.reset(seed=9)[0]
+    members = np.array([0, 1])
+    for _ in range(300):
+        actions = learner.act(members, np.stack([obs, obs]))
+        assert actions[0] == actions[1]
+        next_obs, reward, terminated, truncated, _ = env.step(int(actions[0]))
+        learner.observe(members, np.stack([obs, obs]), actions, np.float32([reward] * 2),
+                        np.stack([next_obs, next_obs]), np.float32([terminated] * 2))  # fmt: skip
+        obs = env.reset()[0] if terminated or truncated else next_obs
+    assert same_weights(learner.weights(0), learner.weights(1))
+    assert learner.export_member(1).nets.adam_steps > source.nets.adam_steps
+
+
+def test_keep_replay_takes_the_networks_and_keeps_the_members_own_memory():
+    learner = DQNLearner(ENV)
+    engine = Population(learner, ENV)
+    for config, seed in ((tiny(lr=1e-3), 1), (tiny(lr=5e-4), 2)):
+        engine.admit(config, seed, Budget(max_steps=10_000))
+    for _ in range(300):
+        engine.step()
+    own = learner.export_member(1).ring
+    learner.inherit(1, 0, {"lr": 5e-3}, "keep")
+    after = learner.export_member(1)
+    assert np.array_equal(after.ring.rows, own.rows) and after.ring.size == own.size == 300
+    assert torch.equal(after.nets.params, learner.export_member(0).nets.params)
+    assert after.config.lr == 5e-3 and learner.configs[0].lr == 1e-3
+
+
+def test_a_member_never_takes_weights_of_another_shape():
+    learner = DQNLearner(ENV)
+    engine = Population(learner, ENV)
+    engine.admit(tiny(hidden_size=16), 1, Budget(max_steps=100))
+    engine.admit(tiny(hidden_size=32), 2, Budget(max_steps=100))
+    with pytest.raises(ValueError, match="cannot take weights of shape"):
+        learner.inherit(1, 0, {})
+    with pytest.raises(ValueError, match="buffer_size cannot change"):
+        learner.inherit(1, 0, {"buffer_size": 500})
+    # truncation selection pairs members of one shape only
+    scores = {0: 1.0, 1: 2.0, 2: 3.0, 3: 4.0, 4: 5.0, 5: 6.0}
+    shapes = {0: "a", 1: "b", 2: "a", 3: "b", 4: "a", 5: "b"}
+    chosen = pairs(scores, shapes, 0.34, np.random.default_rng(0))
+    assert sorted(chosen) == [(0, 4), (1, 5)]
+
+
+def test_mutation_stays_inside_the_space():
+    ranges = (Mutable("lr", choices=LRS), Mutable("gamma", low=0.9, high=0.999),
+              Mutable("lr_log", low=1e-5, high=1e-2, log=True),
+              Mutable("width", low=8, high=40, integer=True))  # fmt: skip
+    explorer = PBTPlan(interval=1, mutables=ranges)
+    neighbour = PBTPlan(interval=1, mutables=ranges[:1], resample_probability=0.0)
+    rng = np.random.default_rng(0)
+    params = {"lr": 1e-3, "gamma": 0.99, "lr_log": 1e-3, "width": 16}
+    moved = set()
+    for _ in range(3000):
+        params = explorer.explore(params, rng)
+        assert params["lr"] in LRS
+        assert 0.9 <= params["gamma"] <= 0.999 and 1e-5 <= params["lr_log"] <= 1e-2
+        assert isinstance(params["width"], int) and 8 <= params["width"] <= 40
+        step = neighbour.explore(params, rng)["lr"]
+        moved.add(abs(LRS.index(step) - LRS.index(params["lr"])))
+    assert moved == {1}  # without resampling a choice moves to a neighbour, never further
+    assert params["gamma"] in (0.9, 0.999) or 0.9 < params["gamma"] < 0.999
+
+
+def test_the_same_seed_gives_the_same_lineage_and_scores():
+    first, again, other = run(), run(), run(seed=4)
+    assert first.lineage == again.lineage and same_results(first, again)
+    assert other.lineage != first.lineage  # the plan's seed drives whom to copy and how
+    rounds = {entry["steps"] for entry in first.lineage}
+    assert rounds == {0, 400, 800, 1200}
+    copies = [e for e in first.lineage if e["copied"] is not None]
+    assert len(copies) == 3  # one of four members (quantile 0.25) at each of three rounds
+    for entry in copies:
+        assert entry["params"]["lr"] in LRS and entry["copied"] != entry["member"]
+    assert [r.steps for r in first.results] == [1600] * 4
+
+
+class Kill(Exception):
+    pass
+
+
+class KillAfter:
+    """A member reporter that raises (as a killed worker stops) at its ``episodes``-th
+    episode end."""
+
+    def __init__(self, episodes: int) -> None:
+        self.episodes = episodes
+        self.seen = 0
+
+    def report(self, value: float, episodes: int, steps: int) -> None:
+        self.seen = episodes
+
+    def should_stop(self) -> bool:
+        if self.seen >= self.episodes:
+            raise Kill
+        return False
+
+
+def test_a_population_resumed_from_its_last_round_ends_as_the_uninterrupted_one():
+    whole = run()
+    saved: list[bytes] = []
+
+    def keep(checkpoint: PBTCheckpoint) -> None:  # through bytes, as the sweeper writes it
+        buffer = io.BytesIO()
+        torch.save(checkpoint.to_plain(), buffer)
+        saved.append(buffer.getvalue())
+
+    # Member 0 has ended about 12 episodes by round 2 (800 steps); stop between rounds.
+    killer = KillAfter(len(whole.results[0].scores) * 2 // 3)
+    with pytest.raises(Kill):
+        run(reporters=[killer, None, None, None], on_round=keep)
+    assert 1 <= len(saved) < 3
+    plain = torch.load(io.BytesIO(saved[-1]), weights_only=True)
+    resumed = run(resume=PBTCheckpoint.from_plain(plain))
+    assert resumed.lineage == whole.lineage and same_results(resumed, whole)
+
+
+PBT_SPACE = """\
+agent: dqn
+sampler: pbt
+trials: 1
+seed: 3
+budget: {max_steps: 8000}
+eval_episodes: 3
+fixed: {learning_starts: 100, buffer_size: 2000, hidden_size: 16}
+params:
+  lr: [0.0001, 0.0005, 0.001, 0.005]
+  gamma: {low: 0.9, high: 0.999}
+  batch_size: [16, 32]
+pbt:
+  population: 4
+  interval: 500
+  eval_episodes: 2
+"""
+
+
+def member_files(folder):
+    trial = next(folder.glob("trials/*"))
+    lineage = json.loads((trial / "lineage.json").read_text())
+    scores = [np.load(trial / "members" / str(k) / "scores.npy") for k in range(4)]
+    return lineage, scores, json.loads((trial / "result.json").read_text())
+
+
+def test_a_killed_pbt_worker_is_retried_from_the_last_round_with_the_same_lineage(
+    write_space, results
+):
+    path = write_space(PBT_SPACE, name="pbt_kill")
+    whole = write_space(PBT_SPACE, name="pbt_whole")
+    from sweeper.cli import main
+
+    assert main(["run", str(whole), "--results", str(results), "--workers", "1"]) == 0
+    folder = results / "pbt_kill"
+    process = start(path, results)
+    checkpoint = folder / "populations" / "0.pt"
+
+    def holder() -> int | None:
+        if not checkpoint.exists():
+            return None
+        for trial in trials_of(folder, "pbt_kill"):
+            if trial.state == TrialState.RUNNING and trial.user_attrs.get("claimed"):
+                pid = int(trial.user_attrs["worker"].rsplit(":", 1)[1])
+                return pid if pid in workers_of(process.pid) else None
+        return None
+
+    wait_for(lambda: holder() is not None, process)
+    os.kill(holder(), signal.SIGKILL)  # past its first round, mid-interval
+    out, _ = process.communicate(timeout=300)
+    assert process.returncode == 0, out
+    assert "died (exit code -9)" in out and "goes on from round" in out, out
+    assert not checkpoint.exists()  # the finished trial's files say it all
+    lineage, scores, result = member_files(folder)
+    lineage_whole, scores_whole, result_whole = member_files(results / "pbt_whole")
+    assert lineage == lineage_whole
+    assert all(np.array_equal(a, b) for a, b in zip(scores, scores_whole, strict=True))
+    assert result["best_member"] == result_whole["best_member"]
+    assert result["objective"] == result_whole["objective"]
+
+
+def test_a_pbt_sweep_writes_every_member_and_reports_the_best_members_schedule(
+    write_space, results, capsys
+):
+    from sweeper.cli import main
+
+    path = write_space(PBT_SPACE.replace("max_steps: 8000", "max_steps: 1500"), name="pbt")
+    assert main(["run", str(path), "--results", str(results), "--workers", "1"]) == 0
+    lineage, scores, result = member_files(results / "pbt")
+    best = result["best_member"]
+    assert result["objective"] == max(m["eval_mean"] for m in result["members"])
+    assert result["members"][best]["eval_mean"] == result["objective"]
+    assert len(lineage) == 4 * 3 and all(len(s) > 0 for s in scores)
+    out = capsys.readouterr().out
+    assert "best member" in out
+    assert main(["replay", "pbt", "--trial", "0", "--member", "2", "--episodes", "1",
+                 "--results", str(results)]) == 0  # fmt: skip
