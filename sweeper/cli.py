@@ -508,8 +508,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
         if args.member is not None:
             folder, videos = member_dir(folder, args.member), f"{videos}-member-{args.member}"
             if not folder.is_dir():
-                raise UsageError(f"--member {args.member}: {folder} does not exist (trial "
-                                 f"{args.trial} is not a PBT population, or has fewer members)")
+                raise UsageError(
+                    f"--member {args.member}: {folder} does not exist (trial "
+                    f"{args.trial} is not a PBT population, or has fewer members)"
+                )
         video_dir = artifacts.sweep_path(sweep, VIDEOS_DIR, videos) if args.video else None
     if one_trial and args.member is not None:
         raise UsageError("--member: goes with a sweep name and --trial")
