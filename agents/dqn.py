@@ -246,7 +246,7 @@ class _Group:
     def add(self, member: int, config: DQNConfig, state: _NetState) -> None:
         """A row for ``member``, in id order: the last one for a new id (ids given
         out only grow), else moved into place (a member put back by
-        ``DQNLearner.replace_member``)."""
+        ``DQNLearner.inherit``)."""
         self.members = np.append(self.members, member)
         params = torch.cat([self.optimizer.params, state.params])
         self.optimizer = self.optimizer.append(params, torch.zeros_like(params), config.lr,

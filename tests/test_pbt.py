@@ -18,6 +18,7 @@ from agents.pbt import Mutable, PBTCheckpoint, PBTPlan, pairs, train_pbt
 from agents.population import Population
 from tests.test_faults import start, wait_for, workers_of
 from tests.test_sweep import trials_of
+from tests.test_ux import check_png
 
 ENV = EnvSpec("LunarLander-v3")
 LRS = (1e-4, 5e-4, 1e-3, 5e-3)
@@ -265,6 +266,7 @@ def test_a_pbt_sweep_writes_every_member_and_reports_the_best_members_schedule(
     assert result["members"][best]["eval_mean"] == result["objective"]
     assert len(lineage) == 4 * 3 and all(len(s) > 0 for s in scores)
     out = capsys.readouterr().out
-    assert "best member" in out
+    assert f"best member {best}'s schedule" in out
+    check_png(results / "pbt" / "plots" / "lineage.png")
     assert main(["replay", "pbt", "--trial", "0", "--member", "2", "--episodes", "1",
                  "--results", str(results)]) == 0  # fmt: skip

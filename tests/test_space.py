@@ -35,6 +35,7 @@ def expected_message(path: Path) -> str:
         ("grid_epsilon", 192),
         ("grid_epsilon_gamma99", 240),
         ("tpe_dqn", 100),
+        ("pbt_dqn", 2),
         ("smoke", 4),
     ],
 )

@@ -11,6 +11,8 @@
     importances.png     Optuna's parameter importances (fANOVA)
     checkpoints.png     with a pruner: each trial's greedy evaluations against env
                         steps, a cross where the pruner stopped it
+    lineage.png         a PBT sweep: each population's members, their round scores
+                        and hyperparameters against env steps, a cross at each copy
 
 ``sweeper plot SWEEP`` makes them and ``sweeper run`` makes them at its end.
 Per-trial pictures are redrawn only when their trial is newer. To add a
@@ -328,6 +330,79 @@ def plot_checkpoints(view: SweepView, path: Path) -> str | None:
     return None
 
 
+MAX_LINEAGE_COLUMNS = 4  # populations drawn side by side (the best ones)
+
+
+def plot_lineage(view: SweepView, path: Path) -> str | None:
+    """A PBT sweep's lineages: one column per population (the best first), a row
+    for the round scores and one per mutated hyperparameter, one line per
+    member (its best member in colour), a cross where a member copied another
+    and took its explored hyperparameters."""
+    pbt = getattr(view.space, "pbt", None)
+    if pbt is None:
+        return "this space does not use population-based training"
+    trials = sorted(completed(view.search), key=lambda t: -t.value)[:MAX_LINEAGE_COLUMNS]
+    found = []
+    for trial in trials:
+        folder = layout.trial_dir(view.folder, SEARCH, trial.number)
+        try:
+            found.append((trial, artifacts.read_json(folder / layout.LINEAGE_FILE),
+                          artifacts.read_json(folder / "result.json")["best_member"]))  # fmt: skip
+        except (OSError, KeyError, artifacts.DamagedFile):
+            continue  # drawn from the populations whose files are here
+    if not found:
+        return "no finished population has its lineage here"
+    rows = ["score", *pbt.mutate]
+    fig, axes = plt.subplots(len(rows), len(found), figsize=(5.5 * len(found), 2.4 * len(rows)),
+                             sharex=True, squeeze=False)  # fmt: skip
+    for column, (trial, lineage, best) in enumerate(found):
+        members = sorted({e["member"] for e in lineage})
+        for member in members:
+            entries = [e for e in lineage if e["member"] == member]
+            steps = [e["steps"] for e in entries] + [view.space.budget.max_steps]
+            style = dict(color="tab:blue", linewidth=1.6, zorder=3) if member == best else dict(
+                color="0.6", linewidth=0.7, alpha=0.7)  # fmt: skip
+            scored = [(e["steps"], e["score"]) for e in entries if e["score"] is not None]
+            if scored:
+                axes[0][column].plot(*zip(*scored, strict=True), **style)
+            copies = [e for e in entries if e["copied"] is not None]
+            for row, name in enumerate(pbt.mutate, start=1):
+                values = [_plottable(e["params"][name]) for e in entries]
+                values.append(values[-1])  # held to the end of the budget
+                axes[row][column].step(steps, values, where="post", **style)
+                axes[row][column].scatter([e["steps"] for e in copies],
+                                          [_plottable(e["params"][name]) for e in copies],
+                                          marker="x", s=14, color="tab:red", zorder=4)  # fmt: skip
+            axes[0][column].scatter([e["steps"] for e in copies], [e["score"] for e in copies],
+                                    marker="x", s=14, color="tab:red", zorder=4)  # fmt: skip
+        axes[0][column].set_title(
+            f"{trial.user_attrs.get('label')} (#{trial.number}): "
+            f"best member {best}, {trial.value:.1f}",
+            fontsize=9,
+        )
+        for row, name in enumerate(rows):
+            axes[row][0].set_ylabel(name if row else
+                                    f"round score ({pbt.eval_episodes} ep.)")  # fmt: skip
+            values = [v for line in axes[row][column].get_lines() for v in line.get_ydata()]
+            if row and values and min(values) > 0 and max(values) / min(values) > 20:
+                axes[row][column].set_yscale("log")
+        axes[-1][column].set_xlabel("env steps of each member")
+    _solved_line(axes[0][0], view.space.solved_threshold)
+    axes[0][0].plot([], [], color="tab:red", marker="x", linestyle="", label="copied a member")
+    axes[0][0].plot([], [], color="tab:blue", label="best member")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(f"{view.space.name}: population-based training, a round every "
+                 f"{pbt.interval:,} env steps", fontsize=10)  # fmt: skip
+    fig.tight_layout()
+    save_figure(fig, path)
+    return None
+
+
+def _plottable(value):
+    """A hyperparameter on an axis: numbers as they are, anything else as its text."""
+    return value if isinstance(value, int | float) and not isinstance(value, bool) else str(value)
+
+
 SUMMARY_PLOTS: dict[str, Callable[[SweepView, Path], str | None]] = {
     "leaderboard.png": plot_leaderboard,
     "top_curves.png": plot_top_curves,
@@ -335,6 +410,7 @@ SUMMARY_PLOTS: dict[str, Callable[[SweepView, Path], str | None]] = {
     "history.png": plot_history,
     "importances.png": plot_importances,
     "checkpoints.png": plot_checkpoints,
+    "lineage.png": plot_lineage,
 }
 
 

@@ -160,7 +160,9 @@ def search_table(search_trials: list[FrozenTrial], space: Space, top: int) -> pd
             "Trial": trial.user_attrs.get("label", str(trial.number)),
             "#": trial.number,
         }
-        row.update({name: trial.params.get(name) for name in param_names(space)})
+        # a PBT population has no params of its own: its best member's at the end
+        params = trial.params or trial.user_attrs.get("best_member_params", {})
+        row.update({name: params.get(name) for name in param_names(space)})
         row["Score"] = trial.value
         row["Steps"] = trial.user_attrs.get("steps")
         row["Seconds"] = trial.user_attrs.get("wall_time_s")

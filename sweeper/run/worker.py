@@ -336,6 +336,10 @@ class Running:
                     "wall_time_s", "population"):  # fmt: skip
             value: Any = getattr(outcome, key)
             trial.set_user_attr(key, value)
+        if outcome.best_member is not None:  # a PBT population
+            trial.set_user_attr("best_member", outcome.best_member)
+            trial.set_user_attr("best_member_params",
+                                outcome.members[outcome.best_member]["end"])  # fmt: skip
         self.release(held, outcome.objective, outcome.steps)
         if outcome.pruned:
             self.study.tell(trial, state=TrialState.PRUNED)

@@ -1,0 +1,22 @@
+# Population-based training (Jaderberg et al. 2017, "Population Based Training
+# of Neural Networks") over Gülsøy's space: 2 populations (one per worker,
+# trained as islands) of 32 members, each trained for random_dqn's 600,000 env
+# steps. Member k of population p starts from the configuration and seed of
+# random_dqn's trial in slot 32p + k, so population 0 is random_dqn's first 32
+# trials, trained while they exploit and explore. Every 50,000 env steps (11
+# rounds) each member plays the same 10 greedy episodes; within each hidden
+# size (it fixes the networks' shape, so it is drawn once and never mutated)
+# the bottom quarter each copy a member of the top quarter: networks, Adam's
+# moments, epsilon and replay memory. Each copy then moves lr, gamma and
+# batch_size to a neighbouring choice, or, one time in four, draws it afresh.
+extends: random_dqn
+description: Population-based training over Gülsøy's space (2 populations of 32, a round every 50,000 env steps)
+experiments: null
+trials_per_experiment: null
+trials: 2
+sampler: pbt
+pbt:
+  population: 32
+  interval: 50000
+leaderboard:
+  top: 0
