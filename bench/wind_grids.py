@@ -65,7 +65,7 @@ def main() -> int:
         for lr, marker in ((1e-4, "o"), (1e-7, "s")):
             rows = joined[joined["lr"] == lr]
             axis.scatter(rows["no wind"], rows["wind"], marker=marker, label=f"lr {lr:g}")
-        best = joined[(joined[KEYS] == DOCUMENT_BEST).all(axis=1)]
+        best = joined[(joined[KEYS] == dict(zip(KEYS, DOCUMENT_BEST, strict=True))).all(axis=1)]
         axis.scatter(best["no wind"], best["wind"], s=260, facecolors="none", edgecolors="black",
                      label="the document's best point")  # fmt: skip
         axis.scatter(*document, marker="*", s=200, color="gold", edgecolors="black",
