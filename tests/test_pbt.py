@@ -270,3 +270,24 @@ def test_a_pbt_sweep_writes_every_member_and_reports_the_best_members_schedule(
     check_png(results / "pbt" / "plots" / "lineage.png")
     assert main(["replay", "pbt", "--trial", "0", "--member", "2", "--episodes", "1",
                  "--results", str(results)]) == 0  # fmt: skip
+
+
+@pytest.mark.parametrize("damage", [b"not a checkpoint", b"PK\x03\x04truncated"])
+def test_a_damaged_checkpoint_is_set_aside_and_the_population_starts_again(
+    damage, write_space, results, capfd
+):
+    from sweeper.cli import main
+
+    short = PBT_SPACE.replace("max_steps: 8000", "max_steps: 1500")
+    clean, hurt = write_space(short, name="clean"), write_space(short, name="hurt")
+    assert main(["run", str(clean), "--results", str(results), "--workers", "1"]) == 0
+    checkpoint = results / "hurt" / "populations" / "0.pt"  # before the sweep's first run
+    checkpoint.parent.mkdir(parents=True)
+    checkpoint.write_bytes(damage)
+    capfd.readouterr()
+    assert main(["run", str(hurt), "--results", str(results), "--workers", "1"]) == 0
+    out = capfd.readouterr().out
+    assert f"warning: {checkpoint}: not a PBT checkpoint (" in out
+    assert "the population starts again from step 0" in out
+    assert (checkpoint.parent / "0.pt.damaged").read_bytes() == damage  # kept, not lost
+    assert member_files(results / "hurt")[0] == member_files(results / "clean")[0]

@@ -31,7 +31,7 @@ from typing import Any
 import gymnasium as gym
 
 from agents import AGENTS, get_agent, make_config, plugins
-from agents.base import Budget, EnvSpec, env_dims
+from agents.base import Budget, EnvSpec, env_dims, format_bytes, machine_memory, trial_memory
 from agents.config import config_values, field_types
 from agents.schema import ConfigError, clip, describe, schema_type, show, show_typed, validate
 from sweeper.space.files import (
@@ -104,6 +104,8 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
     top = document.leaderboard.top
     budget = document.budget.budget()
     pbt = _pbt(document)
+    if pbt is not None and check_memory:
+        _check_population_memory(document.agent, fixed, params, dims, pbt.population)
     return SearchSpace(
         **common, agent=document.agent, env=env, trials=_planned(document, params),
         pruner=_pruner(document.pruner, document.agent, budget),
@@ -284,6 +286,22 @@ def _check_configs(
                 raise ConfigError(where, message) from None
             if check_memory:
                 _check_memory(f"params.{param.name}", agent, config, dims)
+
+
+def _check_population_memory(agent: str, fixed: dict[str, Any], params: tuple[Param, ...],
+                             dims: tuple[int, int], size: int) -> None:  # fmt: skip
+    """Refuse a PBT population that cannot fit in memory: all its members at once,
+    each counted at the largest any one searched value makes it, and twice over
+    (a round's checkpoint copies every member's state)."""
+    extremes = [{**fixed, p.name: v} for p in params for v in (p.choices or (p.low, p.high))]
+    largest = max(sum(trial_memory(make_config(agent, values), *dims).values())
+                  for values in extremes or [fixed])  # fmt: skip
+    needed, available = 2 * size * largest, machine_memory()
+    if available is not None and needed > available:
+        raise ConfigError("pbt.population", f"{size} members would need up to "
+                          f"{format_bytes(needed)} of memory ({format_bytes(largest)} a "
+                          f"member, twice for its round checkpoints), this machine has "
+                          f"{format_bytes(available)}")  # fmt: skip
 
 
 def _check_memory(key: str, agent: str, config: Any, dims: tuple[int, int]) -> None:
