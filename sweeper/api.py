@@ -17,6 +17,7 @@ space, ``ValueError`` for a sweep that is not there); nothing is written then.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +27,14 @@ import numpy as np
 import pandas as pd
 
 from sweeper.reports.plots import PlotSet, plot_sweep
-from sweeper.reports.report import SweepView, load_sweep, render_report, resolve_sweep, result_table
+from sweeper.reports.report import (
+    SweepView,
+    load_sweep,
+    population_files,
+    render_report,
+    resolve_sweep,
+    result_table,
+)
 from sweeper.results import artifacts, layout
 from sweeper.results.leaderboard import search_table
 from sweeper.results.study import RERUNS, SEARCH
@@ -91,6 +99,17 @@ class Sweep:
         if checkpoints:
             curves["checkpoints"] = np.asarray(checkpoints, dtype=np.float64)
         return curves
+
+    def lineage(self, number: int) -> pd.DataFrame:
+        """A PBT population's lineage (``sampler: pbt``): one row per member and round,
+        ``steps``, ``member``, its round ``score`` (NaN at step 0), whom it
+        ``copied`` (-1: nobody) and the hyperparameters it trains with from there on."""
+        _, lineage = population_files(self.folder, number)
+        rows = [{"steps": e["steps"], "member": e["member"],
+                 "score": math.nan if e["score"] is None else e["score"],
+                 "copied": -1 if e["copied"] is None else e["copied"], **e["params"]}
+                for e in lineage]  # fmt: skip
+        return pd.DataFrame(rows)
 
     def report(self, top: int | None = None) -> str:
         """What ``sweeper report`` prints."""

@@ -16,6 +16,7 @@ from agents import Budget, EnvSpec, make_config
 from agents.dqn import DQNLearner
 from agents.pbt import Mutable, PBTCheckpoint, PBTPlan, pairs, train_pbt
 from agents.population import Population
+from sweeper import api
 from tests.test_faults import start, wait_for, workers_of
 from tests.test_sweep import trials_of
 from tests.test_ux import check_png
@@ -268,6 +269,9 @@ def test_a_pbt_sweep_writes_every_member_and_reports_the_best_members_schedule(
     out = capsys.readouterr().out
     assert f"best member {best}'s schedule" in out
     check_png(results / "pbt" / "plots" / "lineage.png")
+    frame = api.open_sweep("pbt", results).lineage(0)
+    assert len(frame) == len(lineage) and {"steps", "member", "score", "copied", "lr"} <= set(frame)
+    assert frame.loc[frame["copied"] >= 0, "steps"].min() == 500  # copies only at rounds
     assert main(["replay", "pbt", "--trial", "0", "--member", "2", "--episodes", "1",
                  "--results", str(results)]) == 0  # fmt: skip
 

@@ -39,7 +39,7 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from sweeper.reports.report import SweepView
+from sweeper.reports.report import SweepView, population_files
 from sweeper.results import artifacts, layout
 from sweeper.results.leaderboard import completed, leaderboard, params_text
 from sweeper.results.standing import stopped
@@ -344,10 +344,9 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
     trials = sorted(completed(view.search), key=lambda t: -t.value)[:MAX_LINEAGE_COLUMNS]
     found = []
     for trial in trials:
-        folder = layout.trial_dir(view.folder, SEARCH, trial.number)
         try:
-            found.append((trial, artifacts.read_json(folder / layout.LINEAGE_FILE),
-                          artifacts.read_json(folder / "result.json")["best_member"]))  # fmt: skip
+            result, lineage = population_files(view.folder, trial.number)
+            found.append((trial, lineage, result["best_member"]))
         except (OSError, KeyError, artifacts.DamagedFile):
             continue  # drawn from the populations whose files are here
     if not found:

@@ -218,11 +218,9 @@ def population_report(view: SweepView, top: int) -> list[str]:
              f"{pbt.quantile:.0%} copy the top {pbt.quantile:.0%}, then explore "
              f"{', '.join(pbt.mutate)}); no leaderboard re-runs."]  # fmt: skip
     for trial in sorted(completed(view.search), key=lambda t: -t.value):
-        folder = layout.trial_dir(view.folder, SEARCH, trial.number)
         try:
-            result = artifacts.read_json(folder / "result.json")
-            lineage = artifacts.read_json(folder / layout.LINEAGE_FILE)
-        except (OSError, artifacts.DamagedFile) as error:
+            result, lineage = population_files(view.folder, trial.number)
+        except (OSError, KeyError, artifacts.DamagedFile) as error:
             lines.append(f"\n{trial.user_attrs.get('label')} (#{trial.number}): its files "
                          f"cannot be read here ({error})")  # fmt: skip
             continue
@@ -240,6 +238,17 @@ def population_report(view: SweepView, top: int) -> list[str]:
         lines.append(f"best member {best}'s schedule (hyperparameters from each round on):")
         lines.append(format_table(schedule(lineage, best)))
     return lines
+
+
+def population_files(folder: Path, number: int) -> tuple[dict, list[dict]]:
+    """A finished PBT population's ``result.json`` (with ``best_member`` and each
+    member's summary) and its lineage: one dict per member and round."""
+    trial = layout.trial_dir(folder, SEARCH, number)
+    result = artifacts.read_json(trial / "result.json")
+    lineage = artifacts.read_json(trial / layout.LINEAGE_FILE)
+    if "best_member" not in result or not isinstance(lineage, list):
+        raise artifacts.DamagedFile(trial / layout.LINEAGE_FILE, "not a PBT population's files")
+    return result, lineage
 
 
 def schedule(lineage: list[dict], member: int) -> pd.DataFrame:
