@@ -58,7 +58,7 @@ ReplayRule = Literal["copy", "keep"]
 class Mutable:
     """A hyperparameter PBT may change, and the space it stays in: a list of
     ``choices`` (in their order), or a range ``low``..``high`` (log-scaled,
-    integer)."""
+    integer, on a grid of ``step``)."""
 
     name: str
     choices: tuple[Any, ...] = ()
@@ -66,6 +66,7 @@ class Mutable:
     high: float | None = None
     log: bool = False
     integer: bool = False
+    step: float | None = None  # a range's grid: low, low + step, ...
 
     def sample(self, rng: np.random.Generator) -> Any:
         """A value drawn afresh from the space."""
@@ -93,7 +94,11 @@ class Mutable:
 
     def _inside(self, value: float) -> Any:
         assert self.low is not None and self.high is not None
+        if self.step:
+            value = self.low + round((value - self.low) / self.step) * self.step
         value = min(max(value, self.low), self.high)
+        if self.step and value > self.high - 1e-12 * abs(self.high):
+            value = self.low + math.floor((self.high - self.low) / self.step) * self.step
         return round(value) if self.integer else float(value)
 
 

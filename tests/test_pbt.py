@@ -123,17 +123,19 @@ def test_a_member_never_takes_weights_of_another_shape():
 def test_mutation_stays_inside_the_space():
     ranges = (Mutable("lr", choices=LRS), Mutable("gamma", low=0.9, high=0.999),
               Mutable("lr_log", low=1e-5, high=1e-2, log=True),
-              Mutable("width", low=8, high=40, integer=True))  # fmt: skip
+              Mutable("width", low=8, high=40, integer=True),
+              Mutable("batch", low=32, high=250, integer=True, step=32))  # fmt: skip
     explorer = PBTPlan(interval=1, mutables=ranges)
     neighbour = PBTPlan(interval=1, mutables=ranges[:1], resample_probability=0.0)
     rng = np.random.default_rng(0)
-    params = {"lr": 1e-3, "gamma": 0.99, "lr_log": 1e-3, "width": 16}
+    params = {"lr": 1e-3, "gamma": 0.99, "lr_log": 1e-3, "width": 16, "batch": 64}
     moved = set()
     for _ in range(3000):
         params = explorer.explore(params, rng)
         assert params["lr"] in LRS
         assert 0.9 <= params["gamma"] <= 0.999 and 1e-5 <= params["lr_log"] <= 1e-2
         assert isinstance(params["width"], int) and 8 <= params["width"] <= 40
+        assert params["batch"] in range(32, 251, 32)  # on its grid, never above high
         step = neighbour.explore(params, rng)["lr"]
         moved.add(abs(LRS.index(step) - LRS.index(params["lr"])))
     assert moved == {1}  # without resampling a choice moves to a neighbour, never further

@@ -144,7 +144,7 @@ class Phase:
         members = range(slot * size, (slot + 1) * size)
         params = [draw(space, seeding.sampler_seed(space.seed, m)) for m in members]
         by_name = {p.name: p for p in space.params}
-        mutables = tuple(Mutable(name, p.choices, p.low, p.high, p.log, p.integer)
+        mutables = tuple(Mutable(name, p.choices, p.low, p.high, p.log, p.integer, p.step)
                          for name in space.pbt.mutate for p in [by_name[name]])  # fmt: skip
         plan = PBTPlan(space.pbt.interval, mutables, space.pbt.quantile,
                        space.pbt.resample_probability, space.pbt.perturb,

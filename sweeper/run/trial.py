@@ -230,23 +230,26 @@ def _write_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
     assert job is not None
     evaluations = [evaluate(r.policy, spec.env, spec.eval_episodes, spec.eval_seed)
                    for r in trained.results]  # fmt: skip
-    means = [float(returns.mean()) for returns in evaluations]
-    best = max(range(len(means)), key=lambda k: (means[k], -k))
+    means = [float(returns.mean()) if returns.size else None for returns in evaluations]
+    objectives = [_objective(spec.objective, r, m)
+                  for r, m in zip(trained.results, means, strict=True)]  # fmt: skip
+    size = len(objectives)
+    best = max(range(size), key=lambda k: (objectives[k], -k))
     copies = [sum(1 for e in trained.lineage if e["member"] == k and e["copied"] is not None)
-              for k in range(len(means))]  # fmt: skip
+              for k in range(size)]  # fmt: skip
     wall = time.perf_counter() - start
     outcomes, configs = [], []
     for k, result in enumerate(trained.results):
         configs.append(make_config(spec.agent, {**job.members[k], **trained.params[k]}))
         outcomes.append(TrialOutcome(
-            objective=_objective(spec.objective, result, means[k]), pruned=False,
+            objective=objectives[k], pruned=False,
             stop_reason=result.stop_reason, steps=result.steps, episodes=result.episodes,
             train_last100=result.last100_mean, eval_mean=means[k], wall_time_s=wall,
-            population=len(means)))  # fmt: skip
+            population=size))  # fmt: skip
     summary = [{"member": k, "label": job.labels[k], "objective": outcomes[k].objective,
                 "eval_mean": means[k], "train_last100": outcomes[k].train_last100,
                 "start": job.params[k], "end": trained.params[k], "copies": copies[k]}
-               for k in range(len(means))]  # fmt: skip
+               for k in range(size)]  # fmt: skip
     head = dataclasses.replace(outcomes[best], best_member=best, members=summary)
 
     def member_record(k: int) -> dict[str, Any]:
