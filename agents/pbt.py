@@ -52,6 +52,8 @@ from agents.evaluation import evaluate
 from agents.population import MemberRecord, Population, StackedLearner
 
 ReplayRule = Literal["copy", "keep"]
+# Streams of a population's seeds, so that no two uses collide.
+EVALUATIONS, RESETS, DRAWS = 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -127,7 +129,7 @@ class PBTPlan:
 
     def eval_seed(self, round_: int) -> int:
         """The first seed of round ``round_``'s shared evaluation episodes."""
-        return derived_seed(self.seed, round_, 1)
+        return derived_seed(self.seed, round_, EVALUATIONS)
 
 
 def derived_seed(*key: int) -> int:
@@ -137,7 +139,7 @@ def derived_seed(*key: int) -> int:
 
 def restart_seed(member_seed: int, round_: int) -> int:
     """The seed a member's env is reset with at round ``round_``."""
-    return derived_seed(member_seed, round_, 2)
+    return derived_seed(member_seed, round_, RESETS)
 
 
 def pairs(scores: Mapping[int, float], shapes: Mapping[int, Any], quantile: float,
@@ -224,7 +226,7 @@ def train_pbt(
             population.admit(config, seed, budget, reporter)
         params = [{name: getattr(config, name) for name in names} for config in configs]
         lineage = [_entry(0, k, None, p, None) for k, p in enumerate(params)]
-        rng = np.random.default_rng(derived_seed(plan.seed, 0, 3))
+        rng = np.random.default_rng(derived_seed(plan.seed, 0, DRAWS))
         round_ = 0
     else:
         round_, params, lineage = resume.round, resume.params, list(resume.lineage)
