@@ -435,10 +435,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
               "episodes each)")  # fmt: skip
     pbt = getattr(space, "pbt", None)
     if pbt is not None:
-        rounds = (space.budget.max_steps - 1) // pbt.interval
+        rounds = (space.budget.max_steps - 1) // pbt.plan.interval
         print(f"pbt: {space.trials} population(s) of {pbt.population} members "
               f"({space.trials * pbt.population} in all), {rounds} rounds, one every "
-              f"{pbt.interval:,} env steps")  # fmt: skip
+              f"{pbt.plan.interval:,} env steps")  # fmt: skip
     if space.leaderboard_top:
         print(
             f"leaderboard re-runs: {space.reruns} (top {space.leaderboard_top} x "

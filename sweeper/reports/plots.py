@@ -381,7 +381,7 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
         )
         for row, name in enumerate(rows):
             axes[row][0].set_ylabel(name if row else
-                                    f"round score ({pbt.eval_episodes} ep.)")  # fmt: skip
+                                    f"round score ({pbt.plan.eval_episodes} ep.)")  # fmt: skip
             values = [v for line in axes[row][column].get_lines() for v in line.get_ydata()]
             if row and values and min(values) > 0 and max(values) / min(values) > 20:
                 axes[row][column].set_yscale("log")
@@ -391,7 +391,7 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
     axes[0][0].plot([], [], color="tab:blue", label="best member")
     axes[0][0].legend(fontsize=7)
     fig.suptitle(f"{view.space.name}: population-based training, a round every "
-                 f"{pbt.interval:,} env steps", fontsize=10)  # fmt: skip
+                 f"{pbt.plan.interval:,} env steps", fontsize=10)  # fmt: skip
     fig.tight_layout()
     save_figure(fig, path)
     return None

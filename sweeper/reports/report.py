@@ -214,8 +214,8 @@ def population_report(view: SweepView, top: int) -> list[str]:
     space = view.space
     pbt = space.pbt
     lines = [f"\nPopulation-based training: {space.trials} population(s) of {pbt.population} "
-             f"members, a round every {pbt.interval:,} env steps (the bottom "
-             f"{pbt.quantile:.0%} copy the top {pbt.quantile:.0%}, then explore "
+             f"members, a round every {pbt.plan.interval:,} env steps (the bottom "
+             f"{pbt.plan.quantile:.0%} copy the top {pbt.plan.quantile:.0%}, then explore "
              f"{', '.join(pbt.mutate)}); no leaderboard re-runs."]  # fmt: skip
     for trial in sorted(completed(view.search), key=lambda t: -t.value):
         try:

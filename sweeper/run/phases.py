@@ -3,6 +3,7 @@ sampler, parameters, seed and label."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 from pathlib import Path
@@ -12,7 +13,6 @@ import optuna
 
 from agents import Budget, get_agent, make_config
 from agents.base import Checkpoints, trial_memory
-from agents.pbt import Mutable, PBTPlan
 from sweeper.results.layout import population_checkpoint
 from sweeper.results.locks import sweep_lock
 from sweeper.results.study import (
@@ -143,13 +143,7 @@ class Phase:
         size = space.pbt.population
         members = range(slot * size, (slot + 1) * size)
         params = [draw(space, seeding.sampler_seed(space.seed, m)) for m in members]
-        by_name = {p.name: p for p in space.params}
-        mutables = tuple(Mutable(name, p.choices, p.low, p.high, p.log, p.integer, p.step)
-                         for name in space.pbt.mutate for p in [by_name[name]])  # fmt: skip
-        plan = PBTPlan(space.pbt.interval, mutables, space.pbt.quantile,
-                       space.pbt.resample_probability, space.pbt.perturb,
-                       space.pbt.eval_episodes, space.pbt.replay,
-                       seeding.population_seed(space.seed, slot))  # fmt: skip
+        plan = dataclasses.replace(space.pbt.plan, seed=seeding.population_seed(space.seed, slot))
         return PopulationSpec(plan, tuple(space.setup(p)[1] for p in params),
                               tuple(seeding.trial_seed(space.seed, m) for m in members),
                               tuple(params),

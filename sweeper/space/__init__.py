@@ -33,6 +33,7 @@ import gymnasium as gym
 from agents import AGENTS, get_agent, make_config, plugins
 from agents.base import Budget, EnvSpec, env_dims, format_bytes, machine_memory, trial_memory
 from agents.config import config_values, field_types
+from agents.pbt import Mutable, PBTPlan
 from agents.schema import ConfigError, clip, describe, schema_type, show, show_typed, validate
 from sweeper.space.files import (
     SPACES_DIR,
@@ -103,7 +104,7 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
     _check_configs(document.agent, fixed, params, dims, check_memory)
     top = document.leaderboard.top
     budget = document.budget.budget()
-    pbt = _pbt(document)
+    pbt = _pbt(document, params)
     if pbt is not None and check_memory:
         _check_population_memory(document.agent, fixed, params, dims, pbt.population)
     return SearchSpace(
@@ -115,7 +116,7 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
     )  # fmt: skip
 
 
-def _pbt(document: SearchDocument) -> PBT | None:
+def _pbt(document: SearchDocument, params: tuple[Param, ...]) -> PBT | None:
     """Population-based training's settings, checked against the agent: its learner
     must let one member take another's state (``agents.pbt``)."""
     settings = document.pbt
@@ -130,9 +131,13 @@ def _pbt(document: SearchDocument) -> PBT | None:
         )
         raise ConfigError("sampler", f"pbt needs an agent whose members can copy each other "
                           f"({able}); {document.agent} cannot")  # fmt: skip
-    return PBT(settings.population, settings.interval, tuple(document.mutated),
-               settings.quantile, settings.resample_probability, tuple(settings.perturb),
-               settings.eval_episodes, settings.replay)  # fmt: skip
+    searched = {p.name: p for p in params}
+    mutables = tuple(Mutable(name, p.choices, p.low, p.high, p.log, p.integer, p.step)
+                     for name in document.mutated for p in [searched[name]])  # fmt: skip
+    return PBT(settings.population,
+               PBTPlan(settings.interval, mutables, settings.quantile,
+                       settings.resample_probability, tuple(settings.perturb),
+                       settings.eval_episodes, settings.replay))  # fmt: skip
 
 
 def _comparison(

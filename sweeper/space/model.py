@@ -16,6 +16,7 @@ from typing import Any
 import optuna
 
 from agents import Budget, EnvSpec
+from agents.pbt import PBTPlan
 
 
 @dataclass(frozen=True)
@@ -103,23 +104,23 @@ class Pruner:
 
 @dataclass(frozen=True)
 class PBT:
-    """Population-based training's settings (``sampler: pbt``; ``agents.pbt``): each
-    trial of the search is a population of ``population`` members."""
+    """Population-based training's settings (``sampler: pbt``): each trial of the
+    search is a population of ``population`` members trained under ``plan``
+    (``agents.pbt``; its seed is set per population, ``Phase.population``)."""
 
     population: int
-    interval: int
-    mutate: tuple[str, ...]
-    quantile: float = 0.25
-    resample_probability: float = 0.25
-    perturb: tuple[float, ...] = (0.8, 1.2)
-    eval_episodes: int = 10
-    replay: str = "copy"
+    plan: PBTPlan
+
+    @property
+    def mutate(self) -> tuple[str, ...]:
+        return tuple(m.name for m in self.plan.mutables)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"population": self.population, "interval": self.interval,
-                "quantile": self.quantile, "resample_probability": self.resample_probability,
-                "perturb": list(self.perturb), "mutate": list(self.mutate),
-                "eval_episodes": self.eval_episodes, "replay": self.replay}  # fmt: skip
+        plan = self.plan
+        return {"population": self.population, "interval": plan.interval,
+                "quantile": plan.quantile, "resample_probability": plan.resample_probability,
+                "perturb": list(plan.factors), "mutate": list(self.mutate),
+                "eval_episodes": plan.eval_episodes, "replay": plan.replay}  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag, model_validator
 
 from agents import Budget, EnvSpec, get_agent
+from agents.pbt import PBTPlan
 from agents.schema import (
     Bool,
     ConfigError,
@@ -197,14 +198,14 @@ class PBTDocument(Document):
 
     population: bounded(2, MAX_TRIALS) = 32
     interval: Positive
-    quantile: _fraction(True, 0.5) = 0.25
-    resample_probability: _fraction(False, 1.0) = 0.25
+    quantile: _fraction(True, 0.5) = PBTPlan.quantile
+    resample_probability: _fraction(False, 1.0) = PBTPlan.resample_probability
     perturb: Annotated[list[Annotated[Number, AfterValidator(_factor)]],
                        Field(min_length=1, max_length=MAX_PBT_FACTORS)] = Field(
-        default_factory=lambda: [0.8, 1.2])  # fmt: skip
+        default_factory=lambda: list(PBTPlan.factors))  # fmt: skip
     mutate: Annotated[list[Text], Field(min_length=1)] | None = None  # default: all it may
-    eval_episodes: EvalEpisodes = DEFAULT_CHECKPOINT_EPISODES
-    replay: Literal["copy", "keep"] = "copy"
+    eval_episodes: EvalEpisodes = PBTPlan.eval_episodes
+    replay: Literal["copy", "keep"] = PBTPlan.replay
 
 
 class PrunerDocument(Document):
