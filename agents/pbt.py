@@ -82,7 +82,8 @@ class Mutable:
         return self._inside(value)
 
     def perturb(self, value: Any, factors: Sequence[float], rng: np.random.Generator) -> Any:
-        """``value`` moved: to a neighbouring choice, or times one of ``factors``."""
+        """``value`` moved: to a neighbouring choice, or times one of ``factors`` (an
+        integer at least one notch, unless at its bound)."""
         if self.choices:
             here = self.choices.index(value)
             if len(self.choices) == 1:
@@ -92,7 +93,12 @@ class Mutable:
                 step = -step  # at an end, the only neighbour
             return self.choices[here + step]
         factor = float(factors[int(rng.integers(len(factors)))])
-        return self._inside(float(value) * factor)
+        moved = self._inside(float(value) * factor)
+        if self.integer and moved == value and factor != 1.0:
+            # a small integer times 0.8 or 1.2 rounds back to itself: one notch instead
+            notch = (self.step or 1) * (1 if factor > 1.0 else -1)
+            moved = self._inside(float(value) + notch)
+        return moved
 
     def _inside(self, value: float) -> Any:
         assert self.low is not None and self.high is not None

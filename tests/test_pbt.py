@@ -139,6 +139,9 @@ def test_mutation_stays_inside_the_space():
         step = neighbour.explore(params, rng)["lr"]
         moved.add(abs(LRS.index(step) - LRS.index(params["lr"])))
     assert moved == {1}  # without resampling a choice moves to a neighbour, never further
+    small = Mutable("train_every", low=1, high=8, integer=True)
+    assert {small.perturb(2, (0.8,), rng), small.perturb(2, (1.2,), rng)} == {1, 3}
+    assert small.perturb(1, (0.8,), rng) == 1  # at its bound
     assert params["gamma"] in (0.9, 0.999) or 0.9 < params["gamma"] < 0.999
 
 
