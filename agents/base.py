@@ -157,6 +157,17 @@ def _is_lunar_lander(instance: gym.Env) -> bool:
     return isinstance(instance.unwrapped, LunarLander)
 
 
+def derive_seed(*parts: int) -> int:
+    """A 32-bit seed mixed from integers (numpy's SeedSequence): the one way a seed
+    is derived from others, in a sweep (``sweeper.space.seeding``) and in a PBT
+    population (``agents.pbt``).
+
+    >>> derive_seed(1, 0, 0) == derive_seed(1, 0, 0) != derive_seed(1, 0, 1)
+    True
+    """
+    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0])
+
+
 def format_bytes(size: int | float) -> str:
     """A memory size in binary units with one decimal: ``1.5 TiB``."""
     units = ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB")

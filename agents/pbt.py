@@ -47,7 +47,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from agents.base import Budget, EnvSpec, Reporter, RunResult
+from agents.base import Budget, EnvSpec, Reporter, RunResult, derive_seed
 from agents.evaluation import evaluate
 from agents.population import MemberRecord, Population, StackedLearner
 
@@ -135,17 +135,12 @@ class PBTPlan:
 
     def eval_seed(self, round_: int) -> int:
         """The first seed of round ``round_``'s shared evaluation episodes."""
-        return derived_seed(self.seed, round_, EVALUATIONS)
-
-
-def derived_seed(*key: int) -> int:
-    """A 32-bit seed from a tuple of non-negative integers (numpy's SeedSequence)."""
-    return int(np.random.SeedSequence([int(k) for k in key]).generate_state(1)[0])
+        return derive_seed(self.seed, round_, EVALUATIONS)
 
 
 def restart_seed(member_seed: int, round_: int) -> int:
     """The seed a member's env is reset with at round ``round_``."""
-    return derived_seed(member_seed, round_, RESETS)
+    return derive_seed(member_seed, round_, RESETS)
 
 
 def pairs(scores: Mapping[int, float], shapes: Mapping[int, Any], quantile: float,
@@ -232,7 +227,7 @@ def train_pbt(
             population.admit(config, seed, budget, reporter)
         params = [{name: getattr(config, name) for name in names} for config in configs]
         lineage = [_entry(0, k, None, p, None) for k, p in enumerate(params)]
-        rng = np.random.default_rng(derived_seed(plan.seed, 0, DRAWS))
+        rng = np.random.default_rng(derive_seed(plan.seed, 0, DRAWS))
         round_ = 0
     else:
         round_, params, lineage = resume.round, resume.params, list(resume.lineage)

@@ -6,21 +6,12 @@ of which worker ran it, so the same sweep run twice gives the same numbers.
 
 from __future__ import annotations
 
-import numpy as np
+from agents.base import derive_seed
 
 # A run seed, as trials get them (derive_seed) and `sweeper train --seed` takes them.
 MAX_SEED = 2**32 - 1
 # Streams, so that no two uses of the sweep seed ever collide.
 TRIAL, EVAL, SAMPLER, RERUN, RERUN_EVAL, CHECKPOINT_EVAL, POPULATION = range(7)
-
-
-def derive_seed(*parts: int) -> int:
-    """A 32-bit seed mixed from integers (numpy's SeedSequence).
-
-    >>> derive_seed(1, TRIAL, 0) == derive_seed(1, TRIAL, 0) != derive_seed(1, TRIAL, 1)
-    True
-    """
-    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0])
 
 
 def trial_seed(sweep_seed: int, number: int) -> int:
