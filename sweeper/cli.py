@@ -433,7 +433,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         rungs = ", ".join(f"{s:,}" for s in space.pruner.checkpoints(space.budget.max_steps))
         print(f"pruner checkpoints: {rungs} env steps ({space.pruner.eval_episodes} greedy "
               "episodes each)")  # fmt: skip
-    pbt = getattr(space, "pbt", None)
+    pbt = space.pbt
     if pbt is not None:
         rounds = (space.budget.max_steps - 1) // pbt.plan.interval
         print(f"pbt: {space.trials} population(s) of {pbt.population} members "

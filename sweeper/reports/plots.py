@@ -338,7 +338,7 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
     for the round scores and one per mutated hyperparameter, one line per
     member (its best member in colour), a cross where a member copied another
     and took its explored hyperparameters."""
-    pbt = getattr(view.space, "pbt", None)
+    pbt = view.space.pbt
     if pbt is None:
         return "this space does not use population-based training"
     trials = sorted(completed(view.search), key=lambda t: -t.value)[:MAX_LINEAGE_COLUMNS]

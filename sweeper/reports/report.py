@@ -183,7 +183,7 @@ def render_report(view: SweepView, top: int | None = None) -> str:
         csv = view.folder / layout.LEADERBOARD_CSV
         if csv.exists():
             lines.append(f"\nsaved as {csv}")
-    elif getattr(space, "pbt", None) is not None:
+    elif space.pbt is not None:
         lines.extend(population_report(view, top))
     else:
         if space.leaderboard_top == 0:

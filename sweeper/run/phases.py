@@ -131,7 +131,7 @@ class Phase:
 
     @property
     def population_based(self) -> bool:
-        return self.kind == SEARCH and getattr(self.space, "pbt", None) is not None
+        return self.kind == SEARCH and self.space.pbt is not None
 
     def population(self, slot: int) -> PopulationSpec:
         """The PBT population in search slot ``slot``: members ``slot x size`` to

@@ -281,16 +281,23 @@ def _check_configs(
     """Build the config for every extreme a parameter can take (with the others
     fixed), so the agent's own validation speaks, and check that a trial of each
     fits in this machine's memory."""
+    for param, value in _extremes(params):
+        try:
+            config = make_config(agent, {**fixed, param.name: value})
+        except ConfigError as error:
+            where = f"params.{param.name}" if error.key == param.name else f"fixed.{error.key}"
+            message = f"{error.message} (with {param.name}={show(value)})"
+            raise ConfigError(where, message) from None
+        if check_memory:
+            _check_memory(f"params.{param.name}", agent, config, dims)
+
+
+def _extremes(params: tuple[Param, ...]):
+    """(param, value) for every value a searched parameter can take at its extremes:
+    each of its choices, or its range's two ends."""
     for param in params:
         for value in param.choices or (param.low, param.high):
-            try:
-                config = make_config(agent, {**fixed, param.name: value})
-            except ConfigError as error:
-                where = f"params.{param.name}" if error.key == param.name else f"fixed.{error.key}"
-                message = f"{error.message} (with {param.name}={show(value)})"
-                raise ConfigError(where, message) from None
-            if check_memory:
-                _check_memory(f"params.{param.name}", agent, config, dims)
+            yield param, value
 
 
 def _check_population_memory(agent: str, fixed: dict[str, Any], params: tuple[Param, ...],
@@ -298,7 +305,7 @@ def _check_population_memory(agent: str, fixed: dict[str, Any], params: tuple[Pa
     """Refuse a PBT population that cannot fit in memory: all its members at once,
     each counted at the largest any one searched value makes it, and twice over
     (a round's checkpoint copies every member's state)."""
-    extremes = [{**fixed, p.name: v} for p in params for v in (p.choices or (p.low, p.high))]
+    extremes = [{**fixed, param.name: value} for param, value in _extremes(params)]
     largest = max(sum(trial_memory(make_config(agent, values), *dims).values())
                   for values in extremes or [fixed])  # fmt: skip
     needed, available = 2 * size * largest, machine_memory()

@@ -149,6 +149,7 @@ class Space:
     pruner: Pruner = Pruner()
     leaderboard_top: int = 10
     leaderboard_seeds: int = 5
+    pbt: PBT | None = None  # population-based training (a search's sampler: pbt)
     description: str = ""
     source: str = ""
 
@@ -215,7 +216,6 @@ class SearchSpace(Space):
     fixed: dict[str, Any] = field(default_factory=dict)
     params: tuple[Param, ...] = ()
     trials_per_experiment: int | None = None
-    pbt: PBT | None = None
 
     @property
     def searched(self) -> tuple[Param, ...]:
