@@ -24,6 +24,7 @@ that cannot take them is one line (``artifacts.Unwritable``).
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from collections.abc import Callable
@@ -39,7 +40,7 @@ import numpy as np
 import optuna
 from optuna.trial import TrialState
 
-from sweeper.reports.report import SweepView, population_files
+from sweeper.reports.report import SweepView, finished_populations
 from sweeper.results import artifacts, layout
 from sweeper.results.leaderboard import completed, leaderboard, params_text
 from sweeper.results.standing import stopped
@@ -341,14 +342,10 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
     pbt = view.space.pbt
     if pbt is None:
         return "this space does not use population-based training"
-    trials = sorted(completed(view.search), key=lambda t: -t.value)[:MAX_LINEAGE_COLUMNS]
-    found = []
-    for trial in trials:
-        try:
-            result, lineage = population_files(view.folder, trial.number)
-            found.append((trial, lineage, result["best_member"]))
-        except (OSError, KeyError, artifacts.DamagedFile):
-            continue  # drawn from the populations whose files are here
+    best = itertools.islice(finished_populations(view), MAX_LINEAGE_COLUMNS)
+    # drawn from those of the best populations whose files are here
+    found = [(trial, files[1], files[0]["best_member"])
+             for trial, files, _ in best if files is not None]  # fmt: skip
     if not found:
         return "no finished population has its lineage here"
     rows = ["score", *pbt.mutate]

@@ -217,13 +217,12 @@ def population_report(view: SweepView, top: int) -> list[str]:
              f"members, a round every {pbt.plan.interval:,} env steps (the bottom "
              f"{pbt.plan.quantile:.0%} copy the top {pbt.plan.quantile:.0%}, then explore "
              f"{', '.join(pbt.mutate)}); no leaderboard re-runs."]  # fmt: skip
-    for trial in sorted(completed(view.search), key=lambda t: -t.value):
-        try:
-            result, lineage = population_files(view.folder, trial.number)
-        except (OSError, KeyError, artifacts.DamagedFile) as error:
+    for trial, files, error in finished_populations(view):
+        if files is None:
             lines.append(f"\n{trial.user_attrs.get('label')} (#{trial.number}): its files "
                          f"cannot be read here ({error})")  # fmt: skip
             continue
+        result, lineage = files
         members = pd.DataFrame(result["members"])
         best = result["best_member"]
         lines.append(
@@ -238,6 +237,16 @@ def population_report(view: SweepView, top: int) -> list[str]:
         lines.append(f"best member {best}'s schedule (hyperparameters from each round on):")
         lines.append(format_table(schedule(lineage, best)))
     return lines
+
+
+def finished_populations(view: SweepView):
+    """Each finished PBT population, best first: (trial, (result, lineage), None),
+    or (trial, None, why) where its files cannot be read here."""
+    for trial in sorted(completed(view.search), key=lambda t: -t.value):
+        try:
+            yield trial, population_files(view.folder, trial.number), None
+        except (OSError, KeyError, artifacts.DamagedFile) as error:
+            yield trial, None, error
 
 
 def population_files(folder: Path, number: int) -> tuple[dict, list[dict]]:
