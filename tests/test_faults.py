@@ -58,6 +58,17 @@ def workers_of(driver: int) -> list[int]:
     return found
 
 
+def busy_worker(folder: Path, name: str, driver: int) -> int | None:
+    """The pid of a live worker of ``driver`` that holds a claimed, running trial."""
+    if not (folder / "journal.log").exists():
+        return None
+    for trial in trials_of(folder, name):
+        if trial.state == TrialState.RUNNING and trial.user_attrs.get("claimed"):
+            pid = int(trial.user_attrs["worker"].rsplit(":", 1)[1])
+            return pid if pid in workers_of(driver) else None
+    return None
+
+
 def running(folder: Path, name: str) -> int:
     return sum(t.state == TrialState.RUNNING for t in trials_of(folder, name))
 
@@ -85,17 +96,8 @@ def test_a_killed_worker_is_replaced_and_its_trials_retried(write_space, results
     folder = results / "kill_worker"
     process = start(path, results, "--population", "2")
 
-    def busy_worker() -> int | None:
-        if not (folder / "journal.log").exists():
-            return None
-        for trial in trials_of(folder, "kill_worker"):
-            if trial.state == TrialState.RUNNING and trial.user_attrs.get("claimed"):
-                pid = int(trial.user_attrs["worker"].rsplit(":", 1)[1])
-                return pid if pid in workers_of(process.pid) else None
-        return None
-
-    wait_for(lambda: busy_worker() is not None, process)
-    victim = busy_worker()
+    wait_for(lambda: busy_worker(folder, "kill_worker", process.pid) is not None, process)
+    victim = busy_worker(folder, "kill_worker", process.pid)
     os.kill(victim, signal.SIGKILL)  # mid-trial
     out, _ = process.communicate(timeout=300)
     assert process.returncode == 0, out

@@ -10,15 +10,13 @@ import signal
 import numpy as np
 import pytest
 import torch
-from optuna.trial import TrialState
 
 from agents import Budget, EnvSpec, make_config
 from agents.dqn import DQNLearner
 from agents.pbt import Mutable, PBTCheckpoint, PBTPlan, pairs, train_pbt
 from agents.population import Population
 from sweeper import api
-from tests.test_faults import start, wait_for, workers_of
-from tests.test_sweep import trials_of
+from tests.test_faults import busy_worker, start, wait_for
 from tests.test_ux import check_png
 
 ENV = EnvSpec("LunarLander-v3")
@@ -237,13 +235,7 @@ def test_a_killed_pbt_worker_is_retried_from_the_last_round_with_the_same_lineag
     checkpoint = folder / "populations" / "0.pt"
 
     def holder() -> int | None:
-        if not checkpoint.exists():
-            return None
-        for trial in trials_of(folder, "pbt_kill"):
-            if trial.state == TrialState.RUNNING and trial.user_attrs.get("claimed"):
-                pid = int(trial.user_attrs["worker"].rsplit(":", 1)[1])
-                return pid if pid in workers_of(process.pid) else None
-        return None
+        return busy_worker(folder, "pbt_kill", process.pid) if checkpoint.exists() else None
 
     wait_for(lambda: holder() is not None, process)
     os.kill(holder(), signal.SIGKILL)  # past its first round, mid-interval
