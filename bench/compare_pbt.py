@@ -69,8 +69,8 @@ def main() -> int:
     parser.add_argument("--out", type=Path,
                         default=ROOT / "docs" / "images" / "pbt_against_random.png")  # fmt: skip
     args = parser.parse_args()
+    from bench.figures import finish_returns, plt  # matplotlib, files only
     from sweeper.reports.export import to_markdown
-    from sweeper.reports.plots import plt, save_figure  # matplotlib, files only
     from sweeper.reports.report import schedule
 
     trials = random_trials(args.random, args.results)
@@ -110,15 +110,9 @@ def main() -> int:
               "its schedule:\n")  # fmt: skip
         print(to_markdown(table))
     axis.axhline(200, color="grey", linestyle=":", linewidth=0.8)
-    axis.set_xlabel("rank within its population or search")
-    axis.set_ylabel("final greedy mean return")
-    axis.set_ylim(bottom=max(axis.get_ylim()[0], -300))
-    axis.grid(alpha=0.3)
-    axis.legend(fontsize=8, loc="lower left")
-    axis.set_title("PBT populations against random search at equal compute")
-    figure.tight_layout()
-    save_figure(figure, args.out)
-    print(f"\nwritten to {args.out}")
+    finish_returns(figure, axis, args.out, xlabel="rank within its population or search",
+                   title="Final greedy means: PBT populations against random search at "
+                   "equal compute", legend="lower left")  # fmt: skip
     return 0
 
 

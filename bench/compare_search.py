@@ -61,7 +61,7 @@ def main() -> int:
                         default=ROOT / "docs" / "images" / "tpe_against_random.png")  # fmt: skip
     parser.add_argument("--target", type=float, default=240.0)
     args = parser.parse_args()
-    from sweeper.reports.plots import plt, save_figure  # matplotlib, files only
+    from bench.figures import finish_returns, plt  # matplotlib, files only
 
     figure, axis = plt.subplots(figsize=(9, 5))
     print(f"| sweep | trials (to full budget) | env steps | first config averaging >= "
@@ -80,15 +80,9 @@ def main() -> int:
         print(f"| `{name}` | {found['trials']} ({found['complete']}) | "
               f"{found['path'][-1][0] / 1e6:.1f}M | {when} | {average} |")  # fmt: skip
     axis.axhline(args.target, color="grey", linestyle=":", linewidth=0.8)
-    axis.set_xlabel("env steps spent by the search (millions)")
-    axis.set_ylabel("greedy mean return")
-    axis.set_ylim(bottom=max(axis.get_ylim()[0], -300))
-    axis.grid(alpha=0.3)
-    axis.legend(fontsize=8, loc="lower right")
-    axis.set_title("Best configuration found so far, at equal compute")
-    figure.tight_layout()
-    save_figure(figure, args.out)
-    print(f"\nwritten to {args.out}")
+    finish_returns(figure, axis, args.out, xlabel="env steps spent by the search (millions)",
+                   title="Best configuration found so far, at equal compute",
+                   legend="lower right")  # fmt: skip
     return 0
 
 

@@ -51,7 +51,7 @@ def main() -> int:
     parser.add_argument("--results", type=Path, default=ROOT / "results")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "images" / "wind_grids.png")
     args = parser.parse_args()
-    from sweeper.reports.plots import plt, save_figure  # matplotlib, files only
+    from bench.figures import plt, write  # matplotlib, files only
 
     figure, axes = plt.subplots(1, len(LEARNERS), figsize=(11, 5.2), sharex=True, sharey=True)
     for axis, (learner, (calm, windy, document)) in zip(axes, LEARNERS.items(), strict=True):
@@ -88,9 +88,7 @@ def main() -> int:
     axes[0].set_ylabel("greedy mean with wind (one seed)")
     figure.suptitle("Diallo & Chupik's 2^4 grids on LunarLander-v3: wind against no wind "
                     "(dotted: solved at 200)")  # fmt: skip
-    figure.tight_layout()
-    save_figure(figure, args.out)
-    print(f"\nwritten to {args.out}")
+    write(figure, args.out)
     return 0
 
 
