@@ -7,8 +7,15 @@
 # rounds) each member plays the same 10 greedy episodes; within each hidden
 # size (it fixes the networks' shape, so it is drawn once and never mutated)
 # the bottom quarter each copy a member of the top quarter: networks, Adam's
-# moments, epsilon and replay memory. Each copy then moves lr, gamma and
-# batch_size to a neighbouring choice, or, one time in four, draws it afresh.
+# moments, epsilon, replay memory and hyperparameters. Each copy then moves lr
+# and batch_size to a neighbouring choice, or, one time in four, draws it
+# afresh. gamma is drawn once and copied with the networks, never mutated: a
+# Q-network estimates returns discounted by its own gamma, so a copy whose
+# gamma moved would start from values of another objective (0.99 to 0.95 cuts
+# the horizon from about 100 steps to 20). Measured: with gamma mutated, most
+# copies of the gamma-0.99 leaders were moved off 0.99 (0.99 is an end of the
+# list, so its neighbour is 0.95) and both populations' median members ended
+# below zero (README "Population-based training").
 extends: random_dqn
 description: Population-based training over Gülsøy's space (2 populations of 32, a round every 50,000 env steps)
 experiments: null
@@ -18,5 +25,6 @@ sampler: pbt
 pbt:
   population: 32
   interval: 50000
+  mutate: [lr, batch_size]
 leaderboard:
   top: 0
