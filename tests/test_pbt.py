@@ -222,6 +222,20 @@ def member_files(folder):
     return lineage, scores, json.loads((trial / "result.json").read_text())
 
 
+def test_gamma_is_mutated_only_when_named():
+    import yaml
+
+    from sweeper.space import parse_space
+
+    def mutated(**pbt):
+        data = {**yaml.safe_load(PBT_SPACE), "pbt": {"interval": 500, **pbt}}
+        space = parse_space(data, source="pbt.yaml", default_name="pbt")
+        return [m.name for m in space.pbt.plan.mutables]
+
+    assert mutated() == ["lr", "batch_size"]  # gamma is kept: copied, never moved
+    assert mutated(mutate=["gamma", "lr"]) == ["gamma", "lr"]
+
+
 def test_a_killed_pbt_worker_is_retried_from_the_last_round_with_the_same_lineage(
     write_space, results
 ):

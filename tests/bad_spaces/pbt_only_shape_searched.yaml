@@ -1,4 +1,4 @@
-# expect: params: a pbt sweep needs a searched hyperparameter it may mutate (not one of hidden_size, layers, hidden_sizes, buffer_size)
+# expect: params: a pbt sweep needs a searched hyperparameter it may mutate (not one of hidden_size, layers, hidden_sizes, buffer_size; gamma only if named in pbt.mutate)
 sampler: pbt
 agent: dqn
 trials: 1
