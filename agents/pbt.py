@@ -12,9 +12,11 @@ A population of members trains side by side (``agents.population``). Every
    copy only between networks of one shape), the bottom ``quantile`` take the
    whole learning state of a member drawn from the top ``quantile``:
    online and target networks, Adam's moments, the exploration state and
-   counters, and its replay memory (``replay: copy``; ``keep`` keeps one's
-   own). The member keeps its own generator, so that a copy and its source do
-   not draw the same exploration and minibatches from there on;
+   counters, its replay memory (``replay: copy``; ``keep`` keeps one's
+   own) and its hyperparameters, the ``carried`` ones included (searched,
+   never mutated: gamma, unless a space mutates it). The member
+   keeps its own generator, so that a copy and its source do not draw the same
+   exploration and minibatches from there on;
 4. *explore*: each hyperparameter in ``mutables`` of a member that copied is,
    with probability ``resample_probability``, drawn afresh from the space;
    else a numeric one is multiplied by a factor drawn from ``factors`` (0.8
@@ -122,6 +124,14 @@ class PBTPlan:
     eval_episodes: int = 10
     replay: ReplayRule = "copy"
     seed: int = 0  # the exploit and explore draws, the rounds' evaluation episodes
+    # hyperparameters members may differ in that are never mutated: a member that
+    # copies takes its source's; the lineage records them with the mutated ones
+    carried: tuple[str, ...] = ()
+
+    @property
+    def recorded(self) -> tuple[str, ...]:
+        """The hyperparameters a member's lineage records: mutated, then carried."""
+        return (*(m.name for m in self.mutables), *self.carried)
 
     def explore(self, params: Mapping[str, Any], rng: np.random.Generator) -> dict[str, Any]:
         """The hyperparameters a member that copied ``params`` trains with."""
@@ -218,7 +228,7 @@ def train_pbt(
         raise ValueError("population-based training needs a budget of max_steps alone")
     if not 0 < plan.interval < budget.max_steps:
         raise ValueError(f"interval must be below the budget's {budget.max_steps} steps")
-    names = [m.name for m in plan.mutables]
+    names = plan.recorded
     reporters = list(reporters or [None] * len(configs))
     population = Population(learner, env, keep_diverged=True)
     shapes = [_shape(config) for config in configs]

@@ -118,6 +118,28 @@ def test_a_member_never_takes_weights_of_another_shape():
     assert sorted(chosen) == [(0, 4), (1, 5)]
 
 
+def test_the_lineage_records_what_each_member_trains_with_carried_hyperparameters_included():
+    configs, seeds = population()  # four gammas, never mutated here: carried with a copy
+    learner = DQNLearner(ENV)
+    checked = []
+
+    def on_round(checkpoint):  # the record against what the learner trains with
+        for k, params in enumerate(checkpoint.params):
+            assert params == {"lr": learner.configs[k].lr, "gamma": learner.configs[k].gamma}
+        checked.append(checkpoint.round)
+
+    only_lr = plan(mutables=(Mutable("lr", choices=LRS),), carried=("gamma",))
+    result = train_pbt(learner, configs, seeds, ENV, Budget(max_steps=1600), only_lr,
+                       on_round=on_round)  # fmt: skip
+    assert checked == [1, 2, 3]
+    at = {(e["steps"], e["member"]): e for e in result.lineage}
+    copies = [e for e in result.lineage if e["copied"] is not None]
+    assert copies
+    for e in copies:  # before this round's copies, the source trained with its last params
+        source = max(s for (s, m) in at if m == e["copied"] and s < e["steps"])
+        assert e["params"]["gamma"] == at[source, e["copied"]]["params"]["gamma"]
+
+
 def test_mutation_stays_inside_the_space():
     ranges = (Mutable("lr", choices=LRS), Mutable("gamma", low=0.9, high=0.999),
               Mutable("lr_log", low=1e-5, high=1e-2, log=True),

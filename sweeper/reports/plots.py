@@ -336,7 +336,8 @@ MAX_LINEAGE_COLUMNS = 4  # populations drawn side by side (the best ones)
 
 def plot_lineage(view: SweepView, path: Path) -> str | None:
     """A PBT sweep's lineages: one column per population (the best first), a row
-    for the round scores and one per mutated hyperparameter, one line per
+    for the round scores and one per recorded hyperparameter (mutated, then
+    carried: a copy takes its source's), one line per
     member (its best member in colour), a cross where a member copied another
     and took its explored hyperparameters."""
     pbt = view.space.pbt
@@ -348,7 +349,7 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
              for trial, files, _ in best if files is not None]  # fmt: skip
     if not found:
         return "no finished population has its lineage here"
-    rows = ["score", *pbt.mutate]
+    rows = ["score", *pbt.plan.recorded]
     fig, axes = plt.subplots(len(rows), len(found), figsize=(5.5 * len(found), 2.4 * len(rows)),
                              sharex=True, squeeze=False)  # fmt: skip
     for column, (trial, lineage, best) in enumerate(found):
@@ -362,7 +363,7 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
             if scored:
                 axes[0][column].plot(*zip(*scored, strict=True), **style)
             copies = [e for e in entries if e["copied"] is not None]
-            for row, name in enumerate(pbt.mutate, start=1):
+            for row, name in enumerate(pbt.plan.recorded, start=1):
                 values = [_plottable(e["params"][name]) for e in entries]
                 values.append(values[-1])  # held to the end of the budget
                 axes[row][column].step(steps, values, where="post", **style)

@@ -47,6 +47,7 @@ from sweeper.space.model import PBT, Arm, ComparisonSpace, Param, Pruner, Search
 from sweeper.space.schema import (
     MAX_EVAL_EPISODES,
     MAX_TRIALS,
+    PBT_FIXED_KEYS,
     ChoicesDocument,
     ComparisonDocument,
     EnvDocument,
@@ -134,10 +135,12 @@ def _pbt(document: SearchDocument, params: tuple[Param, ...]) -> PBT | None:
     searched = {p.name: p for p in params}
     mutables = tuple(Mutable(name, p.choices, p.low, p.high, p.log, p.integer, p.step)
                      for name in document.mutated for p in [searched[name]])  # fmt: skip
+    carried = tuple(p.name for p in params
+                    if p.name not in document.mutated and p.name not in PBT_FIXED_KEYS)  # fmt: skip
     return PBT(settings.population,
                PBTPlan(settings.interval, mutables, settings.quantile,
                        settings.resample_probability, tuple(settings.perturb),
-                       settings.eval_episodes, settings.replay))  # fmt: skip
+                       settings.eval_episodes, settings.replay, carried=carried))  # fmt: skip
 
 
 def _comparison(

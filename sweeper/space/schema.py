@@ -346,9 +346,10 @@ class SearchDocument(SpaceDocument):
         if self.pbt.mutate is not None and len(set(self.pbt.mutate)) != len(self.pbt.mutate):
             raise ConfigError("pbt.mutate", "a hyperparameter is named twice")
         if not self.mutated:
+            fixed, kept = ", ".join(PBT_FIXED_KEYS), ", ".join(PBT_KEPT_KEYS)
             raise ConfigError("params", "a pbt sweep needs a searched hyperparameter it may "
-                              f"mutate (not one of {', '.join(PBT_FIXED_KEYS)}; "
-                              f"{', '.join(PBT_KEPT_KEYS)} only if named in pbt.mutate)")  # fmt: skip
+                              f"mutate (not one of {fixed}; {kept} only if named in "
+                              "pbt.mutate)")  # fmt: skip
         return self
 
     @property
