@@ -112,7 +112,7 @@ def main() -> int:
     axis.axhline(200, color="grey", linestyle=":", linewidth=0.8)
     finish_returns(figure, axis, args.out, xlabel="rank within its population or search",
                    title="Final greedy means: PBT populations against random search at "
-                   "equal compute", legend="upper right")  # fmt: skip
+                   "equal compute", legend="lower left")  # fmt: skip
     return 0
 
 
