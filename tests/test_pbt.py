@@ -305,6 +305,11 @@ def test_a_pbt_sweep_writes_every_member_and_reports_the_best_members_schedule(
     frame = api.open_sweep("pbt", results).lineage(0)
     assert len(frame) == len(lineage) and {"steps", "member", "score", "copied", "lr"} <= set(frame)
     assert frame.loc[frame["copied"] >= 0, "steps"].min() == 500  # copies only at rounds
+    trial = next((results / "pbt").glob("trials/*"))
+    for k in range(4):  # each member's config is what it trained with last, carried gamma too
+        config = json.loads((trial / "members" / str(k) / "config.json").read_text())["config"]
+        last = [e for e in lineage if e["member"] == k][-1]["params"]
+        assert {name: config[name] for name in last} == last and "gamma" in last
     assert main(["replay", "pbt", "--trial", "0", "--member", "2", "--episodes", "1",
                  "--results", str(results)]) == 0  # fmt: skip
 
