@@ -51,11 +51,12 @@ SAMPLERS = ("random", "grid", "tpe", "pbt")
 # replay memory's size): population-based training copies states between
 # members, so it never mutates these.
 PBT_FIXED_KEYS = ("hidden_size", "layers", "hidden_sizes", "buffer_size")
-# Mutated only when ``pbt.mutate`` names them: a value-based member's networks
+# Carried, not mutated, unless ``pbt.mutate`` names them (a copy takes its
+# source's: ``PBTPlan.carried``): a value-based member's networks
 # estimate returns discounted by its own gamma, so a copy whose gamma moved
 # starts from values of another objective (measured on pbt_dqn: README
 # "Population-based training").
-PBT_KEPT_KEYS = ("gamma",)
+PBT_CARRIED_KEYS = ("gamma",)
 MAX_PBT_FACTORS = 16
 # Each pruner's settings and their defaults (None: required), all counted in env
 # steps; they are Optuna's own pruners' arguments (``sweeper.results.study``),
@@ -346,21 +347,21 @@ class SearchDocument(SpaceDocument):
         if self.pbt.mutate is not None and len(set(self.pbt.mutate)) != len(self.pbt.mutate):
             raise ConfigError("pbt.mutate", "a hyperparameter is named twice")
         if not self.mutated:
-            fixed, kept = ", ".join(PBT_FIXED_KEYS), ", ".join(PBT_KEPT_KEYS)
+            fixed, carried = ", ".join(PBT_FIXED_KEYS), ", ".join(PBT_CARRIED_KEYS)
             raise ConfigError("params", "a pbt sweep needs a searched hyperparameter it may "
-                              f"mutate (not one of {fixed}; {kept} only if named in "
+                              f"mutate (not one of {fixed}; {carried} only if named in "
                               "pbt.mutate)")  # fmt: skip
         return self
 
     @property
     def mutated(self) -> list[str]:
         """The hyperparameters PBT mutates: as named, or every searched one but those
-        fixed or kept (``PBT_FIXED_KEYS``, ``PBT_KEPT_KEYS``)."""
+        fixed or carried (``PBT_FIXED_KEYS``, ``PBT_CARRIED_KEYS``)."""
         if self.pbt is None:
             return []
         if self.pbt.mutate is not None:
             return list(self.pbt.mutate)
-        return [name for name in self.params if name not in PBT_FIXED_KEYS + PBT_KEPT_KEYS]
+        return [name for name in self.params if name not in PBT_FIXED_KEYS + PBT_CARRIED_KEYS]
 
     @model_validator(mode="after")
     def _trials(self) -> SearchDocument:
