@@ -6,7 +6,8 @@ process (one core), and reports env steps per second summed over the
 population, with its ratio to Stable-Baselines3's DQN at identical
 hyperparameters. Results also go to ``results/bench/bench.json``.
 
-    python bench/run.py [--steps 20000] [--rows sb3,k1,...] [--split ROW] [--profile ROW]
+    python bench/run.py [--steps 20000] [--rows sb3,k1,...] [--rounds 1] [--split ROW]
+                        [--profile ROW]
 """
 
 from __future__ import annotations
@@ -147,6 +148,30 @@ def run_row(row: str, steps: int) -> dict[str, Any]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def measure_rounds(rows: list[str], steps: int, rounds: int) -> dict[str, dict[str, Any]]:
+    """Each row measured ``rounds`` times, the rows in order in the first round, in
+    reverse order in the second and so on, so that no row always runs early or late
+    in the machine's drift. A row's rate is its median over the rounds; its ratio is
+    that median over the ``sb3`` row's; ``ratio_by_round`` holds each round's ratio
+    to the SB3 row of the same round, the spread a reader needs to judge one run."""
+    import statistics
+
+    rates: dict[str, list[float]] = {row: [] for row in rows}
+    for number in range(rounds):
+        for row in rows if number % 2 == 0 else rows[::-1]:
+            done = run_row(row, steps)
+            rates[row].append(done["env_steps"] / done["seconds"])
+            print(f"  round {number + 1}/{rounds}: {row} {rates[row][-1]:.0f} env steps/s",
+                  flush=True)  # fmt: skip
+    baseline = statistics.median(rates["sb3"])
+    return {row: {"env_steps": steps * ROWS[row]["agents"],
+                  "steps_per_s": statistics.median(rate),
+                  "steps_per_s_by_round": rate,
+                  "ratio_to_sb3": statistics.median(rate) / baseline,
+                  "ratio_by_round": [r / b for r, b in zip(rate, rates["sb3"], strict=True)]}
+            for row, rate in rates.items()}  # fmt: skip
+
+
 def split(row: str, steps: int) -> dict[str, float]:
     """Microseconds per agent env step spent in each part of a training tick,
     by wrapping the methods that do each part with timers."""
@@ -197,6 +222,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20_000, help="env steps per agent")
     parser.add_argument("--rows", default=",".join(ROWS), help="comma-separated rows")
+    parser.add_argument("--rounds", type=int, default=1,
+                        help="measure every row this many times, in alternating order, "
+                             "and report the medians (default 1)")  # fmt: skip
     parser.add_argument("--measure", help=argparse.SUPPRESS)
     parser.add_argument("--profile", metavar="ROW", help="cProfile one row instead")
     parser.add_argument("--split", metavar="ROW", help="time each part of one row instead")
@@ -223,26 +251,29 @@ def main() -> int:
         print(f"bench: error: --rows: unknown {unknown}; known: {', '.join(ROWS)}",
               file=sys.stderr)  # fmt: skip
         return 2
+    if args.rounds < 1:
+        print(f"bench: error: --rounds: expected 1 or more, got {args.rounds}", file=sys.stderr)
+        return 2
     if "sb3" not in rows:
         rows.insert(0, "sb3")  # every ratio needs the baseline of this same run
-    results = {}
-    for row in rows:
-        results[row] = run_row(row, args.steps)
-        results[row]["steps_per_s"] = results[row]["env_steps"] / results[row]["seconds"]
-        print(f"  measured {row}: {results[row]['steps_per_s']:.0f} env steps/s", flush=True)
-    baseline = results["sb3"]["steps_per_s"]
-    print(f"\nDQN on LunarLander-v3, {args.steps} env steps per agent, one core each:\n")
-    print(f"| {'row':<10} | {'what':<54} | {'env steps/s':>11} | {'x SB3':>6} |")
-    print(f"|{'-' * 12}|{'-' * 56}|{'-' * 13}|{'-' * 8}|")
+    results = measure_rounds(rows, args.steps, args.rounds)
+    rounds = f", the median of {args.rounds} rounds" if args.rounds > 1 else ""
+    print(f"\nDQN on LunarLander-v3, {args.steps} env steps per agent, one core each{rounds}:\n")
+    columns = ["row", "what", "env steps/s", "x SB3"] + (["x SB3 by round"] if rounds else [])
+    print("| " + " | ".join(columns) + " |")
+    print("|" + "|".join("---" for _ in columns) + "|")
     for row, result in results.items():
-        result["ratio_to_sb3"] = result["steps_per_s"] / baseline
-        print(f"| {row:<10} | {ROWS[row]['what']:<54} | {result['steps_per_s']:>11.0f} | "
-              f"{result['ratio_to_sb3']:>6.2f} |")  # fmt: skip
+        cells = [row, ROWS[row]["what"], f"{result['steps_per_s']:.0f}",
+                 f"{result['ratio_to_sb3']:.2f}"]  # fmt: skip
+        if rounds:
+            cells.append(", ".join(f"{ratio:.2f}" for ratio in result["ratio_by_round"]))
+        print("| " + " | ".join(cells) + " |")
     payload = {
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} cores",
         "python": platform.python_version(),
         "steps_per_agent": args.steps,
+        "rounds": args.rounds,
         "config": CONFIG,
         "rows": {row: {**ROWS[row], **result} for row, result in results.items()},
     }
