@@ -121,6 +121,7 @@ def _row_values(spec: dict[str, Any]) -> list[dict[str, Any]]:
 def _measure_sb3(steps: int) -> dict[str, Any]:
     import gymnasium as gym
     from stable_baselines3 import DQN
+    from stable_baselines3.common.logger import Logger
 
     env = gym.make("LunarLander-v3")
     model = DQN(
@@ -131,6 +132,8 @@ def _measure_sb3(steps: int) -> dict[str, Any]:
         tau=CONFIG["tau"], policy_kwargs={"net_arch": [128, 128]}, device="cpu", seed=0,
         verbose=0,
     )  # fmt: skip
+    # A logger with no outputs: SB3's default one makes an empty SB3-<date> folder in /tmp.
+    model.set_logger(Logger(folder=None, output_formats=[]))
     start = time.perf_counter()
     model.learn(total_timesteps=steps)
     return {"env_steps": steps, "seconds": time.perf_counter() - start}
