@@ -98,3 +98,83 @@ def td_errors(q: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminate
                 grad_q[k, b, a] = np.minimum(np.maximum(e, -one), one) * huber_scale
             else:
                 grad_q[k, b, a] = e * mse_scale
+
+
+@compiled
+def add_bias(h: np.ndarray, bias: np.ndarray, relu: bool) -> None:
+    """``h += bias``, then ``h = max(h, 0)`` where ``relu``, in one pass over ``h [K, N, out]``
+    (``bias`` is ``[K, 1, out]``): numpy's ``h += bias; np.maximum(h, 0.0, out=h)``
+    element for element (a NaN stays NaN), where numpy reads and writes ``h``
+    twice."""
+    agents, rows, width = h.shape
+    zero = np.float32(0.0)
+    for k in range(agents):
+        b = np.ascontiguousarray(bias[k, 0])  # a row of the [K, P] parameters: unit stride
+        for n in range(rows):
+            out = h[k, n]
+            if relu:
+                for j in range(width):
+                    value = out[j] + b[j]
+                    out[j] = zero if value < zero else value
+            else:
+                for j in range(width):
+                    out[j] += b[j]
+
+
+@compiled
+def relu_backward(grad: np.ndarray, activation: np.ndarray) -> None:
+    """``grad *= activation > 0`` in place, in one pass and without the mask array:
+    through a ReLU, the gradient passes where its output was positive and is
+    multiplied by zero elsewhere (so an inf or NaN there stays NaN, as numpy's)."""
+    agents, rows, width = grad.shape
+    zero = np.float32(0.0)
+    for k in range(agents):
+        for n in range(rows):
+            g, a = grad[k, n], activation[k, n]
+            for j in range(width):
+                if not a[j] > zero:
+                    g[j] = g[j] * zero
+
+
+@compiled
+def sum_over_batch(grad: np.ndarray, out: np.ndarray) -> None:
+    """``out[k, 0] = grad[k, 0] + grad[k, 1] + ...`` over ``grad [K, N, width]``, in that
+    order: numpy's ``np.sum(grad, axis=1, keepdims=True, out=out)`` (``out`` is
+    ``[K, 1, width]``, a bias gradient's view) adds the rows one after another
+    too, so the sums are its own, bit for bit, without its per-call cost."""
+    agents, rows, width = grad.shape
+    for k in range(agents):
+        total = grad[k, 0].copy()
+        for n in range(1, rows):
+            row = grad[k, n]
+            for j in range(width):
+                total[j] += row[j]
+        out[k, 0] = total
+
+
+@compiled
+def best_actions(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(q.argmax(-1), q.max(-1))`` of ``q [K, B, actions]`` in one pass, without the
+    cost of numpy's reduction machinery over an axis of four.
+
+    The index is numpy's: the first of equal values, or the first NaN (numpy's
+    argmax and max propagate NaN). The value is the one at that index, so where
+    a row's largest value is a zero of both signs its sign may differ from
+    numpy's max, whose vector lanes pick either; no TD target changes by it
+    (``r + gamma (1 - terminated) V`` is the same float for V = +0 and -0 but
+    for r = -0, and then only in a zero's sign again)."""
+    agents, batch, n_actions = q.shape
+    index = np.empty((agents, batch), dtype=np.int64)
+    value = np.empty((agents, batch), dtype=q.dtype)
+    for k in range(agents):
+        for b in range(batch):
+            row = q[k, b]
+            best = 0
+            for j in range(1, n_actions):
+                if np.isnan(row[best]):
+                    break
+                if row[j] > row[best] or np.isnan(row[j]):
+                    best = j
+            index[k, b] = best
+            value[k, b] = row[best]
+    return index, value

@@ -11,8 +11,10 @@ Forward and backward run in numpy: at these sizes (hidden 32-128, batches of
 kernels and its autograd bookkeeping dominate the arithmetic, and numpy's
 matmul is as fast or faster (docs/PERFORMANCE.md). torch draws the initial
 weights (``torch.nn.Linear``'s distribution, per-agent generators), runs the
-target update on views of the same memory, and stores ``weights.pt``; Adam is
-one compiled pass over that memory (``agents.kernels``).
+target update on views of the same memory, and stores ``weights.pt``. Between
+the matmuls, the bias and ReLU of each layer, the ReLU's gradient and the bias
+gradient are each one compiled pass, as is Adam over the whole memory
+(``agents.kernels``), each numpy's arithmetic bit for bit but Adam's.
 """
 
 from __future__ import annotations
@@ -77,13 +79,13 @@ class StackedMLP:
     def activations(layers: Layers, x: np.ndarray) -> list[np.ndarray]:
         """Every layer's output for inputs ``x [K, N, in]``: ``[x, h1, ..., q]``,
         hidden outputs after their ReLU; the last is the Q-values ``[K, N, actions]``."""
+        from agents.kernels import add_bias
+
         outputs = [x]
         last = len(layers) - 1
         for i, (weight, bias) in enumerate(layers):
             h = np.matmul(outputs[-1], weight)
-            h += bias
-            if i != last:
-                np.maximum(h, 0.0, out=h)
+            add_bias(h, bias, i != last)  # and the ReLU of a hidden layer
             outputs.append(h)
         return outputs
 
@@ -100,14 +102,16 @@ class StackedMLP:
         """Gradients of a loss with ``d loss / d q = grad_q`` into ``grads`` (the
         :meth:`views` of a ``[K, P]`` gradient array), given :meth:`activations`'s
         ``outputs`` of the same forward pass. Every gradient entry is overwritten."""
+        from agents.kernels import relu_backward, sum_over_batch
+
         g = grad_q
         for i in range(len(layers) - 1, -1, -1):
             weight_grad, bias_grad = grads[i]
             np.matmul(outputs[i].swapaxes(1, 2), g, out=weight_grad)
-            np.sum(g, axis=1, keepdims=True, out=bias_grad)
+            sum_over_batch(g, bias_grad)
             if i:
                 g = np.matmul(g, layers[i][0].swapaxes(1, 2))
-                g *= outputs[i] > 0  # through the ReLU of layer i - 1
+                relu_backward(g, outputs[i])  # through the ReLU of layer i - 1
 
     def state_dict(self, params: np.ndarray | torch.Tensor, agent: int) -> dict[str, torch.Tensor]:
         """Agent ``agent``'s weights in ``torch.nn.Sequential(Linear, ReLU, ...)`` layout,

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from agents import Budget, EnvSpec, make_config
-from agents.dqn import DQNLearner, next_state_value, td_loss
+from agents.dqn import DQNLearner, best_actions, next_state_value, td_loss
 from agents.nets import StackedAdam, StackedMLP
 from agents.population import Population
 
@@ -147,6 +147,50 @@ def test_hand_written_backward_matches_autograd_per_agent():
         (model(torch.from_numpy(x[agent])) * torch.from_numpy(upstream[agent])).sum().backward()
         expected = net.load_state_dict({k: v.grad for k, v in model.named_parameters()})[0]
         assert np.allclose(grad[agent], expected.numpy(), atol=1e-5)
+
+
+def test_forward_and_backward_are_numpys_arithmetic_bit_for_bit():
+    # The compiled bias, ReLU, ReLU-gradient and bias-gradient passes against the same
+    # steps as whole-array numpy operations, with a NaN agent and exact zeros in the mix.
+    net = StackedMLP([8, 32, 16, 4])
+    params = net.init([torch.Generator().manual_seed(s) for s in (1, 2, 3)]).numpy()
+    params[2, :50] = np.nan  # a diverged agent: its NaNs go where numpy's go
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal((3, 33, 8)).astype(np.float32)
+    x[:, :3] = 0.0
+    upstream = rng.standard_normal((3, 33, 4)).astype(np.float32)
+    layers = net.views(params)
+    expected = [x]
+    for i, (weight, bias) in enumerate(layers):
+        h = np.matmul(expected[-1], weight) + bias
+        expected.append(h if i == len(layers) - 1 else np.maximum(h, 0.0))
+    outputs = net.activations(layers, x)
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(outputs, expected, strict=True))
+    want, g = np.empty_like(params), upstream
+    for i in range(len(layers) - 1, -1, -1):
+        weight_grad, bias_grad = net.views(want)[i]
+        weight_grad[...] = np.matmul(expected[i].swapaxes(1, 2), g)
+        bias_grad[...] = np.sum(g, axis=1, keepdims=True)
+        if i:
+            g = np.matmul(g, layers[i][0].swapaxes(1, 2)) * (expected[i] > 0)
+    grad = np.full_like(params, 7.0)
+    with np.errstate(invalid="ignore"):
+        net.backward(layers, outputs, upstream, net.views(grad))
+    assert grad.tobytes() == want.tobytes()
+
+
+def test_best_actions_are_numpys_argmax_and_max():
+    rng = np.random.default_rng(5)
+    q = rng.standard_normal((4, 50, 4)).astype(np.float32)
+    for value, share in ((np.nan, 0.05), (1.0, 0.2), (0.0, 0.1), (-0.0, 0.1)):
+        q[rng.random(q.shape) < share] = value  # ties, NaNs and zeros of both signs
+    index, best = best_actions(q)
+    assert np.array_equal(index, q.argmax(-1))
+    # equal to numpy's max as floats (its vector lanes may give a zero either sign)
+    assert np.array_equal(best, q.max(-1), equal_nan=True)
+    assert np.array_equal(next_state_value(q), best, equal_nan=True)
+    rows = q.reshape(-1, 4)
+    assert np.array_equal(best_actions(rows)[0], rows.argmax(-1))  # any leading shape
 
 
 def _adam(net: StackedMLP, initial: torch.Tensor, lrs: list[float]) -> StackedAdam:
