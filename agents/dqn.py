@@ -278,9 +278,7 @@ class _Group:
 
     def greedy(self, obs: np.ndarray) -> np.ndarray:
         """Greedy actions of all members, ``obs`` in member order."""
-        from agents.kernels import best_actions as kernel  # the [K, 1, actions] case
-
-        return kernel(self.net.forward(self.online_layers, obs[:, None, :]))[0][:, 0]
+        return self.net.forward(self.online_layers, obs[:, None, :]).argmax(-1)[:, 0]
 
     def learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
         """One gradient step for each agent in ``due``; returns their TD losses.
@@ -634,19 +632,12 @@ def next_state_value(
     array([1.])
     """
     if q_online_next is None:
-        return best_actions(q_target_next)[1]
-    chosen = best_actions(q_online_next)[0][..., None]
+        from agents.kernels import max_over_actions
+
+        flat = q_target_next.reshape(-1, 1, q_target_next.shape[-1])
+        return max_over_actions(flat).reshape(q_target_next.shape[:-1])
+    chosen = q_online_next.argmax(-1)[..., None]
     return np.take_along_axis(q_target_next, chosen, -1)[..., 0]
-
-
-def best_actions(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The greedy action and its value over the last axis of ``q [..., actions]``:
-    numpy's ``argmax(-1)`` and ``max(-1)``, in one compiled pass
-    (``agents.kernels.best_actions``)."""
-    from agents.kernels import best_actions as kernel
-
-    index, value = kernel(q.reshape(-1, 1, q.shape[-1]))
-    return index.reshape(q.shape[:-1]), value.reshape(q.shape[:-1])
 
 
 def td_loss(q: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated: np.ndarray,

@@ -153,28 +153,24 @@ def sum_over_batch(grad: np.ndarray, out: np.ndarray) -> None:
 
 
 @compiled
-def best_actions(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(q.argmax(-1), q.max(-1))`` of ``q [K, B, actions]`` in one pass, without the
-    cost of numpy's reduction machinery over an axis of four.
+def max_over_actions(q: np.ndarray) -> np.ndarray:
+    """``q.max(-1)`` of ``q [K, B, actions]`` in one pass, without the cost of numpy's
+    reduction machinery over an axis of four (21 against 3 us at ``[4, 128, 4]``).
 
-    The index is numpy's: the first of equal values, or the first NaN (numpy's
-    argmax and max propagate NaN). The value is the one at that index, so where
-    a row's largest value is a zero of both signs its sign may differ from
-    numpy's max, whose vector lanes pick either; no TD target changes by it
-    (``r + gamma (1 - terminated) V`` is the same float for V = +0 and -0 but
-    for r = -0, and then only in a zero's sign again)."""
+    A NaN in a row gives NaN, as numpy's max. Where a row's largest value is a
+    zero of both signs, the first is taken, while numpy's vector lanes may pick
+    either; no TD target changes by it (``r + gamma (1 - terminated) V`` is the
+    same float for V = +0 and -0 but for r = -0, and then only in a zero's
+    sign again)."""
     agents, batch, n_actions = q.shape
-    index = np.empty((agents, batch), dtype=np.int64)
-    value = np.empty((agents, batch), dtype=q.dtype)
+    best = np.empty((agents, batch), dtype=q.dtype)
     for k in range(agents):
         for b in range(batch):
-            row = q[k, b]
-            best = 0
+            value = q[k, b, 0]
             for j in range(1, n_actions):
-                if np.isnan(row[best]):
-                    break
-                if row[j] > row[best] or np.isnan(row[j]):
-                    best = j
-            index[k, b] = best
-            value[k, b] = row[best]
-    return index, value
+                if q[k, b, j] > value or np.isnan(q[k, b, j]):
+                    value = q[k, b, j]
+                    if np.isnan(value):
+                        break
+            best[k, b] = value
+    return best

@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from agents import Budget, EnvSpec, make_config
-from agents.dqn import DQNLearner, best_actions, next_state_value, td_loss
+from agents.dqn import DQNLearner, next_state_value, td_loss
 from agents.nets import StackedAdam, StackedMLP
 from agents.population import Population
 
@@ -179,18 +179,15 @@ def test_forward_and_backward_are_numpys_arithmetic_bit_for_bit():
     assert grad.tobytes() == want.tobytes()
 
 
-def test_best_actions_are_numpys_argmax_and_max():
+def test_the_next_states_value_is_numpys_max():
     rng = np.random.default_rng(5)
     q = rng.standard_normal((4, 50, 4)).astype(np.float32)
     for value, share in ((np.nan, 0.05), (1.0, 0.2), (0.0, 0.1), (-0.0, 0.1)):
         q[rng.random(q.shape) < share] = value  # ties, NaNs and zeros of both signs
-    index, best = best_actions(q)
-    assert np.array_equal(index, q.argmax(-1))
-    # equal to numpy's max as floats (its vector lanes may give a zero either sign)
-    assert np.array_equal(best, q.max(-1), equal_nan=True)
-    assert np.array_equal(next_state_value(q), best, equal_nan=True)
+    # equal to numpy's as floats (its vector lanes may give a zero maximum either sign)
+    assert np.array_equal(next_state_value(q), q.max(-1), equal_nan=True)
     rows = q.reshape(-1, 4)
-    assert np.array_equal(best_actions(rows)[0], rows.argmax(-1))  # any leading shape
+    assert np.array_equal(next_state_value(rows), rows.max(-1), equal_nan=True)  # any shape
 
 
 def _adam(net: StackedMLP, initial: torch.Tensor, lrs: list[float]) -> StackedAdam:
