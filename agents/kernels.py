@@ -105,7 +105,8 @@ def add_bias(h: np.ndarray, bias: np.ndarray, relu: bool) -> None:
     """``h += bias``, then ``h = max(h, 0)`` where ``relu``, in one pass over ``h [K, N, out]``
     (``bias`` is ``[K, 1, out]``): numpy's ``h += bias; np.maximum(h, 0.0, out=h)``
     element for element (a NaN stays NaN), where numpy reads and writes ``h``
-    twice."""
+    twice. A sum of exactly -0.0 stays -0.0 where numpy's vector lanes may give
+    +0.0; neither the next matmul nor the ReLU's gradient can tell them apart."""
     agents, rows, width = h.shape
     zero = np.float32(0.0)
     for k in range(agents):
@@ -155,7 +156,7 @@ def sum_over_batch(grad: np.ndarray, out: np.ndarray) -> None:
 @compiled
 def max_over_actions(q: np.ndarray) -> np.ndarray:
     """``q.max(-1)`` of ``q [K, B, actions]`` in one pass, without the cost of numpy's
-    reduction machinery over an axis of four (21 against 3 us at ``[4, 128, 4]``).
+    reduction machinery over an axis of four (21 against 1.5 us at ``[4, 128, 4]``).
 
     A NaN in a row gives NaN, as numpy's max. Where a row's largest value is a
     zero of both signs, the first is taken, while numpy's vector lanes may pick
