@@ -160,17 +160,17 @@ def measure_rounds(rows: list[str], steps: int, rounds: int) -> dict[str, dict[s
     import statistics
 
     rates: dict[str, list[float]] = {row: [] for row in rows}
+    env_steps: dict[str, int] = {}
     for number in range(rounds):
         for row in rows if number % 2 == 0 else rows[::-1]:
             done = run_row(row, steps)
+            env_steps[row] = done["env_steps"]
             rates[row].append(done["env_steps"] / done["seconds"])
             print(f"  round {number + 1}/{rounds}: {row} {rates[row][-1]:.0f} env steps/s",
                   flush=True)  # fmt: skip
-    baseline = statistics.median(rates["sb3"])
-    return {row: {"env_steps": steps * ROWS[row]["agents"],
-                  "steps_per_s": statistics.median(rate),
-                  "steps_per_s_by_round": rate,
-                  "ratio_to_sb3": statistics.median(rate) / baseline,
+    medians = {row: statistics.median(rate) for row, rate in rates.items()}
+    return {row: {"env_steps": env_steps[row], "steps_per_s": medians[row],
+                  "steps_per_s_by_round": rate, "ratio_to_sb3": medians[row] / medians["sb3"],
                   "ratio_by_round": [r / b for r, b in zip(rate, rates["sb3"], strict=True)]}
             for row, rate in rates.items()}  # fmt: skip
 
@@ -260,15 +260,16 @@ def main() -> int:
     if "sb3" not in rows:
         rows.insert(0, "sb3")  # every ratio needs the baseline of this same run
     results = measure_rounds(rows, args.steps, args.rounds)
-    rounds = f", the median of {args.rounds} rounds" if args.rounds > 1 else ""
-    print(f"\nDQN on LunarLander-v3, {args.steps} env steps per agent, one core each{rounds}:\n")
-    columns = ["row", "what", "env steps/s", "x SB3"] + (["x SB3 by round"] if rounds else [])
+    several = args.rounds > 1
+    medians = f", the median of {args.rounds} rounds" if several else ""
+    print(f"\nDQN on LunarLander-v3, {args.steps} env steps per agent, one core each{medians}:\n")
+    columns = ["row", "what", "env steps/s", "x SB3"] + (["x SB3 by round"] if several else [])
     print("| " + " | ".join(columns) + " |")
     print("|" + "|".join("---" for _ in columns) + "|")
     for row, result in results.items():
         cells = [row, ROWS[row]["what"], f"{result['steps_per_s']:.0f}",
                  f"{result['ratio_to_sb3']:.2f}"]  # fmt: skip
-        if rounds:
+        if several:
             cells.append(", ".join(f"{ratio:.2f}" for ratio in result["ratio_by_round"]))
         print("| " + " | ".join(cells) + " |")
     payload = {
