@@ -8,6 +8,13 @@ can be repeated by hand. Slow rows (MCTS at 40 ms an action, DDQN over 2000
 episodes) dominate: 31 minutes in all on this machine (2026-12-13).
 
     python bench/reproduce.py [--only NAME,NAME] [--mcts-episodes 20]
+
+The whole sweeps and measurements of ``docs/REPRODUCTION.md``'s other
+sections are rerun by name, their commands one after the other from the
+project's root (a sweep resumes where it stopped, and one run to the end
+only prints its leaderboard again); ``--sections`` lists them:
+
+    python bench/reproduce.py --section grid_dqn,wind_grids
 """
 
 from __future__ import annotations
@@ -66,6 +73,49 @@ ROWS: list[tuple[str, str, list[str]]] = [
 ]  # fmt: skip
 
 
+def _sweep(space: str) -> list[str]:
+    return [SWEEPER, "run", space]
+
+
+PYTHON = sys.executable
+DIALLO_GRIDS = ("grid_dqn", "grid_dqn_wind", "grid_ddqn", "grid_ddqn_wind")
+# The other sections of docs/REPRODUCTION.md, by name: their commands in order.
+SECTIONS: dict[str, list[list[str]]] = {
+    "kancharla_grid": [_sweep("grid_epsilon_gamma99")],
+    "random_dqn": [_sweep("random_dqn")],
+    "asha_dqn": [_sweep("asha_dqn")],
+    **{name: [_sweep(name)] for name in DIALLO_GRIDS},
+    "wind_grids": [*map(_sweep, DIALLO_GRIDS), [PYTHON, "bench/wind_grids.py"]],
+    "wind": [[PYTHON, "bench/wind.py", "--episodes", "1000", "--seed", "0"],
+             [PYTHON, "bench/wind.py", "--episodes", "1000", "--seed", "1"]],
+    "tpe_against_random": [_sweep("asha_dqn"), _sweep("asha_tpe_dqn"),
+                           [PYTHON, "bench/compare_search.py", "asha_dqn", "asha_tpe_dqn"]],
+    "tpe_dqn": [_sweep("tpe_dqn"), _sweep("random_dqn_100"),
+                [PYTHON, "bench/compare_search.py", "random_dqn_100", "tpe_dqn",
+                 "--out", "docs/images/tpe_dqn_against_random.png"]],
+    "classic_control": [_sweep("cartpole_dqn"), _sweep("acrobot_dqn"), _sweep("mountaincar_dqn")],
+}  # fmt: skip
+
+
+def shown(command: list[str]) -> str:
+    """A command as a reader would type it from the project's root."""
+    head = {SWEEPER: "sweeper", PYTHON: "python"}.get(command[0], command[0])
+    return shlex.join([head, *command[1:]])
+
+
+def run_sections(names: list[str]) -> int:
+    """Every command of the named sections, in order; stops at the first that fails."""
+    for name in names:
+        for command in SECTIONS[name]:
+            print(f"[{name}] $ {shown(command)}", flush=True)
+            done = subprocess.run(command, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"})
+            if done.returncode != 0:
+                print(f"reproduce: section {name}: {shown(command)} failed "
+                      f"(exit {done.returncode})", file=sys.stderr)  # fmt: skip
+                return 1
+    return 0
+
+
 def measure(name: str, args: list[str]) -> dict:
     out = OUT / name
     command = [SWEEPER, "train", *args, "--out", str(out)]
@@ -98,8 +148,30 @@ def main() -> int:
     parser.add_argument("--only", help="comma-separated row names")
     parser.add_argument("--mcts-episodes", type=int, default=150,
                         help="evaluation episodes of the MCTS row (~40 ms an action)")  # fmt: skip
+    parser.add_argument("--section", help="comma-separated section names (see --sections): "
+                        "rerun those sections instead of the rows")  # fmt: skip
+    parser.add_argument("--sections", action="store_true",
+                        help="list the sections and their commands, run nothing")  # fmt: skip
     args = parser.parse_args()
+    if args.sections:
+        for name, commands in SECTIONS.items():
+            print(name)
+            for command in commands:
+                print(f"    {shown(command)}")
+        return 0
+    if args.section:
+        names = args.section.split(",")
+        unknown = [name for name in names if name not in SECTIONS]
+        if unknown:
+            parser.error(f"--section: no section {', '.join(map(repr, unknown))}; "
+                         f"expected one of {', '.join(SECTIONS)}")  # fmt: skip
+        return run_sections(names)
     wanted = set(args.only.split(",")) if args.only else None
+    row_names = [name for name, _, _ in ROWS]
+    unknown = sorted((wanted or set()) - set(row_names))
+    if unknown:
+        parser.error(f"--only: no row {', '.join(map(repr, unknown))}; "
+                     f"expected some of {', '.join(row_names)}")  # fmt: skip
     target = ROOT / "results" / "bench" / "reproduce.json"
     rows = json.loads(target.read_text())["rows"] if target.exists() else {}
     for name, figure, train_args in ROWS:
