@@ -4,8 +4,9 @@ Runs one ``sweeper train`` per row (one process, one core at a time), reads
 the trial's ``result.json`` and ``eval.npy`` back and writes
 ``results/bench/reproduce.json`` and a Markdown table on stdout, which
 ``docs/REPRODUCTION.md`` quotes. Each row's command is printed as run, so it
-can be repeated by hand. Slow rows (MCTS at 40 ms an action, DDQN over 2000
-episodes) dominate: 31 minutes in all on this machine (2026-12-13).
+can be repeated by hand. Slow rows dominate: MCTS's 150 evaluation episodes
+(2 h 11 min on one core beside two sweeps, 2026-12-16), then Slides 2019's
+DQN over 1M env steps and DDQN over 2000 episodes (4 to 10 minutes each).
 
     python bench/reproduce.py [--only NAME,NAME] [--mcts-episodes 20]
 
@@ -24,6 +25,7 @@ import json
 import math
 import os
 import shlex
+import signal
 import subprocess
 import sys
 import time
@@ -106,15 +108,31 @@ def shown(command: list[str]) -> str:
     return shlex.join([head, *command[1:]])
 
 
+def wait_through_ctrl_c(process: subprocess.Popen) -> int:
+    """The command's exit code. Ctrl-C reaches the command too, and a sweep
+    stops cleanly on it, so this waits for it rather than killing it."""
+    while True:
+        try:
+            return process.wait()
+        except KeyboardInterrupt:
+            continue
+
+
 def run_sections(names: list[str]) -> int:
     """Every command of the named sections, in order; stops at the first that fails."""
     for name in names:
         for command in SECTIONS[name]:
             print(f"[{name}] $ {shown(command)}", flush=True)
-            done = subprocess.run(command, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"})
-            if done.returncode != 0:
-                print(f"reproduce: section {name}: {shown(command)} failed "
-                      f"(exit {done.returncode})", file=sys.stderr)  # fmt: skip
+            code = wait_through_ctrl_c(
+                subprocess.Popen(command, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"})
+            )
+            if code in (130, -signal.SIGINT):
+                print(f"reproduce: section {name} stopped; the same command resumes it",
+                      file=sys.stderr)  # fmt: skip
+                return 130
+            if code != 0:
+                print(f"reproduce: section {name}: {shown(command)} failed (exit {code})",
+                      file=sys.stderr)  # fmt: skip
                 return 1
     return 0
 
