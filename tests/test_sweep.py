@@ -254,6 +254,40 @@ def test_report_before_the_reruns_shows_search_scores(write_space, results, caps
     assert "trial 0" in report and "trial 1" in report
 
 
+def test_a_worker_claims_no_more_than_its_quota_until_it_is_used_up(
+    write_space, results, monkeypatch
+):
+    """Workers started together get even quotas: once the first wave ends, a
+    worker claims only what is left of its share, so the other finds its share
+    still free instead of idling beside a whole population; after that it
+    takes whatever is left."""
+    import sweeper.run.worker as worker
+
+    space = load_space(
+        str(write_space(SLOW_SPACE.replace("trials: 6", "trials: 10"), name="share"))
+    )
+    folder, _ = prepare_sweep(space, results, None)
+    search, reruns = Phase(SEARCH, space, folder), Phase(RERUNS, space, folder)
+    create_studies([search, reruns])
+    sizes = []
+
+    def recorded(*args, **kwargs):
+        claims = claim_batch(*args, **kwargs)
+        sizes.append(len(claims))
+        return claims
+
+    claim_batch = worker.claim_batch
+    monkeypatch.setattr(worker, "claim_batch", recorded)
+    heartbeat = Heartbeat()
+    live = LiveStatus(folder, "test")
+    job = WorkerJob(search, reruns, population=4)
+    assert work_phase(search, job, heartbeat, live, quota=6) == 10
+    heartbeat.stop()
+    # Equal budgets: the population of 4 ends on one tick; then 2 (the quota's
+    # rest), then the 4 another worker would have taken.
+    assert [size for size in sizes if size] == [4, 2, 4]
+
+
 def test_a_different_space_under_the_same_name_is_refused(smoke, write_space, capsys):
     changed = load_space("smoke").source_file
     text = Path(changed).read_text().replace("trials: 4", "trials: 5")

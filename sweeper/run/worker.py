@@ -36,7 +36,14 @@ from sweeper.results.leaderboard import queue_reruns
 from sweeper.results.standing import standing
 from sweeper.results.study import RERUNS, SEARCH
 from sweeper.results.tensorboard import TrialBoard
-from sweeper.run.claims import HEARTBEAT_S, Claim, claim_batch, settle, worker_id
+from sweeper.run.claims import (
+    HEARTBEAT_S,
+    Claim,
+    claim_batch,
+    quota_left,
+    settle,
+    worker_id,
+)
 from sweeper.run.phases import Phase
 from sweeper.run.progress import LiveStatus
 from sweeper.run.trial import TrialOutcome, TrialPool, TrialSpec
@@ -222,9 +229,12 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
     Continuous batching: the worker keeps its population full. Whenever trials
     leave it (finished, pruned, diverged), it claims more under the lock and
     admits them into the running population, which goes on training, until the
-    phase's plan is used up. It holds at most ``job.population`` trials, and at
-    most ``quota`` (its even share, so that workers starting together split the
-    work evenly), and no more memory than ``job.memory_limit``.
+    phase's plan is used up. It holds at most ``job.population`` trials and no
+    more memory than ``job.memory_limit``. It claims no more than what is left
+    of ``quota`` (its even share), and once that is used up, more only when its
+    population is empty, so that workers starting together split the work
+    evenly: the first to find trials free near the end does not take a whole
+    population of them while another goes idle.
     """
     study = phase.open_study()
     capacity = job.population if quota is None else max(1, min(job.population, quota))
@@ -235,13 +245,17 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
         if STOP.requested:
             running.settle_all(STOP.why, kind="interrupted")
             raise Interrupted
-        room = 0 if running.alone else capacity - len(running)
+        share = quota_left(quota, claimed)
+        # Past its share, a worker takes more only once its population is empty:
+        # while it trains, what is free belongs to the shares of the others.
+        past_share = quota is not None and share is None and len(running) > 0
+        room = 0 if running.alone or past_share else capacity - len(running)
         if room > 0 and (running.left or time.monotonic() >= look_again):
             running.left = False
             memory_left = job.memory_limit - running.memory
             claims = []
             if memory_left > 0 or not len(running):
-                claims = claim_batch(study, phase, room, None, memory_left,
+                claims = claim_batch(study, phase, room, share, memory_left,
                                      alone=not len(running))  # fmt: skip
             if claims:
                 running.admit(claims)
