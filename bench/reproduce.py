@@ -36,6 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 SWEEPER = str(Path(sys.executable).parent / "sweeper")
 OUT = ROOT / "results" / "reproduce"
+ONE_THREAD = {**os.environ, "OMP_NUM_THREADS": "1"}  # every command's environment
 
 # name, the seed's figure, the arguments of `sweeper train`
 ROWS: list[tuple[str, str, list[str]]] = [
@@ -123,9 +124,7 @@ def run_sections(names: list[str]) -> int:
     for name in names:
         for command in SECTIONS[name]:
             print(f"[{name}] $ {shown(command)}", flush=True)
-            code = wait_through_ctrl_c(
-                subprocess.Popen(command, cwd=ROOT, env={**os.environ, "OMP_NUM_THREADS": "1"})
-            )
+            code = wait_through_ctrl_c(subprocess.Popen(command, cwd=ROOT, env=ONE_THREAD))
             if code in (130, -signal.SIGINT):
                 print(f"reproduce: section {name} stopped; the same command resumes it",
                       file=sys.stderr)  # fmt: skip
@@ -141,8 +140,7 @@ def measure(name: str, args: list[str]) -> dict:
     out = OUT / name
     command = [SWEEPER, "train", *args, "--out", str(out)]
     print("$", shlex.join(["sweeper", "train", *args]), flush=True)
-    done = subprocess.run(command, capture_output=True, text=True,
-                          env={**os.environ, "OMP_NUM_THREADS": "1"})  # fmt: skip
+    done = subprocess.run(command, capture_output=True, text=True, env=ONE_THREAD)
     if done.returncode != 0:
         raise SystemExit(f"{name}: sweeper train failed ({done.returncode}): {done.stderr}")
     result = json.loads((out / "result.json").read_text())
