@@ -80,7 +80,8 @@ class WorkerJob:
     ``quota`` and ``rerun_quota`` are this worker's even shares of the search
     and of the leaderboard re-runs (the driver splits them among its
     workers), so that with equal budgets all end at about the same time; once
-    one is used up, the worker still takes whatever is left. None (a worker
+    one is used up, the worker still takes whatever is left whenever its
+    population is empty (``work_phase``). None (a worker
     joining on its own): no quota.
     """
 
