@@ -7,7 +7,7 @@ which draws a fresh wind phase at every reset, and on
 ``LunarLanderCarriedWind-v3`` (``agents.lunar_wind``), where the phase carries
 over from one episode to the next as in version 2. Prints each mean with its
 standard error and the difference in combined standard errors, and writes
-``results/bench/wind.json``.
+``results/bench/wind-seed<S>.json`` (one file per seed, so seeds 0 and 1 keep both).
 
     python bench/wind.py [--episodes 1000] [--seed 0]
 """
@@ -15,7 +15,6 @@ standard error and the difference in combined standard errors, and writes
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -79,11 +78,12 @@ def main() -> int:
         gap = (carried["mean"] - fresh["mean"]) / math.hypot(fresh["sem"], carried["sem"])
         print(f"|  | carried over - v3 | {carried['mean'] - fresh['mean']:+.2f}, "
               f"{gap:+.1f} combined SEM | | |")  # fmt: skip
-    target = ROOT / "results" / "bench" / "wind.json"
-    target.parent.mkdir(parents=True, exist_ok=True)
+    from sweeper.results.artifacts import write_json_atomic
+
+    target = ROOT / "results" / "bench" / f"wind-seed{args.seed}.json"
     payload = {"date": time.strftime("%Y-%m-%d"), "episodes": args.episodes, "seed": args.seed,
                "rows": rows}  # fmt: skip
-    target.write_text(json.dumps(payload, indent=2) + "\n")
+    write_json_atomic(target, payload)
     print(f"\nwritten to {target}")
     return 0
 
