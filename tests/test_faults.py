@@ -185,6 +185,7 @@ def test_stale_trials_of_a_silent_worker_are_recovered(write_space, results):
     from sweeper.run.claims import claim_batch
 
     ((trial, _),) = claim_batch(study, phase, size=1)
+    trial.set_user_attr("worker", "lost-machine:4242")  # its worker ran elsewhere
     with phase.lock():
         assert recover_stale(study) == 0  # just stamped
         assert recover_stale(study, now=time.time() + GRACE_S + 1) == 1
@@ -193,6 +194,74 @@ def test_stale_trials_of_a_silent_worker_are_recovered(write_space, results):
     (retry,) = [t for t in study.get_trials() if t.state == TrialState.WAITING]
     assert retry.system_attrs["fixed_params"] == settled.params
     assert retry.user_attrs["retry_of"] == trial.number
+
+
+def test_a_silent_worker_of_this_machine_still_running_is_not_taken_for_dead(write_space, results):
+    """A machine woken from suspend: every heartbeat is minutes old, but the
+    workers still run. One of this machine's pids that started after the
+    trial is not its worker (the kernel handed the pid on)."""
+    space = load_space(str(write_space(SPACE, name="asleep")))
+    folder, _ = prepare_sweep(space, results, None)
+    phase = Phase(SEARCH, space, folder)
+    create_studies([phase, Phase(RERUNS, space, folder)])
+    study = phase.open_study()
+    from sweeper.run.claims import claim_batch
+
+    (mine, _), (handed_on, _) = claim_batch(study, phase, size=2)  # this process holds both
+    woken = time.time() + GRACE_S + 600
+    with phase.lock():
+        assert recover_stale(study, now=woken) == 0
+    time.sleep(0.05)  # a pid started after the claim, at /proc's tick resolution
+    with subprocess.Popen(["sleep", "60"]) as later:
+        handed_on.set_user_attr("worker", f"{socket.gethostname()}:{later.pid}")
+        with phase.lock():
+            assert recover_stale(study, now=woken) == 1
+        later.kill()
+    states = {t.number: t.state for t in study.get_trials()}
+    assert states[mine.number] == TrialState.RUNNING
+    assert states[handed_on.number] == TrialState.FAIL
+
+
+def test_a_trial_settled_by_another_worker_is_dropped_and_the_rest_train_on(
+    write_space, results, monkeypatch, capfd
+):
+    """A worker whose machine slept past GRACE_S finds, when it wakes, that a
+    worker elsewhere settled one of its trials as died and queued its retry.
+    It drops that trial's result and trains and tells the others; the retry
+    runs too, and the plan ends exact."""
+    import sweeper.run.worker as worker
+    from sweeper.run.claims import claim_batch, settle
+    from sweeper.run.progress import LiveStatus
+    from sweeper.run.worker import Heartbeat, work_phase
+
+    space = load_space(str(write_space(SPACE.replace("trials: 8", "trials: 4"), name="woken")))
+    folder, _ = prepare_sweep(space, results, None)
+    search, reruns = Phase(SEARCH, space, folder), Phase(RERUNS, space, folder)
+    create_studies([search, reruns])
+    taken = []
+
+    def claim_then_lose_one(study, phase, *args, **kwargs):
+        claims = claim_batch(study, phase, *args, **kwargs)
+        if claims and not taken:  # the first batch: one of it is taken over at once
+            taken.append(claims[0][0].number)
+            with phase.lock():
+                settle(study, claims[0][0], "worker elsewhere: silent (no heartbeat)", kind="died")
+        return claims
+
+    monkeypatch.setattr(worker, "claim_batch", claim_then_lose_one)
+    heartbeat = Heartbeat()
+    job = WorkerJob(search, reruns, population=4)
+    assert work_phase(search, job, heartbeat, LiveStatus(folder, "test"), quota=None) == 5
+    heartbeat.stop()
+    trials = search.open_study().get_trials()
+    (lost,) = [t for t in trials if t.number == taken[0]]
+    assert lost.state == TrialState.FAIL and "steps" not in lost.user_attrs  # nothing written
+    (retry,) = [t for t in trials if t.user_attrs.get("retry_of") == taken[0]]
+    assert retry.state == TrialState.COMPLETE
+    assert sorted(t.user_attrs["slot"] for t in trials if t.state == TrialState.COMPLETE) == [
+        0, 1, 2, 3
+    ]  # fmt: skip
+    assert f"(#{taken[0]}): settled meanwhile by another worker" in capfd.readouterr().out
 
 
 def test_results_under_a_file_are_refused_before_training(tmp_path, capsys):

@@ -12,7 +12,10 @@ A trial that does not finish is settled here:
 - it failed (an exception): FAIL, and queued once more with the same
   parameters, seed and slot; a retry that fails again stays failed;
 - its worker died (SIGKILL, a lost machine): found by its stale heartbeat,
-  or at once by the local driver; up to ten attempts in all (MAX_ATTEMPTS);
+  or at once by the local driver; up to ten attempts in all (MAX_ATTEMPTS).
+  A worker of this machine whose process still runs is never taken for dead,
+  however long its heartbeat is silent: the machine was suspended, or the
+  worker stopped (Ctrl-Z, ``scontrol suspend``), and it goes on when woken;
 - it was interrupted (Ctrl-C, a full disk): FAIL, and queued again without
   spending its retry.
 
@@ -28,6 +31,7 @@ import time
 from pathlib import Path
 
 import optuna
+from optuna.exceptions import UpdateFinishedTrialError
 from optuna.trial import FrozenTrial, TrialState
 
 from sweeper.results.standing import counts_towards_plan
@@ -126,18 +130,42 @@ def last_sign_of_life(trial: FrozenTrial) -> float:
     return trial.datetime_start.timestamp() if trial.datetime_start else 0.0
 
 
+def silent(trial: FrozenTrial, now: float) -> bool:
+    """Whether the trial's worker counts as dead for want of a heartbeat: none
+    for GRACE_S, and not a process of this machine that still runs it."""
+    return now - last_sign_of_life(trial) > GRACE_S and not runs_here(trial)
+
+
+def runs_here(trial: FrozenTrial) -> bool:
+    """Whether the trial's worker is a live process of this machine. Its pid must
+    have started before the trial did: a pid the kernel handed on since is not it."""
+    where, _, pid = trial.user_attrs.get("worker", "").rpartition(":")
+    if where != socket.gethostname() or not pid.isdigit() or trial.datetime_start is None:
+        return False
+    started = process_start(int(pid))
+    return started is not None and started <= trial.datetime_start.timestamp() and alive(int(pid))
+
+
+def process_start(pid: int) -> float | None:
+    """When process ``pid`` of this machine started (Unix time), or None if unknown."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    ticks = int(stat.rsplit(")", 1)[-1].split()[19])  # field 22: since boot, in clock ticks
+    booted = time.time() - time.clock_gettime(time.CLOCK_BOOTTIME)
+    return booted + ticks / os.sysconf("SC_CLK_TCK")
+
+
 def recover_stale(study: optuna.Study, now: float | None = None) -> int:
-    """Settle RUNNING trials whose worker stopped stamping them. Under the lock."""
+    """Settle RUNNING trials whose worker stopped stamping them (``silent``). Under the lock."""
     now = time.time() if now is None else now
-    stale = [
-        t
-        for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
-        if now - last_sign_of_life(t) > GRACE_S
-    ]
+    stale = [t for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+             if silent(t, now)]  # fmt: skip
     for trial in stale:
-        silent = now - last_sign_of_life(trial)
+        quiet = now - last_sign_of_life(trial)
         settle(study, trial, f"worker {trial.user_attrs.get('worker', '?')} silent for "
-               f"{silent:.0f} s (no heartbeat)", kind="died")  # fmt: skip
+               f"{quiet:.0f} s (no heartbeat)", kind="died")  # fmt: skip
     return len(stale)
 
 
@@ -157,7 +185,7 @@ def recover_worker(study: optuna.Study, phase: Phase, worker: str, reason: str, 
 
 def recover_dead(study: optuna.Study, phase: Phase) -> int:
     """Settle RUNNING trials whose worker is gone: a process of this machine that
-    no longer exists (at once), or any worker silent for GRACE_S."""
+    no longer exists (at once), or any worker ``silent`` for GRACE_S."""
     host = socket.gethostname()
     now = time.time()
     with phase.lock():
@@ -166,7 +194,7 @@ def recover_dead(study: optuna.Study, phase: Phase) -> int:
             where, _, pid = trial.user_attrs.get("worker", "").rpartition(":")
             if where == host and pid.isdigit() and not alive(int(pid)):
                 dead.append((trial, f"worker {where}:{pid} is gone"))
-            elif now - last_sign_of_life(trial) > GRACE_S:
+            elif silent(trial, now):
                 dead.append((trial, "no heartbeat"))
         for trial, why in dead:
             settle(study, trial, f"{why} (found when the sweep was run again)", kind="died")
@@ -213,7 +241,10 @@ def settle(
     """
     live = trial if isinstance(trial, optuna.Trial) else optuna.Trial(study, trial._trial_id)
     attrs = dict(trial.user_attrs)
-    live.set_user_attr("error", reason[-2000:])
+    try:
+        live.set_user_attr("error", reason[-2000:])
+    except UpdateFinishedTrialError:
+        return False  # settled already, by a worker that took this trial's for dead
     if _has_twin(study, trial.number, attrs):
         # An earlier settle queued its copy and died before failing it: the
         # copy is the trial now. (Queueing first, failing second, means a crash

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import optuna
+from optuna.exceptions import UpdateFinishedTrialError
 from optuna.trial import TrialState
 
 from agents import get_agent
@@ -57,6 +58,10 @@ DEFAULT_POPULATION = {"random": 32, "grid": 32, "tpe": 16, "pbt": 1}
 # networks, batches); a batch stops growing there.
 DEFAULT_POPULATION_MEMORY = 4 * 2**30
 POLL_S = 5.0  # how often a worker with nothing to claim looks again
+# Why a trial a worker holds can be finished already: a worker of another machine
+# found its heartbeat silent past GRACE_S (this machine slept, or lost the
+# network) and settled it; its retry stands, so the worker drops it and goes on.
+TAKEN_OVER = "settled meanwhile by another worker, which took this one for dead"
 EXIT_INTERRUPTED, EXIT_DISK = 3, 4
 DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EROFS, errno.EPERM}
 
@@ -164,8 +169,12 @@ class OptunaReporter:
 
     def checkpoint(self, steps: int, score: float) -> bool:
         """A greedy evaluation at ``steps`` env steps: the intermediate value the
-        pruner compares trials on, at equal compute."""
-        self.trial.report(score, steps)
+        pruner compares trials on, at equal compute. A trial another worker has
+        settled meanwhile stops here (``TAKEN_OVER``)."""
+        try:
+            self.trial.report(score, steps)
+        except UpdateFinishedTrialError:
+            return True
         return self.trial.should_prune()
 
 
@@ -346,7 +355,16 @@ class Running:
 
     def done(self, number: int, outcome: TrialOutcome) -> None:
         held = self.held.pop(number)
-        trial, spec = held.trial, held.spec
+        self.release(held, outcome.objective, outcome.steps)
+        try:
+            self._tell(held.trial, outcome)
+        except UpdateFinishedTrialError:
+            print(f"[{self.phase.study_name}] {held.spec.meta['label']} (#{number}): "
+                  f"{TAKEN_OVER}; its result here is dropped", flush=True)  # fmt: skip
+            return
+        print(progress_line(self.study, self.phase, number, held.spec, outcome), flush=True)
+
+    def _tell(self, trial: optuna.Trial, outcome: TrialOutcome) -> None:
         for key in ("stop_reason", "steps", "episodes", "train_last100", "eval_mean",
                     "wall_time_s", "population"):  # fmt: skip
             value: Any = getattr(outcome, key)
@@ -355,12 +373,10 @@ class Running:
             trial.set_user_attr("best_member", outcome.best_member)
             trial.set_user_attr("best_member_params",
                                 outcome.members[outcome.best_member]["end"])  # fmt: skip
-        self.release(held, outcome.objective, outcome.steps)
         if outcome.pruned:
             self.study.tell(trial, state=TrialState.PRUNED)
         else:
             self.study.tell(trial, outcome.objective)
-        print(progress_line(self.study, self.phase, number, spec, outcome), flush=True)
 
     def release(self, held: HeldTrial, objective: float | None = None, steps: int = 0) -> None:
         """What a trial no longer held leaves behind: its TensorBoard run closed (with
