@@ -244,7 +244,7 @@ def settle(
     try:
         live.set_user_attr("error", reason[-2000:])
     except UpdateFinishedTrialError:
-        return False  # settled already, by a worker that took this trial's for dead
+        return False  # settled already, by a worker that took this trial's worker for dead
     if _has_twin(study, trial.number, attrs):
         # An earlier settle queued its copy and died before failing it: the
         # copy is the trial now. (Queueing first, failing second, means a crash
