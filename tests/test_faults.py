@@ -185,7 +185,7 @@ def test_stale_trials_of_a_silent_worker_are_recovered(write_space, results):
     from sweeper.run.claims import claim_batch
 
     ((trial, _),) = claim_batch(study, phase, size=1)
-    trial.set_user_attr("worker", "lost-machine:4242")  # its worker ran elsewhere
+    trial.set_user_attr("process", "another-boot/1/4242/1")  # its worker ran elsewhere
     with phase.lock():
         assert recover_stale(study) == 0  # just stamped
         assert recover_stale(study, now=time.time() + GRACE_S + 1) == 1
@@ -198,37 +198,44 @@ def test_stale_trials_of_a_silent_worker_are_recovered(write_space, results):
 
 def test_a_silent_worker_of_this_machine_still_running_is_not_taken_for_dead(write_space, results):
     """A machine woken from suspend: every heartbeat is minutes old, but the
-    workers still run. One of this machine's pids that started after the
-    trial is not its worker (the kernel handed the pid on)."""
+    workers still run, so their trials stay theirs. A live pid that is not the
+    process recorded (the kernel handed the pid on) is a dead worker; the same
+    pid in another pid namespace (a container) is not this machine's to judge."""
     space = load_space(str(write_space(SPACE, name="asleep")))
     folder, _ = prepare_sweep(space, results, None)
     phase = Phase(SEARCH, space, folder)
     create_studies([phase, Phase(RERUNS, space, folder)])
     study = phase.open_study()
-    from sweeper.run.claims import claim_batch
+    from sweeper.run.claims import claim_batch, process_identity, worker_here
 
-    (mine, _), (handed_on, _) = claim_batch(study, phase, size=2)  # this process holds both
-    woken = time.time() + GRACE_S + 600
-    with phase.lock():
-        assert recover_stale(study, now=woken) == 0
-    time.sleep(0.05)  # a pid started after the claim, at /proc's tick resolution
+    claims = claim_batch(study, phase, size=3)  # this process holds all three
+    (mine, _), (handed_on, _), (contained, _) = claims
+    boot, namespace, pid, ticks = process_identity(os.getpid()).split("/")
     with subprocess.Popen(["sleep", "60"]) as later:
-        handed_on.set_user_attr("worker", f"{socket.gethostname()}:{later.pid}")
+        _, _, later_pid, later_ticks = process_identity(later.pid).split("/")
+        handed_on.set_user_attr("process", f"{boot}/{namespace}/{later_pid}/{int(later_ticks) - 1}")
+        contained.set_user_attr("process", f"{boot}/{int(namespace) + 1}/{pid}/{ticks}")
+        by_number = {t.number: t for t in study.get_trials()}
+        assert [worker_here(by_number[t.number]) for t, _ in claims] == [True, False, None]
         with phase.lock():
-            assert recover_stale(study, now=woken) == 1
+            assert recover_stale(study) == 0  # every heartbeat fresh
+            assert recover_stale(study, now=time.time() + GRACE_S + 600) == 2
         later.kill()
     states = {t.number: t.state for t in study.get_trials()}
     assert states[mine.number] == TrialState.RUNNING
-    assert states[handed_on.number] == TrialState.FAIL
+    assert states[handed_on.number] == states[contained.number] == TrialState.FAIL
 
 
+@pytest.mark.parametrize("when", ["while it trains", "just before its tell"])
 def test_a_trial_settled_by_another_worker_is_dropped_and_the_rest_train_on(
-    write_space, results, monkeypatch, capfd
+    write_space, results, monkeypatch, capfd, when
 ):
     """A worker whose machine slept past GRACE_S finds, when it wakes, that a
     worker elsewhere settled one of its trials as died and queued its retry.
-    It drops that trial's result and trains and tells the others; the retry
-    runs too, and the plan ends exact."""
+    It drops that trial and trains and tells the others; the retry runs too,
+    and the plan ends exact. Settled while it trains, the trial stops at its
+    next heartbeat and episode end; settled after its results were written
+    but before its tell, the tell (under the sweep's lock) finds it settled."""
     import sweeper.run.worker as worker
     from sweeper.run.claims import claim_batch, settle
     from sweeper.run.progress import LiveStatus
@@ -238,30 +245,48 @@ def test_a_trial_settled_by_another_worker_is_dropped_and_the_rest_train_on(
     folder, _ = prepare_sweep(space, results, None)
     search, reruns = Phase(SEARCH, space, folder), Phase(RERUNS, space, folder)
     create_studies([search, reruns])
-    taken = []
+    study, taken = search.open_study(), []
+
+    def take(trial):
+        with search.lock():
+            settle(study, trial, "worker elsewhere: silent (no heartbeat)", kind="died")
 
     def claim_then_lose_one(study, phase, *args, **kwargs):
         claims = claim_batch(study, phase, *args, **kwargs)
-        if claims and not taken:  # the first batch: one of it is taken over at once
-            taken.append(claims[0][0].number)
-            with phase.lock():
-                settle(study, claims[0][0], "worker elsewhere: silent (no heartbeat)", kind="died")
+        if claims and not taken:  # the first trial of the first batch is the one lost
+            taken.append(claims[0][0])
+            if when == "while it trains":
+                take(claims[0][0])
         return claims
 
+    set_user_attr = optuna.Trial.set_user_attr
+
+    def write_then_lose(self, key, value):
+        set_user_attr(self, key, value)
+        if when == "just before its tell" and key == "population" and self is taken[0]:
+            take(self)  # its last result written, its tell next
+
     monkeypatch.setattr(worker, "claim_batch", claim_then_lose_one)
-    heartbeat = Heartbeat()
+    monkeypatch.setattr(optuna.Trial, "set_user_attr", write_then_lose)
+    heartbeat = Heartbeat(interval=0.05)  # finds a trial taken at its next stamp
     job = WorkerJob(search, reruns, population=4)
     assert work_phase(search, job, heartbeat, LiveStatus(folder, "test"), quota=None) == 5
     heartbeat.stop()
     trials = search.open_study().get_trials()
-    (lost,) = [t for t in trials if t.number == taken[0]]
-    assert lost.state == TrialState.FAIL and "steps" not in lost.user_attrs  # nothing written
-    (retry,) = [t for t in trials if t.user_attrs.get("retry_of") == taken[0]]
+    lost = taken[0].number
+    assert [t.state for t in trials if t.number == lost] == [TrialState.FAIL]
+    trained = json.loads((folder / "trials" / str(lost) / "result.json").read_text())
+    if when == "while it trains":  # its reporter stopped it long before its budget
+        assert trained["stop_reason"] == "pruned" and trained["steps"] < 2500
+    else:
+        assert trained["stop_reason"] == "max_steps"
+    (retry,) = [t for t in trials if t.user_attrs.get("retry_of") == lost]
     assert retry.state == TrialState.COMPLETE
     assert sorted(t.user_attrs["slot"] for t in trials if t.state == TrialState.COMPLETE) == [
         0, 1, 2, 3
     ]  # fmt: skip
-    assert f"(#{taken[0]}): settled meanwhile by another worker" in capfd.readouterr().out
+    out = capfd.readouterr().out
+    assert f"(#{lost}): settled meanwhile by another worker" in out and "failed" not in out
 
 
 def test_results_under_a_file_are_refused_before_training(tmp_path, capsys):

@@ -118,8 +118,12 @@ def _claim_one(study: optuna.Study, phase: Phase, slot: int | None) -> Claim:
 
 
 def stamp(trial: optuna.Trial) -> None:
-    """Record which worker runs the trial, and that it is alive now."""
+    """Record which worker runs the trial (its name, and which process of which
+    machine it is: ``process_identity``), and that it is alive now."""
     trial.set_user_attr("worker", worker_id())
+    me = process_identity(os.getpid())
+    if me is not None:
+        trial.set_user_attr("process", me)
     trial.set_user_attr("heartbeat", time.time())
 
 
@@ -132,29 +136,36 @@ def last_sign_of_life(trial: FrozenTrial) -> float:
 
 def silent(trial: FrozenTrial, now: float) -> bool:
     """Whether the trial's worker counts as dead for want of a heartbeat: none
-    for GRACE_S, and not a process of this machine that still runs it."""
-    return now - last_sign_of_life(trial) > GRACE_S and not runs_here(trial)
+    for GRACE_S, and not a process of this machine that still runs."""
+    return now - last_sign_of_life(trial) > GRACE_S and worker_here(trial) is not True
 
 
-def runs_here(trial: FrozenTrial) -> bool:
-    """Whether the trial's worker is a live process of this machine. Its pid must
-    have started before the trial did: a pid the kernel handed on since is not it."""
-    where, _, pid = trial.user_attrs.get("worker", "").rpartition(":")
-    if where != socket.gethostname() or not pid.isdigit() or trial.datetime_start is None:
-        return False
-    started = process_start(int(pid))
-    return started is not None and started <= trial.datetime_start.timestamp() and alive(int(pid))
+def worker_here(trial: FrozenTrial) -> bool | None:
+    """Whether the trial's worker is a process of this machine that still runs:
+    True; False, it ran here and is gone; None, it ran elsewhere (another
+    machine, container or boot), or /proc cannot tell."""
+    recorded, me = trial.user_attrs.get("process"), process_identity(os.getpid())
+    if recorded is None or me is None or recorded.split("/")[:2] != me.split("/")[:2]:
+        return None
+    return process_identity(int(recorded.split("/")[2])) == recorded
 
 
-def process_start(pid: int) -> float | None:
-    """When process ``pid`` of this machine started (Unix time), or None if unknown."""
+def process_identity(pid: int) -> str | None:
+    """Which running process ``pid`` is, never to be given to another: this boot
+    of the kernel, the pid namespace, the pid and when it started (clock ticks
+    since boot), so a pid the kernel hands on, or the same pid in another
+    container, is not taken for it. None for a zombie, a pid that is gone, or
+    where /proc cannot tell (not Linux, a restricted sandbox)."""
     try:
+        boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
+        namespace = os.stat("/proc/self/ns/pid").st_ino
         stat = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return None
-    ticks = int(stat.rsplit(")", 1)[-1].split()[19])  # field 22: since boot, in clock ticks
-    booted = time.time() - time.clock_gettime(time.CLOCK_BOOTTIME)
-    return booted + ticks / os.sysconf("SC_CLK_TCK")
+    fields = stat.rsplit(")", 1)[-1].split()  # from field 3, the state
+    if fields[0] in ("Z", "X"):
+        return None
+    return f"{boot}/{namespace}/{pid}/{fields[19]}"  # field 22: its start
 
 
 def recover_stale(study: optuna.Study, now: float | None = None) -> int:
@@ -185,15 +196,13 @@ def recover_worker(study: optuna.Study, phase: Phase, worker: str, reason: str, 
 
 def recover_dead(study: optuna.Study, phase: Phase) -> int:
     """Settle RUNNING trials whose worker is gone: a process of this machine that
-    no longer exists (at once), or any worker ``silent`` for GRACE_S."""
-    host = socket.gethostname()
+    no longer runs (at once), or any worker ``silent`` for GRACE_S."""
     now = time.time()
     with phase.lock():
         dead = []
         for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
-            where, _, pid = trial.user_attrs.get("worker", "").rpartition(":")
-            if where == host and pid.isdigit() and not alive(int(pid)):
-                dead.append((trial, f"worker {where}:{pid} is gone"))
+            if worker_here(trial) is False:
+                dead.append((trial, f"worker {trial.user_attrs.get('worker', '?')} is gone"))
             elif silent(trial, now):
                 dead.append((trial, "no heartbeat"))
         for trial, why in dead:

@@ -153,8 +153,9 @@ class OptunaReporter:
     episode to its TensorBoard run, greedy evaluations at its checkpoints to the
     study, whose pruner may stop it there."""
 
-    def __init__(self, trial: optuna.Trial, live: LiveStatus, board: TrialBoard) -> None:
-        self.trial, self.live, self.board = trial, live, board
+    def __init__(self, trial: optuna.Trial, live: LiveStatus, board: TrialBoard,
+                 heartbeat: Heartbeat) -> None:  # fmt: skip
+        self.trial, self.live, self.board, self.heartbeat = trial, live, board, heartbeat
 
     def report(self, value: float, episodes: int, steps: int) -> None:
         self.live.update(self.trial.number, value, episodes, steps)
@@ -165,7 +166,7 @@ class OptunaReporter:
     def should_stop(self) -> bool:
         if STOP.requested:
             raise Interrupted
-        return False
+        return self.trial._trial_id in self.heartbeat.taken  # ends as pruned, then dropped
 
     def checkpoint(self, steps: int, score: float) -> bool:
         """A greedy evaluation at ``steps`` env steps: the intermediate value the
@@ -179,11 +180,14 @@ class OptunaReporter:
 
 
 class Heartbeat:
-    """A daemon thread that stamps the trials this worker holds every HEARTBEAT_S."""
+    """A daemon thread that stamps the trials this worker holds every HEARTBEAT_S,
+    and finds those another worker has settled meanwhile (``taken``, by trial id:
+    ``TAKEN_OVER``), which their reporters then stop."""
 
     def __init__(self, interval: float = HEARTBEAT_S) -> None:
         self.interval = interval
         self.trials: dict[int, optuna.Trial] = {}
+        self.taken: set[int] = set()
         self.guard = threading.Lock()
         self.quit = threading.Event()
         self.thread = threading.Thread(target=self.run, daemon=True, name="heartbeat")
@@ -204,8 +208,11 @@ class Heartbeat:
             for trial in held:
                 try:
                     trial.set_user_attr("heartbeat", time.time())
-                except Exception:  # finished meanwhile; the next round skips it
+                except UpdateFinishedTrialError:  # finished: told, or settled elsewhere
+                    self.taken.add(trial._trial_id)
                     self.release(trial)
+                except Exception:  # the storage, for now: the next round stamps it again
+                    pass
 
     def stop(self) -> None:
         self.quit.set()
@@ -347,7 +354,7 @@ class Running:
             board = TrialBoard(tensorboard_dir(self.phase.sweep_dir, self.phase.kind,
                                                trial.number))  # fmt: skip
             self.held[trial.number].board = board
-            self.pool.admit(spec, out_dir, OptunaReporter(trial, self.live, board),
+            self.pool.admit(spec, out_dir, OptunaReporter(trial, self.live, board, self.heartbeat),
                             tag=trial.number)  # fmt: skip
 
     def step(self) -> None:
@@ -373,10 +380,13 @@ class Running:
             trial.set_user_attr("best_member", outcome.best_member)
             trial.set_user_attr("best_member_params",
                                 outcome.members[outcome.best_member]["end"])  # fmt: skip
-        if outcome.pruned:
-            self.study.tell(trial, state=TrialState.PRUNED)
-        else:
-            self.study.tell(trial, outcome.objective)
+        with self.phase.lock():  # where a worker elsewhere would settle it: not in between
+            if self.study._storage.get_trial(trial._trial_id).state.is_finished():
+                raise UpdateFinishedTrialError(f"trial {trial.number} was settled meanwhile")
+            if outcome.pruned:
+                self.study.tell(trial, state=TrialState.PRUNED)
+            else:
+                self.study.tell(trial, outcome.objective)
 
     def release(self, held: HeldTrial, objective: float | None = None, steps: int = 0) -> None:
         """What a trial no longer held leaves behind: its TensorBoard run closed (with
