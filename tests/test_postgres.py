@@ -151,6 +151,85 @@ def test_two_machines_share_a_sweep_and_survive_a_killed_worker(postgres, write_
             assert PASSWORD.encode() not in file.read_bytes(), file
 
 
+def in_another_pid_namespace(command: list[str]) -> list[str] | None:
+    """``command`` run as on another machine: a new pid namespace, so its pids are
+    not this machine's (the same hostname, as containers on a host network
+    share). None where this process may not create one (not root)."""
+    wrapped = ["unshare", "--pid", "--fork", "--mount-proc"]
+    try:
+        probe = subprocess.run([*wrapped, "true"], capture_output=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return [*wrapped, *command] if probe.returncode == 0 else None
+
+
+def test_a_worker_woken_after_its_trials_were_taken_drops_them_and_goes_on(
+    postgres, write_space, tmp_path
+):
+    """A worker of another machine (another pid namespace, the same hostname) is
+    stopped past the grace period, as a suspended laptop is: the driver's worker
+    settles its trials. Woken, it drops them with one line and works on; both
+    end cleanly and every slot is finished exactly once."""
+    url, name = postgres.url, "woken"
+    space = SPACE.replace("{top: 2, seeds: 2}", "{top: 0}").replace("trials: 8", "trials: 12")
+    path = write_space(space, name=name)
+    results = tmp_path / "results"
+    joining = [SWEEPER, "worker", name, "--storage", url, "--population", "2",
+               "--results", str(results)]  # fmt: skip
+    joining = in_another_pid_namespace(joining)
+    if joining is None:
+        pytest.skip("cannot create a pid namespace here (unshare needs root)")
+    env = {**run_env(), "SWEEPER_HEARTBEAT_S": "1", "SWEEPER_GRACE_S": "6"}
+    driving = [SWEEPER, "run", str(path), "--storage", url, "--workers", "1",
+               "--population", "2", "--results", str(results)]  # fmt: skip
+    here = os.stat("/proc/self/ns/pid").st_ino
+
+    def elsewhere(trial: optuna.trial.FrozenTrial) -> bool:
+        return trial.user_attrs.get("process", "").split("/")[1:2] not in ([], [str(here)])
+
+    def settled_elsewhere() -> list[optuna.trial.FrozenTrial]:
+        return [t for t in trials(url, name) if t.state == TrialState.FAIL and elsewhere(t)
+                and "silent for" in t.user_attrs.get("error", "")]  # fmt: skip
+
+    with running(driving, env) as driver:
+        wait_for_sweep(url, name, driver)
+        other = subprocess.Popen(joining, env=env, text=True, start_new_session=True,
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+        try:
+            for _ in range(5):
+                deadline = time.monotonic() + 120
+                while not any(t.state == TrialState.RUNNING and t.user_attrs.get("claimed")
+                              and elsewhere(t) for t in trials(url, name)):  # fmt: skip
+                    assert other.poll() is None, other.stdout.read()
+                    assert time.monotonic() < deadline, "the other machine claimed nothing"
+                    time.sleep(0.1)
+                os.killpg(other.pid, signal.SIGSTOP)  # mid-trial
+                # Stopped while it held the sweep's lock (in a claim or a tell), it
+                # blocks every worker until woken: then it is tried again.
+                deadline = time.monotonic() + 30  # the grace, a claim's poll, a margin
+                while not settled_elsewhere() and time.monotonic() < deadline:
+                    time.sleep(0.2)
+                os.killpg(other.pid, signal.SIGCONT)
+                if settled_elsewhere():
+                    break
+            assert settled_elsewhere(), "its trials were never settled"
+            woken_out = other.communicate(timeout=300)[0]
+        finally:
+            if other.poll() is None:
+                os.killpg(other.pid, signal.SIGKILL)
+                other.communicate()
+        out, _ = driver.communicate(timeout=300)
+    assert driver.returncode == 0, out
+    assert other.returncode == 0, woken_out
+    assert "settled meanwhile by another worker" in woken_out and "Traceback" not in woken_out
+    search = trials(url, name)
+    complete = sorted(t.user_attrs["slot"] for t in search if t.state == TrialState.COMPLETE)
+    assert complete == list(range(12))  # each slot once, the taken ones by their retries
+    taken = {t.user_attrs["slot"] for t in settled_elsewhere()}
+    retried = {t.user_attrs["slot"] for t in search if "retry_of" in t.user_attrs}
+    assert taken and taken <= retried
+
+
 def test_a_bad_storage_url_is_one_line(tmp_path, capsys):
     from sweeper.cli import main
 
