@@ -24,6 +24,7 @@ Failed trials that handed their slot on carry ``counted: False``.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import socket
@@ -144,28 +145,45 @@ def worker_here(trial: FrozenTrial) -> bool | None:
     """Whether the trial's worker is a process of this machine that still runs:
     True; False, it ran here and is gone; None, it ran elsewhere (another
     machine, container or boot), or /proc cannot tell."""
-    recorded, me = trial.user_attrs.get("process"), process_identity(os.getpid())
-    if recorded is None or me is None or recorded.split("/")[:2] != me.split("/")[:2]:
+    recorded, machine = trial.user_attrs.get("process"), this_machine()
+    if recorded is None or machine is None or not recorded.startswith(f"{machine}/"):
         return None
     return process_identity(int(recorded.split("/")[2])) == recorded
 
 
 def process_identity(pid: int) -> str | None:
     """Which running process ``pid`` is, never to be given to another: this boot
-    of the kernel, the pid namespace, the pid and when it started (clock ticks
-    since boot), so a pid the kernel hands on, or the same pid in another
-    container, is not taken for it. None for a zombie, a pid that is gone, or
-    where /proc cannot tell (not Linux, a restricted sandbox)."""
+    of the kernel, the pid namespace (``this_machine``), the pid and when it
+    started (clock ticks since boot), so a pid the kernel hands on, or the same
+    pid in another container, is not taken for it. None for a zombie, a pid
+    that is gone, or where /proc cannot tell (not Linux, a restricted sandbox)."""
+    machine, fields = this_machine(), _stat(pid)
+    if machine is None or fields is None or fields[0] in ENDED:
+        return None
+    return f"{machine}/{pid}/{fields[19]}"  # field 22: its start
+
+
+@functools.cache
+def this_machine() -> str | None:
+    """This boot of the kernel and this pid namespace, where a pid names one
+    process (a process keeps both for life), or None if /proc cannot tell."""
     try:
         boot = Path("/proc/sys/kernel/random/boot_id").read_text().strip()
         namespace = os.stat("/proc/self/ns/pid").st_ino
-        stat = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return None
-    fields = stat.rsplit(")", 1)[-1].split()  # from field 3, the state
-    if fields[0] in ("Z", "X"):
+    return f"{boot}/{namespace}"
+
+
+ENDED = ("Z", "X")  # a process's state once it no longer runs: zombie, dead
+
+
+def _stat(pid: int) -> list[str] | None:
+    """Process ``pid``'s /proc stat from field 3 (its state) on, or None if unreadable."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[-1].split()
+    except OSError:
         return None
-    return f"{boot}/{namespace}/{pid}/{fields[19]}"  # field 22: its start
 
 
 def recover_stale(study: optuna.Study, now: float | None = None) -> int:
@@ -220,11 +238,8 @@ def alive(pid: int) -> bool:
         return False
     except PermissionError:  # someone else's process: alive
         return True
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return True  # no /proc here: trust kill()
-    return stat.rsplit(")", 1)[-1].split()[0] not in ("Z", "X")
+    fields = _stat(pid)
+    return fields is None or fields[0] not in ENDED  # no /proc here: trust kill()
 
 
 # Attempts a trial gets. An exception is the trial's own doing: one retry.
