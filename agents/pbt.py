@@ -153,6 +153,11 @@ def restart_seed(member_seed: int, round_: int) -> int:
     return derive_seed(member_seed, round_, RESETS)
 
 
+def copiers(members: int, quantile: float) -> int:
+    """How many of ``members`` of one shape copy another each round (``pairs``)."""
+    return math.floor(members * quantile)
+
+
 def pairs(scores: Mapping[int, float], shapes: Mapping[int, Any], quantile: float,
           rng: np.random.Generator) -> list[tuple[int, int]]:  # fmt: skip
     """(member, source) for every member that copies this round: within each
@@ -162,13 +167,18 @@ def pairs(scores: Mapping[int, float], shapes: Mapping[int, Any], quantile: floa
     chosen = []
     for shape in sorted({shapes[k] for k in scores}, key=repr):
         ranked = sorted((k for k in scores if shapes[k] == shape), key=lambda k: (scores[k], k))
-        cut = math.floor(len(ranked) * quantile)
+        cut = copiers(len(ranked), quantile)
         if cut == 0:
             continue
         top = ranked[-cut:]
         for member in ranked[:cut]:
             chosen.append((member, top[int(rng.integers(len(top)))]))
     return chosen
+
+
+CHECKPOINT_FIELDS = ("round", "learners", "records", "params", "lineage", "rng")
+RECORD_FIELDS = tuple(f.name for f in dataclasses.fields(MemberRecord))
+LINEAGE_KEYS = ("steps", "member", "score", "params", "copied")
 
 
 @dataclass
@@ -188,10 +198,211 @@ class PBTCheckpoint:
                 "params": self.params, "lineage": self.lineage, "rng": self.rng}  # fmt: skip
 
     @classmethod
-    def from_plain(cls, plain: Mapping[str, Any]) -> PBTCheckpoint:
-        return cls(plain["round"], list(plain["learners"]),
-                   [MemberRecord(**r) for r in plain["records"]], list(plain["params"]),
+    def from_plain(cls, plain: Any) -> PBTCheckpoint:
+        """A checkpoint back from ``to_plain``; ValueError naming what is not as
+        ``to_plain`` writes it (whether it fits a population is ``check``'s to say)."""
+        if not isinstance(plain, Mapping):
+            raise ValueError(f"expected a dict of {', '.join(CHECKPOINT_FIELDS)}, got "
+                             f"{type(plain).__name__}")  # fmt: skip
+        for name in CHECKPOINT_FIELDS:
+            if name not in plain:
+                raise ValueError(f"no {name!r} in it")
+            kind = dict if name == "rng" else list
+            if name != "round" and not isinstance(plain[name], kind):
+                raise ValueError(f"{name}: expected a {kind.__name__}, got "
+                                 f"{type(plain[name]).__name__}")  # fmt: skip
+        records = []
+        for k, record in enumerate(plain["records"]):
+            if not isinstance(record, Mapping) or set(record) != set(RECORD_FIELDS):
+                raise ValueError(f"records[{k}]: expected a member's record of "
+                                 f"{', '.join(RECORD_FIELDS)}")  # fmt: skip
+            records.append(MemberRecord(**record))
+        return cls(plain["round"], list(plain["learners"]), records, list(plain["params"]),
                    list(plain["lineage"]), plain["rng"])  # fmt: skip
+
+    def check(self, configs: Sequence[Any], plan: PBTPlan, budget: Budget) -> None:
+        """ValueError naming the first thing that ``train_pbt(configs, plan, budget)``
+        could not have written at a round: the round is an integer in 1..the
+        budget's last round; there are as many members' states, records and
+        params as ``configs``; each record is at the round's env step; each
+        member's params hold exactly ``plan.recorded``, each value inside the
+        space (or a starting value); the lineage has every member's entry at step
+        0 (its starting params) and at each round so far, in order, its last
+        round's params those of ``params``; ``rng`` is a generator's state numpy
+        takes. (Each member's state is the learner's to read: ``member_from_plain``.)"""
+        size, start = len(configs), [_start(config, plan) for config in configs]
+        assert budget.max_steps is not None  # train_pbt needs it
+        last = (budget.max_steps - 1) // plan.interval  # the last boundary below the budget
+        if not _integer(self.round) or not 1 <= self.round <= last:
+            raise ValueError(f"round: expected an integer in 1..{last}, got {self.round!r}")
+        steps = self.round * plan.interval
+        for name, found in (("learners", self.learners), ("records", self.records),
+                            ("params", self.params)):  # fmt: skip
+            if len(found) != size:
+                raise ValueError(f"{name}: {len(found)} members, expected {size}")
+        for k, record in enumerate(self.records):
+            problem = _record_problem(record, steps)
+            if problem:
+                raise ValueError(f"records[{k}]: {problem}")
+        for k, params in enumerate(self.params):
+            problem = _params_problem(params, plan, start)
+            if problem:
+                raise ValueError(f"params[{k}]: {problem}")
+        problem = lineage_problem(self.lineage, size, plan.recorded)
+        if problem:
+            raise ValueError(f"lineage: {problem}")
+        if len(self.lineage) != size * (self.round + 1):
+            raise ValueError(f"lineage: {len(self.lineage)} entries, expected {size} members "
+                             f"x {self.round + 1} (step 0 and {self.round} rounds)")  # fmt: skip
+        for i, entry in enumerate(self.lineage):
+            problem = _entry_problem(entry, i, size, plan, start)
+            if problem:
+                raise ValueError(f"lineage: entry {i}: {problem}")
+        for k, params in enumerate(self.params):
+            if self.lineage[size * self.round + k]["params"] != params:
+                raise ValueError(f"params[{k}]: not those of round {self.round}'s lineage")
+        try:
+            np.random.default_rng().bit_generator.state = self.rng
+        except (TypeError, ValueError, KeyError, OverflowError) as error:
+            raise ValueError(f"rng: not a PCG64 generator's state ({error})") from None
+
+
+def lineage_problem(lineage: Any, members: int,
+                    recorded: Sequence[str] | None = None) -> str | None:  # fmt: skip
+    """Why ``lineage`` is not the lineage of ``members`` members as ``train_pbt``
+    records it, or None: a list of rounds (step 0 first, then later and later
+    env steps), each an entry of every member in order; an entry a dict of
+    ``LINEAGE_KEYS``, its score a number or None, whom it copied a member or
+    None, its params a dict of the hyperparameters ``recorded`` (of the first
+    entry's when None)."""
+    if not isinstance(lineage, list):
+        return f"expected a list of entries, got {type(lineage).__name__}"
+    if not lineage or len(lineage) % members:
+        return f"{len(lineage)} entries, not rounds of {members} members"
+    for i, entry in enumerate(lineage):
+        problem = _lineage_entry_problem(entry, members, lineage, i)
+        if problem is None:
+            names = set(recorded if recorded is not None else lineage[0]["params"])
+            if set(entry["params"]) != names:
+                problem = f"params: expected {', '.join(sorted(names)) or 'none'}, got " + (
+                    ", ".join(sorted(map(str, entry["params"]))) or "none")  # fmt: skip
+        if problem:
+            return f"entry {i}: {problem}"
+    return None
+
+
+def _lineage_entry_problem(entry: Any, members: int, lineage: list, i: int) -> str | None:
+    """Why ``entry``, the ``i``-th of ``lineage``, is not one of its entries, or None
+    (its params' names aside)."""
+    if not isinstance(entry, Mapping):
+        return f"expected an entry of {', '.join(LINEAGE_KEYS)}, got {type(entry).__name__}"
+    for key in LINEAGE_KEYS:
+        if key not in entry:
+            return f"no {key!r} in it"
+    for key in ("steps", "member", "copied"):
+        value = entry[key]
+        if key == "copied" and value is None:
+            continue
+        if not _integer(value) or value < 0 or (key != "steps" and value >= members):
+            bound = "" if key == "steps" else f" below {members}"
+            return f"{key}: expected a non-negative integer{bound}, got {value!r}"
+    if entry["score"] is not None and not _number(entry["score"]):
+        return f"score: expected a number or none, got {entry['score']!r}"
+    if not isinstance(entry["params"], Mapping):
+        return f"params: expected a dict, got {type(entry['params']).__name__}"
+    round_, member = divmod(i, members)
+    if entry["member"] != member:
+        return f"member: expected {member} (each round lists every member in order)"
+    steps = lineage[round_ * members]["steps"]  # its round's first entry, checked before it
+    if entry["steps"] != steps or (round_ == 0 and steps != 0) or (
+            round_ > 0 and steps <= lineage[i - members]["steps"]):  # fmt: skip
+        return f"steps: {entry['steps']} is not its round's (step 0, then later ones)"
+    return None
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _start(config: Any, plan: PBTPlan) -> dict[str, Any]:
+    """The hyperparameters a member's lineage starts with."""
+    return {name: getattr(config, name) for name in plan.recorded}
+
+
+def _record_problem(record: MemberRecord, steps: int) -> str | None:
+    if not _integer(record.steps) or record.steps != steps:
+        return f"steps: expected {steps}, the round's, got {record.steps!r}"
+    for name in ("scores", "losses", "lengths", "evaluations"):
+        values = getattr(record, name)
+        if name == "losses" and values is None:
+            continue
+        if not isinstance(values, list):
+            return f"{name}: expected a list, got {type(values).__name__}"
+        kind = _integer if name == "lengths" else _number
+        if name != "evaluations" and not all(kind(v) for v in values):
+            return f"{name}: expected a list of {'integers' if name == 'lengths' else 'numbers'}"
+    if record.losses is not None and len(record.losses) != len(record.scores):
+        return f"losses: {len(record.losses)} for {len(record.scores)} episodes"
+    if not all(isinstance(e, list | tuple) and len(e) == 2 and all(map(_number, e))
+               for e in record.evaluations):  # fmt: skip
+        return "evaluations: expected a list of (steps, score) pairs"
+    return None
+
+
+def _params_problem(params: Any, plan: PBTPlan, start: Sequence[Mapping[str, Any]]) -> str | None:
+    """Why ``params`` are not hyperparameters a member of this plan trains with."""
+    if not isinstance(params, Mapping) or set(params) != set(plan.recorded):
+        got = (", ".join(sorted(map(str, params))) or "none" if isinstance(params, Mapping)
+               else type(params).__name__)  # fmt: skip
+        return f"expected the hyperparameters {', '.join(plan.recorded)}, got {got}"
+    mutables = {m.name: m for m in plan.mutables}
+    for name, value in params.items():
+        starting = any(value == s[name] and type(value) is type(s[name]) for s in start)
+        if not starting and (name not in mutables or not _fits(mutables[name], value)):
+            where = "its space" if name in mutables else "the members' starting values"
+            return f"{name}: {value!r} is not in {where}"
+    return None
+
+
+def _fits(mutable: Mutable, value: Any) -> bool:
+    """Whether ``value`` is one ``mutable`` can take (``sample`` or ``perturb``)."""
+    if mutable.choices:
+        return any(value == c and isinstance(value, bool) == isinstance(c, bool)
+                   for c in mutable.choices)  # fmt: skip
+    assert mutable.low is not None and mutable.high is not None
+    if not _number(value) or not mutable.low <= value <= mutable.high:
+        return False
+    if mutable.integer and not float(value).is_integer():
+        return False
+    if mutable.step:
+        notches = (value - mutable.low) / mutable.step
+        return abs(notches - round(notches)) <= 1e-6
+    return True
+
+
+def _entry_problem(entry: Mapping[str, Any], i: int, size: int, plan: PBTPlan,
+                   start: Sequence[Mapping[str, Any]]) -> str | None:  # fmt: skip
+    """Why lineage entry ``i`` (its shape checked: ``lineage_problem``) is not the
+    one ``train_pbt`` records there: member ``i % size`` at round ``i // size``."""
+    round_, member = divmod(i, size)
+    if entry["steps"] != round_ * plan.interval:
+        return f"steps: expected {round_ * plan.interval}, got {entry['steps']}"
+    if round_ == 0:
+        if entry["score"] is not None or entry["copied"] is not None:
+            return "a score or a copy at step 0"
+        if entry["params"] != start[member]:
+            return f"params: not member {member}'s starting hyperparameters"
+        return None
+    if entry["score"] is None:
+        return "no score at a round"
+    if entry["copied"] == member:
+        return f"member {member} copied itself"
+    problem = _params_problem(entry["params"], plan, start)
+    return f"params: {problem}" if problem else None
 
 
 @dataclass

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial
 
+from agents.pbt import lineage_problem
 from sweeper.results import artifacts, layout
 from sweeper.results.history import read_runs, runs_summary
 from sweeper.results.leaderboard import completed, leaderboard, search_table
@@ -241,23 +243,47 @@ def population_report(view: SweepView, top: int) -> list[str]:
 
 def finished_populations(view: SweepView):
     """Each finished PBT population, best first: (trial, (result, lineage), None),
-    or (trial, None, why) where its files cannot be read here."""
+    or (trial, None, why) where its folder is not here (a sweep read from its
+    storage on another machine). A damaged file is a ``DamagedFile``."""
     for trial in sorted(completed(view.search), key=lambda t: -t.value):
-        try:
-            yield trial, population_files(view.folder, trial.number), None
-        except (OSError, KeyError, artifacts.DamagedFile) as error:
-            yield trial, None, error
+        folder = layout.trial_dir(view.folder, SEARCH, trial.number)
+        if not folder.is_dir():
+            yield trial, None, f"no folder {folder}"
+            continue
+        assert view.space.pbt is not None
+        recorded = view.space.pbt.plan.recorded
+        yield trial, population_files(view.folder, trial.number, recorded), None
 
 
-def population_files(folder: Path, number: int) -> tuple[dict, list[dict]]:
+def population_files(folder: Path, number: int,
+                     recorded: Sequence[str] | None = None) -> tuple[dict, list[dict]]:  # fmt: skip
     """A finished PBT population's ``result.json`` (with ``best_member`` and each
-    member's summary) and its lineage: one dict per member and round."""
+    member's summary) and its lineage: one dict per member and round, as
+    ``agents.pbt.lineage_problem`` says, each recording the hyperparameters
+    ``recorded`` (the same ones in every entry when None). DamagedFile naming
+    the file otherwise."""
     trial = layout.trial_dir(folder, SEARCH, number)
-    result = artifacts.read_json(trial / "result.json")
-    lineage = artifacts.read_json(trial / layout.LINEAGE_FILE)
-    if "best_member" not in result or not isinstance(lineage, list):
-        raise artifacts.DamagedFile(trial / layout.LINEAGE_FILE, "not a PBT population's files")
+    result_path, lineage_path = trial / "result.json", trial / layout.LINEAGE_FILE
+    result = artifacts.read_json(result_path)
+    members, best = result.get("members"), result.get("best_member")
+    if not isinstance(members, list) or not members or not all(map(is_summary, members)):
+        raise artifacts.DamagedFile(result_path, "members: expected a list of each member's "
+                                    "summary (not a PBT population's result)")  # fmt: skip
+    if type(best) is not int or not 0 <= best < len(members):
+        raise artifacts.DamagedFile(result_path, f"best_member: expected a member below "
+                                    f"{len(members)}, got {best!r}")  # fmt: skip
+    lineage = artifacts.read_json(lineage_path)
+    problem = lineage_problem(lineage, len(members), recorded)
+    if problem:
+        raise artifacts.DamagedFile(lineage_path, problem)
     return result, lineage
+
+
+def is_summary(member: object) -> bool:
+    """Whether ``member`` is a member's summary as a population's ``result.json``
+    holds it (what the report reads of it)."""
+    return isinstance(member, dict) and isinstance(member.get("end"), dict) and all(
+        key in member for key in ("member", "eval_mean", "copies"))  # fmt: skip
 
 
 def schedule(lineage: list[dict], member: int) -> pd.DataFrame:

@@ -5,15 +5,25 @@ each member's starting config and seed, and the plan. The population trains
 with ``agents.pbt.train_pbt``; at every round its checkpoint is written
 atomically to ``populations/<slot>.pt``, so a trial that is interrupted
 (Ctrl-C, a full disk) or whose worker died goes on from its last round when
-it is claimed again, and ends as the uninterrupted run would have. A damaged
-checkpoint is set aside with a warning and the population starts again.
+it is claimed again, and ends as the uninterrupted run would have. The
+checkpoint names the population it was written for (``identity``); one that
+is damaged, another population's, not what the plan and budget could have
+written, or a symlink is set aside with a one-line warning and the population
+starts again (``read_checkpoint``), rather than fail or train on from it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
+import os
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from agents import Reporter, get_agent, make_config
 from agents.base import Budget, EnvSpec
@@ -55,18 +65,24 @@ class MemberReporter:
 
 def train_population(agent: str, env: EnvSpec, budget: Budget, job: PopulationSpec,
                      reporter: Reporter | None = None, label: str = "") -> PBTResult:  # fmt: skip
-    """Train the population, from its last round's checkpoint if there is one."""
+    """Train the population, from its last round's checkpoint if there is one it
+    can go on from (``read_checkpoint``); every round's checkpoint is written with
+    the population's ``identity``."""
     configs = [make_config(agent, values) for values in job.members]
     recent: dict[int, float] = {}
     reporters = [MemberReporter(reporter, recent, k) for k in range(len(configs))]
 
+    owner = identity(agent, env, budget, job)
+
     def save(checkpoint: PBTCheckpoint) -> None:
-        artifacts.write_file_atomic(job.checkpoint, artifacts.torch_bytes(checkpoint.to_plain()))
+        plain = {IDENTITY: owner, **checkpoint.to_plain()}
+        artifacts.write_file_atomic(job.checkpoint, artifacts.torch_bytes(plain))
 
     make_learner = get_agent(agent).learner
     assert make_learner is not None  # the space checked it
+    resume = read_checkpoint(job.checkpoint, owner, lambda: make_learner(env), configs,
+                             job.plan, budget)  # fmt: skip
     learner = make_learner(env)
-    resume = read_checkpoint(job.checkpoint, learner, len(configs))
     if resume is not None:
         steps = resume.round * job.plan.interval
         print(f"{label or 'population'}: goes on from round {resume.round} ({steps:,} env "
@@ -74,27 +90,61 @@ def train_population(agent: str, env: EnvSpec, budget: Budget, job: PopulationSp
     return train_pbt(learner, configs, job.seeds, env, budget, job.plan, reporters, save, resume)
 
 
-def read_checkpoint(path: Path, learner: Any, members: int) -> PBTCheckpoint | None:
-    """The population's last round, or None: none yet, or damaged (set aside, with
-    a warning: the population starts again rather than fail). Every member's
-    state is read back by ``learner`` once here, so a damaged one is found now."""
+# The key of a round checkpoint that says which population it was written for.
+IDENTITY = "identity"
+# How reading plain data that is not what it should be fails (torch's shape errors
+# are RuntimeErrors).
+UNREADABLE = (ValueError, KeyError, TypeError, AttributeError, IndexError, RuntimeError)
+
+
+def identity(agent: str, env: EnvSpec, budget: Budget, job: PopulationSpec) -> str:
+    """Which population a round checkpoint belongs to, as a digest: the agent, env
+    and budget, the plan (its seed is the slot's) and each member's starting
+    config, seed and label (its slot). Another sweep's, slot's or plan's differs."""
+    what = {"agent": agent, "env": env.to_dict(), "budget": budget.to_dict(),
+            "plan": dataclasses.asdict(job.plan), "members": job.members, "seeds": job.seeds,
+            "labels": job.labels}  # fmt: skip
+    return hashlib.sha256(json.dumps(what, sort_keys=True, default=repr).encode()).hexdigest()
+
+
+def read_checkpoint(path: Path, owner: str, make_learner: Callable[[], Any],
+                    configs: Sequence[Any], plan: PBTPlan,
+                    budget: Budget) -> PBTCheckpoint | None:  # fmt: skip
+    """The population's last round, or None: none yet, or one it cannot go on
+    from, set aside with a one-line warning (the population starts again rather
+    than fail): a symlink (never followed), a damaged file, another population's
+    (its identity is not ``owner``), one that ``PBTCheckpoint.check`` refuses for
+    ``configs``, ``plan`` and ``budget``, or one with a member's state that a
+    learner of ``make_learner`` does not take (each is put in one once here, so
+    that a damaged one is found now, not when training goes on)."""
+    if path.is_symlink():
+        return _set_aside(path, "symlink", f"a symlink (to {os.readlink(path)}), not a PBT "
+                                           "checkpoint; not followed")  # fmt: skip
     if not path.exists():
         return None
     try:
-        checkpoint = PBTCheckpoint.from_plain(artifacts.load_plain(path, "a PBT checkpoint"))
-        if len(checkpoint.learners) != members:
-            raise artifacts.DamagedFile(path, f"{len(checkpoint.learners)} members, "
-                                        f"expected {members}")  # fmt: skip
-        for state in checkpoint.learners:
-            learner.member_from_plain(state)
+        plain = artifacts.load_plain(path, "a PBT checkpoint")
+        if not isinstance(plain, dict) or not isinstance(plain.get(IDENTITY), str):
+            raise ValueError("it does not say which population it belongs to")
+        if plain[IDENTITY] != owner:
+            return _set_aside(path, "foreign", "another population's checkpoint (written for "
+                                               "another sweep, slot or plan)")  # fmt: skip
+        checkpoint = PBTCheckpoint.from_plain(plain)
+        checkpoint.check(configs, plan, budget)
+        probe = make_learner()
+        for k, state in enumerate(checkpoint.learners):
+            try:
+                probe.import_member(k, probe.member_from_plain(state))
+            except UNREADABLE as error:
+                raise ValueError(f"learners[{k}]: {error or repr(error)}") from None
+            probe.release(np.array([k], dtype=np.int64))
         return checkpoint
-    except (artifacts.DamagedFile, KeyError, TypeError, ValueError, AttributeError) as error:
-        aside = path.with_name(path.name + ".damaged")
-        path.replace(aside)
-        problem = error.problem if isinstance(error, artifacts.DamagedFile) else repr(error)
-        print(
-            f"warning: {path}: not a PBT checkpoint ({clip(problem)}); set "
-            f"aside as {aside.name}, the population starts again from step 0",
-            flush=True,
-        )
-        return None
+    except UNREADABLE as error:
+        problem = error.problem if isinstance(error, artifacts.DamagedFile) else str(error)
+        return _set_aside(path, "damaged", f"not a PBT checkpoint ({clip(problem or repr(error))})")
+
+
+def _set_aside(path: Path, tag: str, problem: str) -> None:
+    aside = artifacts.set_aside(path, tag)
+    print(f"warning: {path}: {problem}; set aside as {aside.name}, the population starts "
+          "again from step 0", flush=True)  # fmt: skip
