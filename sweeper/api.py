@@ -11,14 +11,34 @@
     api.open_sweep("random_dqn").leaderboard() # a sweep run earlier, or elsewhere
     api.create("random_dqn", storage=url)      # a sweep for workers elsewhere; runs nothing
 
-Bad input raises the same one-line errors the CLI prints (``SpaceError`` for a
-space, ``ValueError`` for a sweep that is not there); nothing is written then.
+It works the same from a script with no ``if __name__ == "__main__":`` guard:
+the workers ``run`` starts never run the caller's script again (``run``).
+
+Bad input raises the same one-line errors the CLI prints, each a ``ValueError``,
+and nothing is written then:
+
+- ``ArgumentError``: an argument of the wrong type or out of its bounds, named
+  as the CLI names its flag, with the CLI's bound and words
+  (``workers: expected at most 8, got 1000000``);
+- ``SpaceError``: a space that is not valid (its file, the key, what was expected);
+- ``ValueError`` itself: a sweep, a trial or a PBT population that is not there;
+- ``DamagedFile`` (a ``ResultsError``): a results file that is not what it should
+  be; ``ResultsUnwritable``: a results folder that cannot be written;
+- ``StorageUrlError``, ``StorageMismatch``, ``SweepMismatch``: a storage URL that
+  is not one, or a sweep that was made with another storage or space.
+
+``run`` also raises ``SweepStopped`` (Ctrl-C, a full disk, workers that keep
+dying: run again, it resumes) and ``DriverBusy`` (the sweep is being run by
+another process), both ``RuntimeError``. Each of these is importable from here.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Mapping
+import os
+import sys
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +46,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from agents.schema import Bool, ConfigError, Positive, Text, bounded, show, show_typed, validate
 from sweeper.reports.plots import PlotSet, plot_sweep
 from sweeper.reports.report import (
     SweepView,
@@ -36,21 +57,99 @@ from sweeper.reports.report import (
     result_table,
 )
 from sweeper.results import artifacts, layout
+from sweeper.results.artifacts import DamagedFile, ResultsError
+from sweeper.results.folder import ResultsUnwritable, SweepMismatch
 from sweeper.results.leaderboard import search_table
-from sweeper.results.study import RERUNS, SEARCH
+from sweeper.results.locks import DriverBusy
+from sweeper.results.study import RERUNS, SEARCH, StorageMismatch, StorageUrlError
 from sweeper.run.driver import create_sweep, run_sweep
-from sweeper.space import Space, load_space, parse_space
+from sweeper.run.supervisor import SweepStopped
+from sweeper.space import Space, SpaceError, load_space, parse_space
+from sweeper.space.schema import Population, SweepName, Workers
+
+__all__ = [
+    "RESULTS", "ArgumentError", "DamagedFile", "DriverBusy", "ResultsError",
+    "ResultsUnwritable", "SpaceError", "StorageMismatch", "StorageUrlError", "Sweep",
+    "SweepMismatch", "SweepStopped", "create", "load", "open_sweep", "run",
+]  # fmt: skip
 
 RESULTS = Path("results")
+TRIAL_NUMBER = bounded(0)  # Optuna's trial numbers: retries are new trials, so no upper bound
+
+
+class ArgumentError(ConfigError):
+    """An argument that is not what the function takes (a wrong type, a value out
+    of its bounds): ``key`` names the argument and ``message`` says what was
+    expected, in the words and bounds of the CLI's flag for it."""
+
+
+def _checked(kind: Any, value: Any, argument: str) -> Any:
+    """``value`` as ``kind``, the schema type the CLI checks its flag with
+    (``sweeper.space.schema``: ``Workers``...), so each bound stays in one place;
+    numeric strings read as numbers, as they do there. ``ArgumentError`` otherwise."""
+    try:
+        return validate(kind, value)
+    except ConfigError as error:
+        raise ArgumentError(argument, error.message) from None
+
+
+def _folder(value: Any, argument: str = "results") -> Path:
+    """A folder argument: a ``str`` or a path (``os.PathLike``), as ``Path`` takes it."""
+    path = os.fspath(value) if isinstance(value, (str, os.PathLike)) else None
+    if not isinstance(path, str):
+        raise ArgumentError(argument, f"expected a folder (a str or a Path), got "
+                            f"{show_typed(value)}")  # fmt: skip
+    if "\0" in path:  # which no file system takes, and os calls refuse with a bare ValueError
+        raise ArgumentError(argument, "expected a folder, got a path with a NUL character")
+    return Path(path)
 
 
 def load(source: str | Path | Mapping[str, Any], *, name: str | None = None) -> Space:
     """A space, checked: a shipped space's name, a YAML file, or the same keys as a
-    dict (``name`` names a dict's sweep when it has no ``name:`` key)."""
+    dict (``name`` names a dict's sweep when it has no ``name:`` key). ``SpaceError``
+    for a space that is not valid; ``ArgumentError`` for an argument of another kind."""
+    name = _checked(SweepName | None, name, "name")
     if isinstance(source, Mapping):
         return parse_space(dict(source), source="<dict>", default_name=name or "sweep",
                            check_memory=True)  # fmt: skip
+    if not isinstance(source, (str, os.PathLike)):
+        raise ArgumentError("source", "expected a space's name, a YAML file or a mapping, "
+                            f"got {show_typed(source)}")  # fmt: skip
     return load_space(str(source))
+
+
+def _space(space: Any) -> Space:
+    """``run``'s and ``create``'s ``space``: a ``Space``, or what ``load`` takes."""
+    if isinstance(space, Space):
+        return space
+    if not isinstance(space, (str, os.PathLike, Mapping)):
+        raise ArgumentError("space", "expected a Space, a space's name, a YAML file or a "
+                            f"mapping, got {show_typed(space)}")  # fmt: skip
+    return load(space)
+
+
+@contextlib.contextmanager
+def _main_left_alone() -> Iterator[None]:
+    """While ``run`` starts workers. Each is a fresh process (multiprocessing's
+    ``spawn``), which would first run the caller's ``__main__`` again, found by its
+    ``__file__`` (or ``__spec__``, for ``python -m``): a script without
+    ``if __name__ == "__main__":`` would then start the whole sweep again in every
+    worker, each refused with ``DriverBusy``. A worker needs nothing of the
+    script (its job is data; agents and envs come from their modules, imported
+    by name in every process, docs/EXTENDING.md), so meanwhile ``__main__``
+    names no file, as in a notebook, and multiprocessing leaves it alone."""
+    main = sys.modules.get("__main__")
+    saved = {key: vars(main)[key] for key in ("__file__", "__spec__")
+             if main is not None and key in vars(main)}  # fmt: skip
+    if "__file__" in saved:
+        del main.__file__
+    if "__spec__" in saved:
+        main.__spec__ = None
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            setattr(main, key, value)
 
 
 @dataclass
@@ -70,8 +169,9 @@ class Sweep:
 
     def leaderboard(self, top: int | None = None) -> pd.DataFrame:
         """The report's table: the leaderboard once its re-runs are done, the best
-        search trials before (``table_kind`` says which)."""
-        return result_table(self.view, top)[1]
+        search trials before (``table_kind`` says which); its first ``top`` rows
+        (None: the space's top N), as ``sweeper report --top``."""
+        return result_table(self.view, _checked(Positive | None, top, "top"))[1]
 
     @property
     def table_kind(self) -> str:
@@ -86,10 +186,9 @@ class Sweep:
         """Trial ``number``'s arrays: ``scores`` (every training episode's return),
         ``losses`` (learners: its mean loss, NaN before learning), ``eval`` (the greedy
         evaluation's returns) and ``checkpoints`` (``[steps, greedy mean]`` rows, for a
-        pruned sweep). Files are checked as they are read (``DamagedFile``)."""
-        folder = layout.trial_dir(self.folder, RERUNS if rerun else SEARCH, number)
-        if not (folder / "result.json").is_file():
-            raise ValueError(f"{folder}: not a finished trial")
+        pruned sweep). Files are checked as they are read (``DamagedFile``).
+        ``ValueError`` for a trial this sweep has not, or has not finished."""
+        folder = self._finished(number, RERUNS if _checked(Bool, rerun, "rerun") else SEARCH)
         curves = {}
         for key in ("scores", "losses", "eval"):
             path = folder / f"{key}.npy"
@@ -103,7 +202,12 @@ class Sweep:
     def lineage(self, number: int) -> pd.DataFrame:
         """A PBT population's lineage (``sampler: pbt``): one row per member and round,
         ``steps``, ``member``, its round ``score`` (NaN at step 0), whom it
-        ``copied`` (-1: nobody) and the hyperparameters it trains with from there on."""
+        ``copied`` (-1: nobody) and the hyperparameters it trains with from there on.
+        ``ValueError`` for a sweep without populations, or a trial it has not finished."""
+        if self.space.pbt is None:
+            raise ValueError(f"sweep {self.space.name} has no PBT populations: its sampler is "
+                             f"{self.space.sampler}, not pbt")  # fmt: skip
+        self._finished(number, SEARCH)
         _, lineage = population_files(self.folder, number)
         rows = [{"steps": e["steps"], "member": e["member"],
                  "score": math.nan if e["score"] is None else e["score"],
@@ -112,8 +216,23 @@ class Sweep:
         return pd.DataFrame(rows)
 
     def report(self, top: int | None = None) -> str:
-        """What ``sweeper report`` prints."""
-        return render_report(self.view, top)
+        """What ``sweeper report`` prints (``top`` as its ``--top``)."""
+        return render_report(self.view, _checked(Positive | None, top, "top"))
+
+    def _finished(self, number: Any, phase: str) -> Path:
+        """The folder of finished trial ``number`` of ``phase``: one this view holds
+        (``open_sweep`` again for trials finished since), with its ``result.json``."""
+        number = _checked(TRIAL_NUMBER, number, "number")
+        trials = self.view.search if phase == SEARCH else self.view.reruns
+        if not any(t.number == number for t in trials):
+            kind = "search trial" if phase == SEARCH else "re-run"
+            numbers = f"numbered 0 to {len(trials) - 1}" if trials else "none yet"
+            raise ValueError(f"number: sweep {self.space.name} has no {kind} "
+                             f"{show(number)} ({numbers})")  # fmt: skip
+        folder = layout.trial_dir(self.folder, phase, number)
+        if not (folder / "result.json").is_file():
+            raise ValueError(f"{folder}: not a finished trial")
+        return folder
 
 
 def run(space: Space | str | Path | Mapping[str, Any], results: str | Path = RESULTS, *,
@@ -123,13 +242,22 @@ def run(space: Space | str | Path | Mapping[str, Any], results: str | Path = RES
     """Run (or resume) a sweep to its end and return it. ``progress`` draws the
     live panel (False: progress as log lines on stdout; None: the panel when
     stdout is a terminal, as ``sweeper run`` does); ``plots`` draws every picture
-    into its ``plots/`` folder. Stopped early, it raises ``SweepStopped``; run
-    again, it resumes."""
-    if not isinstance(space, Space):
-        space = load(space)
-    results = Path(results)
-    run_sweep(space, results, storage_url=storage, workers=workers, population=population,
-              interactive=progress)  # fmt: skip
+    into its ``plots/`` folder. ``workers`` and ``population`` take the bounds of
+    ``sweeper run --workers`` and ``--population`` (``ArgumentError``). Stopped
+    early, it raises ``SweepStopped``; run again, it resumes.
+
+    The workers are fresh processes that never run the calling script again, so
+    a script needs no ``if __name__ == "__main__":`` guard (``_main_left_alone``);
+    what they train comes from the space alone."""
+    workers = _checked(Workers | None, workers, "workers")
+    population = _checked(Population | None, population, "population")
+    progress = _checked(Bool | None, progress, "progress")
+    plots = _checked(Bool, plots, "plots")
+    results, storage = _folder(results), _checked(Text | None, storage, "storage")
+    space = _space(space)
+    with _main_left_alone():
+        run_sweep(space, results, storage_url=storage, workers=workers, population=population,
+                  interactive=progress)  # fmt: skip
     view = load_sweep(layout.sweep_dir(results, space.name), storage)
     return Sweep(view, plot_sweep(view) if plots else None)
 
@@ -139,17 +267,18 @@ def create(space: Space | str | Path | Mapping[str, Any], results: str | Path = 
     """Create a sweep without running any trial, for workers that join it from
     elsewhere (``sweeper worker``, a cluster's job array). Again on an existing
     sweep of the same space, it changes nothing."""
-    if not isinstance(space, Space):
-        space = load(space)
-    folder = create_sweep(space, Path(results), storage)
+    results, storage = _folder(results), _checked(Text | None, storage, "storage")
+    folder = create_sweep(_space(space), results, storage)
     return Sweep(load_sweep(folder, storage))
 
 
 def open_sweep(name: str | None = None, results: str | Path = RESULTS, *,
                storage: str | None = None) -> Sweep:  # fmt: skip
     """A sweep run earlier: ``name`` in ``results`` (None: the most recent), or,
-    with ``storage``, one this machine has no folder of."""
-    results = Path(results)
+    with ``storage``, one this machine has no folder of. ``ValueError`` for a
+    sweep that is not there (or a name that cannot be one's, in the CLI's words)."""
+    name = _checked(Text | None, name, "name")  # what it may be: resolve_sweep's rule
+    results, storage = _folder(results), _checked(Text | None, storage, "storage")
     if storage is not None and name is not None:
         folder = layout.sweep_dir(results, name)
     else:
