@@ -171,6 +171,25 @@ def test_a_pruned_sweep_counts_its_progress_in_env_steps(write_space):
     assert standing(SEARCH, 6, study.get_trials(), live).done_units == pytest.approx(3.25)
 
 
+def test_a_bootstrap_count_below_the_trials_still_promotes_the_last_best(write_space):
+    # The space refuses bootstrap_count >= trials (tests/bad_spaces): at trials - 1,
+    # the last of three trials to reach the rung, the best, still goes on.
+    text = ASHA_SPACE.replace("trials: 6", "trials: 3").replace(
+        "eval_episodes: 1}", "eval_episodes: 1, bootstrap_count: 2}")  # fmt: skip
+    space = load_space(str(write_space(text, name="bootstrap")))
+    study = optuna.create_study(direction="maximize", pruner=make_pruner(space.pruner))
+    pruned = []
+    for score in (0.0, 1.0, 2.0):
+        trial = study.ask()
+        trial.report(score, 500)
+        pruned.append(trial.should_prune())
+        if pruned[-1]:
+            study.tell(trial, state=TrialState.PRUNED)
+        else:
+            study.tell(trial, score)
+    assert pruned == [True, True, False]
+
+
 def test_every_hyperband_bracket_decides_at_a_checkpoint(write_space):
     text = ASHA_SPACE.replace(
         "{name: successive_halving, min_resource: 500, reduction_factor: 2, eval_episodes: 1}",

@@ -199,6 +199,30 @@ def test_a_trial_too_large_for_the_machine_names_the_key_and_both_sizes(write_sp
     assert recorded.params == space.params
 
 
+def test_pbt_populations_trained_at_once_all_count_against_the_machine(
+    write_space, results, monkeypatch, capsys
+):
+    for where in ("agents.base.machine_memory", "sweeper.space.machine_memory"):
+        monkeypatch.setattr(where, lambda: 4 * 2**30)
+    monkeypatch.setattr("sweeper.space.DEFAULT_WORKERS", 2, raising=False)  # on any machine
+    space = ("agent: dqn\nsampler: pbt\ntrials: {trials}\nbudget: {{max_steps: 10000}}\n"
+             "fixed: {{buffer_size: 100000}}\nparams:\n  lr: [0.001, 0.0005]\n"
+             "pbt: {{interval: 1000, population: 200}}\n")  # fmt: skip
+    path = write_space(space.format(trials=2))
+    with pytest.raises(SpaceError) as error:  # 2.9 GiB a population, one per worker
+        load_space(str(path))
+    assert str(error.value).startswith(
+        f"{path}: pbt.population: 2 populations of 200 members trained at once (one a "
+        "worker; 2 workers by default) would need up to 5.8 GiB of memory"
+    )
+    assert load_space(str(path), workers=1).pbt.population == 200  # one at a time fits
+    assert main(["run", str(path), "--workers", "3", "--results", str(results)]) == 2
+    err = capsys.readouterr().err
+    assert "2 populations of 200 members trained at once (one a worker; --workers 3)" in err
+    assert err.count("\n") == 1 and list(results.iterdir()) == []
+    load_space(str(write_space(space.format(trials=1), name="one")))  # one population at once
+
+
 def test_the_machine_limit_covers_tabular_tables_within_their_own_limit(write_space, monkeypatch):
     # 16 bins a dimension: a 2.0 GiB table, within memory_limit_gib (2.0), not in 1 GiB.
     monkeypatch.setattr("agents.base.machine_memory", lambda: 2**30)

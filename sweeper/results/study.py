@@ -8,6 +8,7 @@ writers). ``--storage URL`` takes any Optuna RDB URL, e.g. PostgreSQL.
 from __future__ import annotations
 
 import functools
+import os
 import sys
 from pathlib import Path
 
@@ -53,7 +54,11 @@ def _database(url: str) -> RDBStorage:
     tables count as there only once they are stamped, which their creator does
     last; a process that opened them between their creation and the stamp would
     race the creator for both rows, and one of the two would fail (in CI, a
-    test polling for a sweep made ``sweeper run``, its creator, fail so)."""
+    test polling for a sweep made ``sweeper run``, its creator, fail so).
+
+    A SQLite file must be there: connecting to a missing one would create it,
+    empty (``check_sqlite_file``)."""
+    check_sqlite_file(url)
     if not _stamped(unpooled_engine(url)):
         raise NoSweepsHere(
             f"--storage {redact(url)}: the database holds no sweeps yet (Optuna's tables "
@@ -86,7 +91,11 @@ def create_tables(url: str) -> None:
     On PostgreSQL this happens under an advisory lock, so several ``sweeper run``
     or ``sweeper create`` commands started together on an empty database do not
     race (Optuna creates its tables, then inserts its version row and stamps its
-    schema revision, each of which two processes can do at once)."""
+    schema revision, each of which two processes can do at once).
+
+    A SQLite file is made here if it is missing, and must be writable
+    (``check_sqlite_file``)."""
+    check_sqlite_file(url, writes=True)
     with database_lock(url, "sweeper:tables"):
         RDBStorage(url).engine.dispose()
 
@@ -112,6 +121,54 @@ class StorageUrlError(ValueError):
 
 class NoSweepsHere(StorageUrlError):
     """A database that no sweep was ever created in."""
+
+
+def sqlite_file(url: str) -> Path | None:
+    """The file a SQLite URL names; None for another database, one in memory, or
+    a ``file:`` URI (SQLite's own options then say how it is opened)."""
+    parsed = _parse(url)
+    database = parsed.database
+    if parsed.get_backend_name() != "sqlite" or database in (None, "", ":memory:"):
+        return None
+    return None if database.startswith("file:") else Path(database)
+
+
+def check_sqlite_file(url: str, *, writes: bool = False) -> None:
+    """Refuse a SQLite file that cannot serve: a missing one (connecting would
+    create it, empty) unless ``writes`` (a sweep is being created: SQLite makes
+    the file, in a folder that must exist), or, for ``writes``, one SQLite could
+    only read. SQLite opens a read-only file without a word, and Optuna reports
+    its first failed write as "invalid data in the commit"; SQLite also writes a
+    journal beside the file, so its folder must be writable too. Other storages
+    pass."""
+    path = sqlite_file(url)
+    if path is None:
+        return
+    if path.is_dir():
+        raise StorageUrlError(f"--storage: {path} is a folder, not a SQLite database file")
+    if not path.exists():
+        if not writes:
+            raise StorageUrlError(
+                f"--storage: {path} does not exist (a SQLite database is made by `sweeper "
+                "create SPACE --storage URL` or `sweeper run`)"
+            )
+        if not path.parent.is_dir():
+            raise StorageUrlError(f"--storage: the folder {path.parent} of {path.name} does "
+                                  "not exist (SQLite makes the file, not its folder)")  # fmt: skip
+    if not writes:
+        return
+    if path.exists():
+        try:
+            os.close(os.open(path, os.O_RDWR))  # opened only: nothing is written
+        except OSError as error:
+            raise StorageUrlError(f"--storage: {path} is read-only ({error.strerror}); a "
+                                  "sweep writes its trials there") from None  # fmt: skip
+    folder = path.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        ro = os.statvfs(folder).f_flag & os.ST_RDONLY
+        why = "Read-only file system" if ro else "Permission denied"
+        raise StorageUrlError(f"--storage: the folder {folder} of {path.name} is read-only "
+                              f"({why}); SQLite writes its journal beside the file")  # fmt: skip
 
 
 # What to install for a database when its default driver is missing.

@@ -9,6 +9,7 @@ and unfinished ones are run, and the total stays as planned.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -21,7 +22,7 @@ from optuna.trial import TrialState
 from sweeper.results import artifacts, journal
 from sweeper.results.folder import prepare_sweep, repair_storage, warn
 from sweeper.results.history import RunLog
-from sweeper.results.layout import LEADERBOARD_CSV
+from sweeper.results.layout import LEADERBOARD_CSV, sweep_dir
 from sweeper.results.leaderboard import leaderboard
 from sweeper.results.locks import driver_lock
 from sweeper.results.standing import counts_towards_plan, finished_in_plan, standing
@@ -32,10 +33,11 @@ from sweeper.run.progress import ProgressDisplay
 from sweeper.run.supervisor import Supervisor, SweepStopped
 from sweeper.run.worker import WorkerJob, unfinished, worker_job
 from sweeper.space import Space
+from sweeper.space.schema import DEFAULT_WORKERS
 
 
 def default_workers() -> int:
-    return max(1, min(2, os.cpu_count() or 1))
+    return DEFAULT_WORKERS
 
 
 def create_studies(phases: list[Phase]) -> None:
@@ -58,11 +60,38 @@ def create_sweep(space: Space, results_root: Path, storage_url: str | None = Non
     its two studies (the search study recording the space). Workers started
     together afterwards (``sweeper worker``, a Slurm array) then only join it,
     and never race to create any of it. Again on an existing sweep, it checks
-    that the space is the same and changes nothing. Returns the sweep's folder."""
+    that the space is the same and changes nothing. Returns the sweep's folder.
+
+    If it fails (a storage that takes no write, Ctrl-C), it takes back every file
+    and folder it made, so nothing is left that a later command would take for
+    a sweep (its record, its lock)."""
+    folder = sweep_dir(results_root, space.name)
+    missing = [p for p in (folder, *folder.parents) if not p.exists()]
+    before = set() if missing else set(os.listdir(folder))
     folder, storage_url = prepare_sweep(space, results_root, storage_url)
-    with driver_lock(folder):
-        _make_ready(worker_job(space, folder, storage_url))
+    try:
+        with driver_lock(folder):
+            _make_ready(worker_job(space, folder, storage_url))
+    except BaseException:
+        _take_back(folder, before, missing)
+        raise
     return folder
+
+
+def _take_back(folder: Path, before: set[str], missing: list[Path]) -> None:
+    """Remove what a failed ``create_sweep`` made: the entries of ``folder`` that
+    were not in ``before``, then the ``missing`` folders it made, deepest first
+    (each only if empty)."""
+    made = set(os.listdir(folder)) - before if folder.is_dir() else set()
+    for path in (folder / name for name in sorted(made)):
+        with contextlib.suppress(OSError):
+            if path.is_dir() and not path.is_symlink():
+                path.rmdir()
+            else:
+                path.unlink()
+    for path in missing:
+        with contextlib.suppress(OSError):
+            path.rmdir()
 
 
 def _make_ready(job: WorkerJob) -> None:

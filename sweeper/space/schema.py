@@ -17,6 +17,7 @@ episodes are played in full and kept per trial; 10,000 is 100 times the usual.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from typing import Annotated, Any, ClassVar, Literal
@@ -24,7 +25,7 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag, model_validator
 
 from agents import Budget, EnvSpec, get_agent
-from agents.pbt import PBTPlan
+from agents.pbt import PBTPlan, copiers
 from agents.schema import (
     Bool,
     ConfigError,
@@ -45,6 +46,8 @@ MAX_EVAL_EPISODES = 10_000
 # Local worker processes: each is one core's work, and beyond a few per core
 # they only compete (and each loads torch: about 300 MB).
 MAX_WORKERS = 4 * (os.cpu_count() or 1)
+# What `sweeper run` starts without --workers: two, where there are two cores.
+DEFAULT_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
 SAMPLERS = ("random", "grid", "tpe", "pbt")
 # Hyperparameters that fix what a member's state is (its networks' shape, its
@@ -212,6 +215,23 @@ class PBTDocument(Document):
     mutate: Annotated[list[Text], Field(min_length=1)] | None = None  # default: all it may
     eval_episodes: EvalEpisodes = PBTPlan.eval_episodes
     replay: Literal["copy", "keep"] = PBTPlan.replay
+
+    @model_validator(mode="after")
+    def _someone_copies(self) -> PBTDocument:
+        """At least one member copies each round (``agents.pbt.copiers``): the
+        error names the setting given, population unless quantile was. Members
+        of different network shapes never copy each other, so a searched shape
+        splits the population further; that is drawn, and is not checked here."""
+        size, quantile = self.population, self.quantile
+        if copiers(size, quantile):
+            return self
+        members = math.ceil(1 / quantile)
+        members += copiers(members, quantile) == 0  # where floats round it below 1
+        key = "quantile" if "quantile" in self.model_fields_set else "population"
+        raise ConfigError(key, f"{size} members at quantile {quantile}: floor({size} x "
+                          f"{quantile}) = 0 of them would ever copy another; expected "
+                          f"at least {members} members, or a quantile of at least "
+                          f"1/{size}")  # fmt: skip
 
 
 class PrunerDocument(Document):
