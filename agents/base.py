@@ -35,6 +35,16 @@ DEFAULT_ENV_ID = "LunarLander-v3"
 # docs/EXTENDING.md; a spec of another version is refused (agents.plugins).
 AGENT_CONTRACT = 1
 
+# Where an env's registration sets no episode limit (``max_episode_steps``), its
+# episodes are cut here, as Gymnasium's TimeLimit cuts them: an env that never
+# terminates must not hang training, evaluation or replay. Gymnasium's own
+# ``max_episode_steps`` among the env's kwargs sets another limit.
+DEFAULT_EPISODE_CAP = 10_000
+
+
+class EpisodeCapWarning(UserWarning):
+    """An env sets no episode limit, so ``DEFAULT_EPISODE_CAP`` cuts its episodes."""
+
 
 class QuickDiscrete(gym.spaces.Discrete):
     """A ``Discrete`` action space whose membership check of a plain int is two comparisons.
@@ -69,7 +79,10 @@ class EnvSpec:
 
     ``package`` is a module imported before the env is looked up or made (one
     that registers it: Gymnasium's ``module:EnvId``). ``solved`` is the return
-    that counts as solving it, when not the env's own ``reward_threshold``."""
+    that counts as solving it, when not the env's own ``reward_threshold``.
+    An env registered without an episode limit has its episodes cut at
+    ``DEFAULT_EPISODE_CAP`` steps (``episode_cap``), unless ``kwargs`` gives
+    Gymnasium's ``max_episode_steps``."""
 
     id: str = DEFAULT_ENV_ID
     kwargs: Mapping[str, Any] = field(default_factory=dict)
@@ -90,9 +103,21 @@ class EnvSpec:
             importlib.import_module(self.package)
         return gym.spec(self.id)
 
+    def episode_cap(self, registered: gym.envs.registration.EnvSpec | None = None) -> int | None:
+        """The steps an episode is cut at where the env's registration sets no
+        limit and the space none either (``DEFAULT_EPISODE_CAP``); None otherwise."""
+        registered = registered or self.registered()
+        if "max_episode_steps" in self.kwargs or registered.max_episode_steps is not None:
+            return None
+        return DEFAULT_EPISODE_CAP
+
     def make(self, **extra: Any) -> gym.Env:
         """A fresh environment. ``extra`` is for things like ``render_mode``."""
-        instance = gym.make(self.registered(), **dict(self.kwargs), **extra)
+        registered = self.registered()
+        cap = self.episode_cap(registered)
+        if cap is not None:
+            extra = {"max_episode_steps": cap, **extra}
+        instance = gym.make(registered, **dict(self.kwargs), **extra)
         space = instance.unwrapped.action_space
         if type(space) is gym.spaces.Discrete:
             instance.unwrapped.action_space = QuickDiscrete(space)
@@ -382,6 +407,26 @@ class RunResult:
     @property
     def episodes(self) -> int:
         return len(self.scores)
+
+    def problem(self, budget: Budget) -> str | None:
+        """Why this cannot be the result of a run under ``budget``, or None: a plugin's
+        ``train`` may return anything, and an impossible count (``steps = 10**30``)
+        must fail its own trial, not the files, the study or TensorBoard after it."""
+        steps, scores = self.steps, self.scores
+        if type(steps) is not int or steps < 0:
+            return f"steps: expected a whole number of env steps, got {clip(repr(steps))}"
+        if budget.max_steps is not None and steps > budget.max_steps:
+            return (f"steps: it trained {steps:,} env steps, beyond its budget of "
+                    f"{budget.max_steps:,}")  # fmt: skip
+        if not (isinstance(scores, np.ndarray) and scores.ndim == 1
+                and scores.dtype.kind in "biuf"):  # fmt: skip
+            return "scores: expected a 1-d array of episode returns"
+        if budget.max_episodes is not None and len(scores) > budget.max_episodes:
+            return (f"scores: {len(scores):,} episodes, beyond its budget of "
+                    f"{budget.max_episodes:,}")  # fmt: skip
+        if not isinstance(self.stop_reason, str):
+            return f"stop_reason: expected a string, got {clip(repr(self.stop_reason))}"
+        return None
 
     @property
     def last100_mean(self) -> float:

@@ -46,6 +46,7 @@ proves it for members admitted mid-run and for neighbours that leave).
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -86,6 +87,8 @@ class StackedLearner(Protocol):
 
 
 FinishCallback = Callable[[int, RunResult], None]
+# A member whose env raised (in reset or step) and left: (member, the env's error).
+ErrorCallback = Callable[[int, Exception], None]
 
 
 @dataclass
@@ -127,12 +130,19 @@ class Population:
     ``greedy_policy(id)`` look at a member while it trains. With
     ``keep_diverged``, a member whose learning diverged trains on (PBT
     replaces it at its next round) instead of leaving.
+
+    With ``on_error``, a member whose env raises (a plugin's env, in ``reset``
+    or ``step``) leaves at that tick and ``on_error(id, error)`` is told, while
+    its neighbours' tick goes on as if it had left (they train as alone);
+    without one, the error is raised.
     """
 
     def __init__(self, learner: StackedLearner, env: EnvSpec,
                  on_finish: FinishCallback | None = None, *,
-                 keep_diverged: bool = False) -> None:  # fmt: skip
+                 keep_diverged: bool = False,
+                 on_error: ErrorCallback | None = None) -> None:  # fmt: skip
         self.learner, self.env, self.on_finish = learner, env, on_finish
+        self.on_error = on_error
         self.keep_diverged = keep_diverged  # PBT replaces a diverged member instead
         self.exploration = getattr(learner, "exploration", None)  # an optional method
         self.members: dict[int, _Member] = {}  # the live ones, by id
@@ -238,16 +248,29 @@ class Population:
         obs = self.obs[live]  # a copy (fancy indexing)
         actions = self.learner.act(live, obs)
         observations, rewards, terminated, ended, resets = [], [], [], [], {}
-        for row, (k, action) in enumerate(zip(ids, actions.tolist(), strict=True)):
+        broken: dict[int, Exception] = {}  # member -> its env's error (``on_error``)
+        for k, action in zip(ids, actions.tolist(), strict=True):
             env = self.members[k].env
-            observation, reward, term, trunc, _ = env.step(action)
+            try:
+                observation, reward, term, trunc, _ = env.step(action)
+                if term or trunc:  # copied first: an env may reuse its buffer for reset's
+                    observation = np.array(observation, dtype=np.float32)
+                    resets[len(observations)] = env.reset()[0]
+            except Exception as error:
+                if self.on_error is None:
+                    raise
+                broken[k] = error
+                continue
             observations.append(observation)
             rewards.append(reward)
             terminated.append(term)
             ended.append(bool(term or trunc))
-            if ended[-1]:  # copied first: an env may reuse its buffer for reset's observation
-                observations[-1] = np.array(observation, dtype=np.float32)
-                resets[row] = env.reset()[0]
+        if broken:  # the others' tick goes on as if these had left before it
+            kept = [row for row, k in enumerate(ids) if k not in broken]
+            ids, live, obs, actions = [ids[r] for r in kept], live[kept], obs[kept], actions[kept]
+            self._leave_broken(broken)
+            if not ids:
+                return
         next_obs = np.array(observations, dtype=np.float32)
         stored_rewards = np.array(rewards, dtype=np.float32)
         self.learner.observe(live, obs, actions, stored_rewards, next_obs,
@@ -272,6 +295,17 @@ class Population:
                 finished.append((k, reason))
         if finished:
             self._finish(finished)
+
+    def _leave_broken(self, broken: dict[int, Exception]) -> None:
+        """Take out the members whose env raised, and tell ``on_error``."""
+        assert self.on_error is not None
+        for k in broken:
+            with contextlib.suppress(Exception):  # a broken env may not close either
+                self.members[k].env.close()
+            del self.members[k]
+        self.learner.release(np.array(list(broken), dtype=np.int64))
+        for k, error in broken.items():
+            self.on_error(k, error)
 
     def _stop_reason(self, k: int, member: _Member, ended: bool) -> str | None:
         if not self.keep_diverged and self.learner.diverged(k):

@@ -22,7 +22,7 @@ import yaml
 from sqlalchemy.exc import SAWarning
 
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config, plugins
-from agents.base import use_one_core
+from agents.base import EpisodeCapWarning, use_one_core
 from agents.config import config_to_dict
 from agents.schema import Positive, bounded, clip, show, validate
 from sweeper import api
@@ -59,7 +59,7 @@ from sweeper.results.study import (
 )
 from sweeper.run.driver import default_workers
 from sweeper.run.supervisor import SweepStopped
-from sweeper.run.trial import TrialSpec, run_trial
+from sweeper.run.trial import TrialFailed, TrialSpec, run_trial
 from sweeper.run.worker import (
     DEFAULT_POPULATION,
     EXIT_DISK,
@@ -95,6 +95,25 @@ class UsageError(ValueError):
     """Bad command-line input; the message names the flag."""
 
 
+def one_line_warnings(show: Any) -> Any:
+    """``show`` (``warnings.showwarning``), except that the sweeper's own notices
+    (``EpisodeCapWarning``) print as one ``sweeper: warning:`` line, once a command."""
+    if getattr(show, "one_line", False):
+        return show
+    shown: set[str] = set()
+
+    def one_line(message, category, *rest, **named) -> None:  # type: ignore[no-untyped-def]
+        if issubclass(category, EpisodeCapWarning):
+            if str(message) not in shown:
+                shown.add(str(message))
+                print(f"sweeper: warning: {message}", file=sys.stderr)
+        else:
+            show(message, category, *rest, **named)
+
+    one_line.one_line = True  # type: ignore[attr-defined]
+    return one_line
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -102,6 +121,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # arguments its dialect ignores (sqlite:///x.db?password=...); the URL was
     # checked already, and such a warning would break the one-line errors.
     warnings.filterwarnings("ignore", category=SAWarning)
+    warnings.showwarning = one_line_warnings(warnings.showwarning)
     try:
         if getattr(args, "storage", None) is not None:
             parse_storage_url(args.storage)  # refused before anything is written
@@ -392,7 +412,7 @@ def _storage_flag(parser: argparse.ArgumentParser, otherwise: str | None) -> Non
 
 def named_space(args: argparse.Namespace) -> Space:
     """The space of ``run`` or ``create``, under ``--name`` if given."""
-    space = load_space(args.space)
+    space = load_space(args.space, workers=getattr(args, "workers", None))
     if args.name is not None:
         space = dataclasses.replace(space, name=flag(SweepName, args.name, "--name"))
     try:
@@ -628,7 +648,12 @@ def cmd_train(args: argparse.Namespace) -> int:
         check_train_out(out)
         use_one_core()
         print(f"training {args.agent} (seed {args.seed}, {_budget_text(budget)}) -> {out}")
-        result = run_trial(spec, out).to_dict()
+        try:
+            result = run_trial(spec, out).to_dict()
+        except TrialFailed as failed:  # its agent, its env, its result: nothing was written
+            print(f"sweeper: error: training failed: {clip(str(failed), MAX_ERROR_CHARS)}",
+                  file=sys.stderr)  # fmt: skip
+            return 1
     print(
         f"steps {result['steps']}, episodes {result['episodes']}, "
         f"last-100 training mean {result['train_last100']:.2f}, "

@@ -297,6 +297,30 @@ def test_results_under_a_file_are_refused_before_training(tmp_path, capsys):
     assert "cannot write results there" in err and err.count("\n") == 1
 
 
+@pytest.mark.parametrize("where", ["tensorboard/search", "tensorboard/reruns", "populations",
+                                   "trials"])  # fmt: skip
+@pytest.mark.parametrize("made", ["a symlink out", "a file"])
+def test_a_folder_of_the_sweep_that_is_a_symlink_out_or_a_file_is_refused_before_training(
+    tmp_path, capsys, where, made
+):
+    results, outside = tmp_path / "results", tmp_path / "outside"
+    outside.mkdir()
+    path = results / "smoke" / where
+    path.parent.mkdir(parents=True)
+    if made == "a file":
+        path.write_text("")
+    else:
+        path.symlink_to(outside)
+    assert main(["run", "smoke", "--results", str(results), "--workers", "1"]) == 2
+    out, err = capsys.readouterr()
+    assert err.count("\n") == 1 and err.startswith(f"sweeper: error: {path}"), err
+    problem = "expected a folder of the sweep, found a file" if made == "a file" else (
+        f"leads outside {results} (to {outside})")  # fmt: skip
+    assert problem in err
+    assert out == "" and not list(outside.iterdir())
+    assert not (results / "smoke" / "sweep.json").exists()  # refused before anything was written
+
+
 def mount_tmpfs(where: Path, size: str, *options: str) -> None:
     where.mkdir(parents=True)
     flags = ",".join((f"size={size}", *options))

@@ -18,6 +18,7 @@ makes a command write outside its results folder (``OutsideResults``).
 from __future__ import annotations
 
 import contextlib
+import errno
 import glob
 import io
 import json
@@ -56,6 +57,14 @@ class Unwritable(ResultsError):
 
 class OutsideResults(ResultsError):
     """A path of a sweep that leads, through ``..`` or a symlink, out of its results folder."""
+
+
+# The errors of a results folder that is full or cannot be written: no trial's fault.
+DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EROFS, errno.EPERM}
+
+
+def is_disk_error(error: BaseException) -> bool:
+    return isinstance(error, OSError) and error.errno in DISK_ERRORS
 
 
 def _umask() -> int:
@@ -218,6 +227,7 @@ JSON_FILES: dict[str, tuple[type, dict[str, tuple[type, ...]]]] = {
                            "train_last100": NUMBER, "eval_mean": (*NUMBER, type(None)),
                            "wall_time_s": NUMBER}),
     "runs.json": (list, {}),
+    "lineage.json": (list, {}),  # its entries: agents.pbt.lineage_problem
 }  # fmt: skip
 
 

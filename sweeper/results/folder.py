@@ -16,7 +16,14 @@ from collections.abc import Callable
 from pathlib import Path
 
 from sweeper.results import artifacts, journal
-from sweeper.results.layout import DAMAGED_FILE, JOURNAL_FILE, RUN_WRITES, SWEEP_RECORD, sweep_dir
+from sweeper.results.layout import (
+    DAMAGED_FILE,
+    JOURNAL_FILE,
+    RUN_DIRS,
+    RUN_WRITES,
+    SWEEP_RECORD,
+    sweep_dir,
+)
 from sweeper.results.study import create_tables, resolve_storage, storage_record
 from sweeper.space import Space
 
@@ -92,6 +99,10 @@ def prepare_sweep(
     folder = sweep_dir(results_root, space.name)
     for part in RUN_WRITES:  # a symlink in the sweep's folder must not take a write elsewhere
         artifacts.sweep_path(folder, part)
+    for part in RUN_DIRS:
+        path = artifacts.sweep_path(folder, *part.split("/"))
+        if path.exists() and not path.is_dir():
+            raise ResultsUnwritable(f"{path}: expected a folder of the sweep, found a file")
     resolved = json.loads(json.dumps(space.to_dict()))
     record_path = folder / SWEEP_RECORD
     record = artifacts.read_json(record_path) if record_path.exists() else None

@@ -64,6 +64,10 @@ JOURNAL_RESERVE = ".journal-reserve"  # room kept for the journal's last words o
 RUN_WRITES = (*TRIALS_DIR.values(), POPULATIONS_DIR, PLOTS_DIR, TENSORBOARD_DIR, LIVE_DIR,
               WORKER_LOG, JOURNAL_FILE, DAMAGED_FILE, JOURNAL_RESERVE, JOURNAL_LOCK, CLAIM_LOCK,
               DRIVER_LOCK)  # fmt: skip
+# The folders a run makes files in, checked before it starts: each must be a folder
+# (or not there yet), and none may lead out of the results folder.
+RUN_DIRS = (*TRIALS_DIR.values(), POPULATIONS_DIR, PLOTS_DIR, LIVE_DIR, TENSORBOARD_DIR,
+            *(f"{TENSORBOARD_DIR}/{phase}" for phase in TRIALS_DIR))  # fmt: skip
 
 
 def sweep_dir(results_root: Path, name: str) -> Path:
@@ -81,8 +85,11 @@ def trial_dir(sweep: Path, phase: str, number: int) -> Path:
 
 
 def population_checkpoint(sweep: Path, slot: int) -> Path:
-    """The last round of the PBT population in search slot ``slot``."""
-    return sweep_path(sweep, POPULATIONS_DIR, f"{slot}.pt")
+    """The last round of the PBT population in search slot ``slot``. Its folder is
+    confined to the sweep; the file itself may be a symlink, which is never
+    followed: its reader sets it aside (``sweeper.run.populations``) and an
+    atomic write replaces the link, never what it points to."""
+    return sweep_path(sweep, POPULATIONS_DIR) / f"{slot}.pt"
 
 
 def member_dir(trial: Path, member: int) -> Path:

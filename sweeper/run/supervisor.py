@@ -45,8 +45,9 @@ KILLED = (-signal.SIGKILL, -signal.SIGTERM, -signal.SIGINT, -signal.SIGHUP)
 class Supervisor:
     """Runs worker processes, replaces any that die, and turns Ctrl-C into a clean stop.
 
-    A worker that dies (SIGKILL, a crash) has its running trials settled at
-    once (failed, queued for a retry) and a new worker takes its place, unless
+    A worker that dies (SIGKILL, a crash, or an exit while it still holds trials)
+    has its running trials settled at once (failed, queued for a retry) and a new
+    worker takes its place, unless
     workers keep dying before they train anything (``MAX_BARREN_DEATHS``). The
     first Ctrl-C asks every worker to stop at its next episode end (their
     trials are queued again as they were); a second one kills them at once.
@@ -112,9 +113,10 @@ class Supervisor:
     def reap(self, process: multiprocessing.process.BaseProcess) -> None:
         process.join()
         code = process.exitcode
-        if code in (0, EXIT_INTERRUPTED):
-            return
         worker = f"{socket.gethostname()}:{process.pid}"
+        if code in (0, EXIT_INTERRUPTED):
+            self.reap_ended(worker, code)
+            return
         live_path(self.job.search.sweep_dir, worker).unlink(missing_ok=True)  # not shown any more
         artifacts.remove_leftovers(self.job.search.sweep_dir, process.pid)  # killed mid-write
         if code == EXIT_DISK:
@@ -135,6 +137,20 @@ class Supervisor:
         if not self.interrupts and not self.disk_error and not self.gave_up:
             self.replaced += 1
             self.start(dataclasses.replace(self.job, quota=None, rerun_quota=None))
+
+    def reap_ended(self, worker: str, code: int) -> None:
+        """A worker that exited as a finished or stopped one does holds no trial; one
+        that still holds some left without settling them (a plugin's ``os._exit``):
+        a death, whatever its exit code. Its trials are retried and it is replaced."""
+        asked = bool(self.interrupts or self.disk_error or self.gave_up)
+        why = f"worker {worker} exited (exit code {code}) while it held trials"
+        settled = self.settle(worker, why, kind="interrupted" if asked else "died")
+        if not settled or asked:
+            return
+        self.log(f"{why}; its {settled} running trial(s) are queued for a retry")
+        self.count_barren(settled, code)
+        self.replaced += 1
+        self.start(dataclasses.replace(self.job, quota=None, rerun_quota=None))
 
     def settle(self, worker: str, why: str, kind: str) -> int | None:
         """Settle a finished worker's RUNNING trials; None if the storage cannot be

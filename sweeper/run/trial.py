@@ -6,11 +6,13 @@ so a single run and a sweep trial produce exactly the same files.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
 import time
-from collections.abc import Callable, Sequence
+import traceback
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -73,6 +75,27 @@ class TrialOutcome:
 OutcomeCallback = Callable[[Any, TrialOutcome], None]
 
 
+class TrialFailed(Exception):
+    """Trials of a ``TrialPool`` whose own work raised: their agent, their env (in a
+    population, only the member whose env broke), their evaluation or files.
+    ``failures`` holds (tag, error) for each; the pool trains on without them."""
+
+    def __init__(self, failures: list[tuple[Any, Exception]]) -> None:
+        super().__init__("; ".join(failure_reason(error) for _, error in failures))
+        self.failures = failures
+
+
+def failure_reason(error: BaseException) -> str:
+    """Why a trial failed, in one line."""
+    if isinstance(error, SystemExit):
+        return f"the agent called sys.exit({error.code!r})"
+    if isinstance(error, KeyboardInterrupt):
+        return "the agent raised KeyboardInterrupt"
+    if isinstance(error, ImpossibleResult):
+        return str(error)
+    return "".join(traceback.format_exception_only(error)).strip() or type(error).__name__
+
+
 class TrialPool:
     """The trials one process is training, admitted at any time.
 
@@ -82,6 +105,12 @@ class TrialPool:
     agent trains whole in the ``step()`` after its admission, alone. As each
     trial finishes it is evaluated and its artifacts written, then
     ``on_done(tag, outcome)`` is called with the tag it was admitted with.
+
+    A trial whose own work raises (its admission, its agent's ``train``, its
+    env, an impossible ``RunResult``, its evaluation or files) leaves the
+    pool, and the ``step()`` it left in raises ``TrialFailed`` for it (with any
+    others that failed in the same step); the rest train on. A full disk is no
+    trial's fault: it is raised as it is.
     """
 
     def __init__(self, on_done: OutcomeCallback | None = None) -> None:
@@ -89,12 +118,17 @@ class TrialPool:
         self.populations: dict[str, Population] = {}
         self.held: dict[tuple[str, int], _Held] = {}  # (agent, member) -> trial
         self.alone: list[_Held] = []  # trials of agents without a population engine
+        self.failures: list[tuple[Any, Exception]] = []  # since the last step()
 
     def __len__(self) -> int:
         return len(self.held) + len(self.alone)
 
     def admit(self, spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None,
               tag: Any = None) -> None:  # fmt: skip
+        with self._blame(tag):
+            self._admit(spec, out_dir, reporter, tag)
+
+    def _admit(self, spec: TrialSpec, out_dir: Path, reporter: Reporter | None, tag: Any) -> None:
         agent = get_agent(spec.agent)
         held = _Held(spec, make_config(spec.agent, spec.values), out_dir, reporter, tag,
                      time.perf_counter(), peak=1)  # fmt: skip
@@ -107,8 +141,9 @@ class TrialPool:
         if population is None or population.env != spec.env:
             if population is not None and population.running:
                 raise ValueError("trials of one agent trained together must share their env")
-            population = Population(agent.learner(spec.env), spec.env,
-                                    functools.partial(self._finish, spec.agent))  # fmt: skip
+            population = Population(
+                agent.learner(spec.env), spec.env, functools.partial(self._finish, spec.agent),
+                on_error=functools.partial(self._broke, spec.agent))  # fmt: skip
             self.populations[spec.agent] = population
         member = population.admit(held.config, spec.seed, spec.budget, reporter,
                                   spec.checkpoints)  # fmt: skip
@@ -117,33 +152,64 @@ class TrialPool:
             other.peak = max(other.peak, len(self.held))
 
     def step(self) -> None:
-        """One tick of every population, or one whole trial of an agent without one."""
+        """One tick of every population, or one whole trial of an agent without one
+        (``TrialFailed`` for the trials that failed in it, or at their admission)."""
+        if not self.failures:
+            self._step()
+        if self.failures:
+            failures, self.failures = self.failures, []
+            raise TrialFailed(failures)
+
+    def _step(self) -> None:
         if self.alone:
             held = self.alone.pop(0)
             spec = held.spec
             if spec.population is not None:
-                trained = train_population(spec.agent, spec.env, spec.budget, spec.population,
-                                           held.reporter, spec.meta.get("label", ""))  # fmt: skip
-                outcome = _write_population(spec, trained, held.out_dir, held.start)
-                spec.population.checkpoint.unlink(missing_ok=True)  # its files say it all now
+                with self._blame(held.tag):
+                    trained = train_population(spec.agent, spec.env, spec.budget,
+                                               spec.population, held.reporter,
+                                               spec.meta.get("label", ""))  # fmt: skip
+                    outcome = _write_population(spec, trained, held.out_dir, held.start)
+                    spec.population.checkpoint.unlink(missing_ok=True)  # its files say it all
+                if self.failures:
+                    return
                 if self.on_done is not None:
                     self.on_done(held.tag, outcome)
                 return
-            result = get_agent(held.spec.agent).train(held.config, held.spec.env, held.spec.seed,
-                                                      held.spec.budget, held.reporter)  # fmt: skip
-            self._done(held, result)
+            with self._blame(held.tag):
+                result = get_agent(spec.agent).train(held.config, spec.env, spec.seed,
+                                                     spec.budget, held.reporter)  # fmt: skip
+            if not self.failures:
+                self._done(held, result)
             return
         for population in self.populations.values():
             if population.running:
                 population.step()
 
+    @contextlib.contextmanager
+    def _blame(self, tag: Any) -> Iterator[None]:
+        """An error raised inside is trial ``tag``'s failure (``TrialFailed``), unless
+        it is the disk's (``artifacts.is_disk_error``), which is raised as it is."""
+        try:
+            yield
+        except Exception as error:
+            if artifacts.is_disk_error(error):
+                raise
+            self.failures.append((tag, error))
+
     def _finish(self, agent: str, member: int, result: RunResult) -> None:
         self._done(self.held.pop((agent, member)), result)
 
+    def _broke(self, agent: str, member: int, error: Exception) -> None:
+        """A member whose env raised has left its population: its trial failed."""
+        self.failures.append((self.held.pop((agent, member)).tag, error))
+
     def _done(self, held: _Held, result: RunResult) -> None:
-        outcome = _evaluate_and_write(held.spec, held.config, result, held.out_dir, held.start,
-                                      held.peak)  # fmt: skip
-        if self.on_done is not None:
+        failed = len(self.failures)
+        with self._blame(held.tag):
+            outcome = _evaluate_and_write(held.spec, held.config, result, held.out_dir,
+                                          held.start, held.peak)  # fmt: skip
+        if len(self.failures) == failed and self.on_done is not None:
             self.on_done(held.tag, outcome)
 
 
@@ -189,6 +255,7 @@ def run_trial(spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None) 
 def _evaluate_and_write(
     spec: TrialSpec, config: Any, result: RunResult, out_dir: Path, start: float, population: int
 ) -> TrialOutcome:
+    check_result(result, spec)
     pruned = result.stop_reason in PRUNED_REASONS
     returns = (
         np.zeros(0)
@@ -211,6 +278,20 @@ def _evaluate_and_write(
     )
     _write(out_dir, spec, config, result, returns, outcome)
     return outcome
+
+
+class ImpossibleResult(ValueError):
+    """What an agent's ``train`` returned cannot be a run of its trial."""
+
+
+def check_result(result: Any, spec: TrialSpec) -> None:
+    """``ImpossibleResult`` unless ``result`` is a ``RunResult`` its budget allows."""
+    if not isinstance(result, RunResult):
+        raise ImpossibleResult(f"{spec.agent}'s train returned {type(result).__name__}, "
+                               "expected an agents.RunResult")  # fmt: skip
+    problem = result.problem(spec.budget)
+    if problem:
+        raise ImpossibleResult(f"{spec.agent}'s train returned an impossible result: {problem}")
 
 
 def _objective(name: str, result: RunResult, eval_mean: float | None) -> float:

@@ -15,7 +15,6 @@ disk or a results folder it cannot write stops it the same way, with
 
 from __future__ import annotations
 
-import errno
 import os
 import signal
 import threading
@@ -31,7 +30,9 @@ from optuna.trial import TrialState
 
 from agents import get_agent
 from agents.base import Episode, use_one_core
+from agents.schema import clip
 from sweeper.results import journal
+from sweeper.results.artifacts import is_disk_error
 from sweeper.results.layout import tensorboard_dir, trial_dir
 from sweeper.results.leaderboard import queue_reruns
 from sweeper.results.standing import standing
@@ -47,7 +48,13 @@ from sweeper.run.claims import (
 )
 from sweeper.run.phases import Phase
 from sweeper.run.progress import LiveStatus
-from sweeper.run.trial import TrialOutcome, TrialPool, TrialSpec
+from sweeper.run.trial import (
+    TrialFailed,
+    TrialOutcome,
+    TrialPool,
+    TrialSpec,
+    failure_reason,
+)
 from sweeper.space import Space
 
 # Trials one worker trains side by side (agents that support populations).
@@ -63,11 +70,6 @@ POLL_S = 5.0  # how often a worker with nothing to claim looks again
 # network) and settled it; its retry stands, so the worker drops it and goes on.
 TAKEN_OVER = "settled meanwhile by another worker, which took this one for dead"
 EXIT_INTERRUPTED, EXIT_DISK = 3, 4
-DISK_ERRORS = {errno.ENOSPC, errno.EDQUOT, errno.EACCES, errno.EROFS, errno.EPERM}
-
-
-def is_disk_error(error: BaseException) -> bool:
-    return isinstance(error, OSError) and error.errno in DISK_ERRORS
 
 
 class Interrupted(BaseException):
@@ -319,8 +321,12 @@ class Running:
     """The trials a worker holds: claimed, training in its ``TrialPool``, not yet told.
 
     Each is told to the study the moment it finishes, and ``left`` is set so that
-    the worker claims again. If training raises, every trial held is settled:
-    queued again as it was (Ctrl-C, a full disk) or failed with its retry.
+    the worker claims again. A trial whose own work failed (``TrialFailed``: its
+    agent, its env, its result) fails with its retry while the others train on.
+    If training raises otherwise, every trial held is settled: queued again as
+    it was (Ctrl-C, a full disk) or failed with its retry. A ``KeyboardInterrupt``
+    or ``SystemExit`` can only come from an agent here (a worker ignores SIGINT,
+    and its own exit is outside): it fails the trials, not the worker.
     """
 
     def __init__(self, study: optuna.Study, phase: Phase, heartbeat: Heartbeat,
@@ -361,14 +367,16 @@ class Running:
         self.guarded(self.pool.step)
 
     def done(self, number: int, outcome: TrialOutcome) -> None:
-        held = self.held.pop(number)
-        self.release(held, outcome.objective, outcome.steps)
+        # held until told: if telling raises, the trial is settled with the others
+        held = self.held[number]
         try:
             self._tell(held.trial, outcome)
         except UpdateFinishedTrialError:
+            self.release(self.held.pop(number))
             print(f"[{self.phase.study_name}] {held.spec.meta['label']} (#{number}): "
                   f"{TAKEN_OVER}; its result here is dropped", flush=True)  # fmt: skip
             return
+        self.release(self.held.pop(number), outcome.objective, outcome.steps)
         print(progress_line(self.study, self.phase, number, held.spec, outcome), flush=True)
 
     def _tell(self, trial: optuna.Trial, outcome: TrialOutcome) -> None:
@@ -406,12 +414,17 @@ class Running:
         except Interrupted:
             self.settle_all(STOP.why, kind="interrupted")
             raise
+        except TrialFailed as failed:
+            for number, error in failed.failures:
+                self.fail([self.held.pop(number)], error)
+        except (KeyboardInterrupt, SystemExit) as error:  # raised by an agent
+            self.fail(self._drop_all(), error)
         except Exception as error:
             if is_disk_error(error):
                 journal.release_reserve(self.phase.sweep_dir)  # room for the journal's records
                 self.settle_all(f"not written: {error}", kind="interrupted")
                 raise DiskError(f"cannot write results ({error})") from None
-            self.fail_all(error)
+            self.fail(self._drop_all(), error)
 
     def settle_all(self, reason: str, *, kind: str) -> None:
         held = self._drop_all()
@@ -426,14 +439,15 @@ class Running:
         for each in held:
             self.release(each)
 
-    def fail_all(self, error: Exception) -> None:
-        reason = "".join(traceback.format_exception_only(error)).strip()
-        held = self._drop_all()
+    def fail(self, held: list[HeldTrial], error: BaseException) -> None:
+        """Fail these trials (no longer held) for ``error``, each with its retry."""
+        reason = failure_reason(error)
+        details = "".join(traceback.format_exception(error))
         with self.phase.lock():
             for each in held:
-                retried = settle(self.study, each.trial, traceback.format_exc())
+                retried = settle(self.study, each.trial, details)
                 print(f"[{self.phase.study_name}] {each.spec.meta['label']} "
-                      f"(#{each.trial.number}) failed: {reason}"
+                      f"(#{each.trial.number}) failed: {clip(reason, 400)}"
                       + ("; queued for one retry" if retried else ""), flush=True)  # fmt: skip
         for each in held:
             self.release(each)

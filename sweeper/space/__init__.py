@@ -26,12 +26,21 @@ A space file looks like this (see ``search_spaces/`` for real ones)::
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import gymnasium as gym
 
 from agents import AGENTS, get_agent, make_config, plugins
-from agents.base import Budget, EnvSpec, env_dims, format_bytes, machine_memory, trial_memory
+from agents.base import (
+    Budget,
+    EnvSpec,
+    EpisodeCapWarning,
+    env_dims,
+    format_bytes,
+    machine_memory,
+    trial_memory,
+)
 from agents.config import config_values, field_types
 from agents.pbt import Mutable, PBTPlan
 from agents.schema import ConfigError, clip, describe, schema_type, show, show_typed, validate
@@ -45,6 +54,7 @@ from sweeper.space.files import (
 )
 from sweeper.space.model import PBT, Arm, ComparisonSpace, Param, Pruner, SearchSpace, Space
 from sweeper.space.schema import (
+    DEFAULT_WORKERS,
     MAX_EVAL_EPISODES,
     MAX_TRIALS,
     PBT_FIXED_KEYS,
@@ -62,25 +72,30 @@ from sweeper.space.schema import Space as SpaceSchema
 DEFAULT_TOP = 10  # best configurations re-run, unless the space says (a comparison: all)
 
 
-def load_space(name_or_path: str) -> Space:
-    """Read and validate a search space, to plan or run it. Raises ``SpaceError``."""
+def load_space(name_or_path: str, *, workers: int | None = None) -> Space:
+    """Read and validate a search space, to plan or run it with ``workers`` worker
+    processes (``parse_space``). Raises ``SpaceError``."""
     path = resolve_space_path(name_or_path)
     data = read_document(path)
-    return parse_space(data, source=str(path), default_name=path.stem, check_memory=True)
+    return parse_space(data, source=str(path), default_name=path.stem, check_memory=True,
+                       workers=workers)  # fmt: skip
 
 
-def parse_space(data: Any, *, source: str, default_name: str, check_memory: bool = False) -> Space:
+def parse_space(data: Any, *, source: str, default_name: str, check_memory: bool = False,
+                workers: int | None = None) -> Space:  # fmt: skip
     """Validate an already-loaded YAML document (see module docstring).
 
     ``check_memory`` refuses a trial too large for this machine: on for a space
     about to be planned, off for one a sweep recorded (a report may be read on a
-    smaller machine than the one that ran it)."""
+    smaller machine than the one that ran it). A PBT sweep's worker trains a
+    population of its own, so ``workers`` of them (None: ``sweeper run``'s
+    default, ``DEFAULT_WORKERS``) train up to as many populations at once."""
     try:
         document = validate(SpaceSchema, data)
         common = _common(document, source, document.name or default_name)
         if isinstance(document, ComparisonDocument):
             return _comparison(document, common, check_memory)
-        return _search(document, common, check_memory)
+        return _search(document, common, check_memory, workers)
     except ConfigError as error:
         raise SpaceError(source, error.key or "space", error.message) from None
 
@@ -95,7 +110,8 @@ def _common(document: Any, source: str, name: str) -> dict[str, Any]:
     )  # fmt: skip
 
 
-def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool) -> SearchSpace:
+def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool,
+            workers: int | None) -> SearchSpace:  # fmt: skip
     config_type = get_agent(document.agent).config_type
     env, dims = build_env(document.env, (document.agent,))
     fixed, config = _fixed(document.agent, document.fixed, "fixed")
@@ -106,11 +122,13 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
     top = document.leaderboard.top
     budget = document.budget.budget()
     pbt = _pbt(document, params)
+    trials = _planned(document, params)
     if pbt is not None and check_memory:
-        _check_population_memory(document.agent, fixed, params, dims, pbt.population)
+        _check_population_memory(document.agent, fixed, params, dims, pbt.population,
+                                 trials, workers)  # fmt: skip
     return SearchSpace(
-        **common, agent=document.agent, env=env, trials=_planned(document, params),
-        pruner=_pruner(document.pruner, document.agent, budget),
+        **common, agent=document.agent, env=env, trials=trials,
+        pruner=_pruner(document.pruner, document.agent, budget, trials),
         budget=budget, fixed=fixed, params=params,
         trials_per_experiment=document.trials_per_experiment, pbt=pbt,
         leaderboard_top=(0 if pbt else DEFAULT_TOP) if top is None else top,
@@ -165,9 +183,10 @@ def _comparison(
     )  # fmt: skip
 
 
-def _pruner(document: PrunerDocument, agent: str, budget: Budget) -> Pruner:
-    """The space's pruner, checked against its agent and budget: it compares trials
-    on greedy evaluations at env-step checkpoints, which the population engine runs."""
+def _pruner(document: PrunerDocument, agent: str, budget: Budget, trials: int) -> Pruner:
+    """The space's pruner, checked against its agent, budget and ``trials``: it
+    compares trials on greedy evaluations at env-step checkpoints, which the
+    population engine runs, and must be able to stop a trial at one of them."""
     settings = document.settings
     if document.name == "none":
         return Pruner()
@@ -184,12 +203,36 @@ def _pruner(document: PrunerDocument, agent: str, budget: Budget) -> Pruner:
         if top is not None and top > steps:
             raise ConfigError("pruner.max_resource", f"must not exceed budget.max_steps "
                               f"({steps}), got {top}")  # fmt: skip
+        low = settings["min_resource"]
+        if top is not None and top <= low < steps:
+            raise ConfigError("pruner.max_resource", f"must be above pruner.min_resource "
+                              f"({low}), got {top}")  # fmt: skip
         settings["max_resource"] = top or steps
     pruner = Pruner(document.name, settings, document.eval_episodes)
-    if not pruner.checkpoints(steps):
+    checkpoints = pruner.checkpoints(steps)
+    rate = settings.get("min_early_stopping_rate")
+    if not checkpoints and rate and settings["min_resource"] < steps:
+        rungs = Pruner(document.name, {**settings, "min_early_stopping_rate": 0}).checkpoints(steps)
+        raise ConfigError("pruner.min_early_stopping_rate", f"its first rung (min_resource x "
+                          f"reduction_factor^rate) must be below budget.max_steps ({steps}), "
+                          f"so that trials are evaluated before they end; expected at most "
+                          f"{len(rungs) - 1}, got {rate}")  # fmt: skip
+    if not checkpoints:
         key = "interval_steps" if document.name == "median" else "min_resource"
         raise ConfigError(f"pruner.{key}", f"must be below budget.max_steps ({steps}), so that "
                           f"trials are evaluated before they end, got {settings[key]}")  # fmt: skip
+    warmup = settings.get("n_warmup_steps", 0)
+    if warmup > checkpoints[-1]:
+        raise ConfigError("pruner.n_warmup_steps", f"no checkpoint is at or past it, so the "
+                          f"median pruner could never stop a trial (the last is at "
+                          f"{checkpoints[-1]} of budget.max_steps {steps}); expected at most "
+                          f"{checkpoints[-1]}, got {warmup}")  # fmt: skip
+    bootstrap = settings.get("bootstrap_count", 0)
+    if bootstrap >= trials:
+        raise ConfigError("pruner.bootstrap_count", f"a rung promotes a trial only once more "
+                          f"than bootstrap_count trials have reached it, and the sweep has "
+                          f"{trials}, so every trial would be pruned at its first rung; "
+                          f"expected at most {trials - 1}, got {bootstrap}")  # fmt: skip
     return pruner
 
 
@@ -225,6 +268,11 @@ def build_env(document: EnvDocument, agents: tuple[str, ...]) -> tuple[EnvSpec, 
             problem = get_agent(agent).env_problem(spec.id, instance)
             if problem:
                 raise ConfigError("env", problem)
+        cap = spec.episode_cap()
+        if cap is not None:
+            warnings.warn(EpisodeCapWarning(
+                f"env {spec.id} sets no episode limit: its episodes are cut at {cap:,} steps "
+                "(env kwargs max_episode_steps: N sets another)"), stacklevel=2)  # fmt: skip
         return spec, env_dims(instance)
     finally:
         instance.close()
@@ -304,19 +352,27 @@ def _extremes(params: tuple[Param, ...]):
 
 
 def _check_population_memory(agent: str, fixed: dict[str, Any], params: tuple[Param, ...],
-                             dims: tuple[int, int], size: int) -> None:  # fmt: skip
-    """Refuse a PBT population that cannot fit in memory: all its members at once,
-    each counted at the largest any one searched value makes it, and twice over
-    (a round's checkpoint copies every member's state)."""
+                             dims: tuple[int, int], size: int, trials: int,
+                             workers: int | None) -> None:  # fmt: skip
+    """Refuse PBT populations that cannot fit in memory: all the members of those
+    trained at once (one a worker: ``min(workers, trials)``, ``workers`` None for
+    the default), each counted at the largest any one searched value makes it,
+    and twice over (a round's checkpoint copies every member's state)."""
     extremes = [{**fixed, param.name: value} for param, value in _extremes(params)]
     largest = max(sum(trial_memory(make_config(agent, values), *dims).values())
                   for values in extremes or [fixed])  # fmt: skip
-    needed, available = 2 * size * largest, machine_memory()
-    if available is not None and needed > available:
-        raise ConfigError("pbt.population", f"{size} members would need up to "
-                          f"{format_bytes(needed)} of memory ({format_bytes(largest)} a "
-                          f"member, twice for its round checkpoints), this machine has "
-                          f"{format_bytes(available)}")  # fmt: skip
+    count = DEFAULT_WORKERS if workers is None else workers
+    at_once = max(1, min(count, trials))
+    needed, available = 2 * at_once * size * largest, machine_memory()
+    if available is None or needed <= available:
+        return
+    what = f"{size} members"
+    if at_once > 1:
+        given = f"{count} workers by default" if workers is None else f"--workers {count}"
+        what = f"{at_once} populations of {size} members trained at once (one a worker; {given})"
+    raise ConfigError("pbt.population", f"{what} would need up to {format_bytes(needed)} of "
+                      f"memory ({format_bytes(largest)} a member, twice for its round "
+                      f"checkpoints), this machine has {format_bytes(available)}")  # fmt: skip
 
 
 def _check_memory(key: str, agent: str, config: Any, dims: tuple[int, int]) -> None:

@@ -1,0 +1,165 @@
+"""Plugins that misbehave (``tests/misbehaving.py``) fail their own trial, never the
+worker, the sweep or their neighbours: an env that never ends, an impossible
+result, an agent that ignores its budget, exits or raises KeyboardInterrupt, and
+an env that breaks for one member of a shared population."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from optuna.trial import TrialState
+
+from agents import Budget, EnvSpec, make_config
+from agents.dqn import DQNLearner, train_population
+from agents.population import Population
+from sweeper.run.claims import MAX_ATTEMPTS
+from tests.conftest import ROOT, SWEEPER, run_env
+from tests.test_sweep import trials_of
+
+TIMEOUT_S = 120  # each command ends in seconds; before the fixes, some hung forever
+MISBEHAVING = """\
+name: {name}
+agent: tests.misbehaving:MISBEHAVING
+env: CartPole-v1
+trials: 1
+seed: 1
+eval_episodes: 2
+budget: {{max_steps: 200}}
+fixed: {{mode: {mode}}}
+params: {{}}
+"""
+
+
+def sweeper(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    """A command as a user runs it, with the repository (and so ``tests.misbehaving``) on
+    the path; TimeoutExpired (a failure) where it would hang."""
+    env = {**run_env(), "PYTHONPATH": str(ROOT)}
+    return subprocess.run([SWEEPER, *args], env=env, cwd=cwd, capture_output=True, text=True,
+                          timeout=TIMEOUT_S)  # fmt: skip
+
+
+def test_an_env_that_never_ends_is_cut_and_says_so_in_one_line(tmp_path):
+    train = sweeper("train", "dqn", "--env", "tests.misbehaving:Endless-v0", "--steps", "300",
+                    "--eval-episodes", "2", "--out", "steps", cwd=tmp_path)  # fmt: skip
+    assert train.returncode == 0, train.stderr
+    warning = ("sweeper: warning: env Endless-v0 sets no episode limit: its episodes are cut "
+               "at 10,000 steps (env kwargs max_episode_steps: N sets another)\n")  # fmt: skip
+    assert train.stderr == warning
+    assert json.loads((tmp_path / "steps" / "result.json").read_text())["steps"] == 300
+    # An episode budget ends too, at the limit the env's kwargs set, and says nothing.
+    train = sweeper("train", "dqn", "--env", "tests.misbehaving:Endless-v0", "--episodes", "3",
+                    "--env-set", "max_episode_steps=40", "--eval-episodes", "2", "--out",
+                    "episodes", cwd=tmp_path)  # fmt: skip
+    assert train.returncode == 0 and train.stderr == "", train.stderr
+    result = json.loads((tmp_path / "episodes" / "result.json").read_text())
+    assert (result["episodes"], result["steps"]) == (3, 120)
+    # A sweep's training, evaluation and replay end as well.
+    (tmp_path / "endless.yaml").write_text(
+        "name: endless\nagent: dqn\nenv: tests.misbehaving:Endless-v0\ntrials: 2\nseed: 1\n"
+        "eval_episodes: 2\nbudget: {max_steps: 300}\nfixed: {learning_starts: 50, "
+        "buffer_size: 1000, hidden_size: 16}\nparams: {lr: [0.001, 0.0005]}\n"
+    )
+    run = sweeper("run", "endless.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert run.stderr.count(warning) == 1
+    replay = sweeper("replay", "endless", "--trial", "0", "--episodes", "1", "--results",
+                     "results", cwd=tmp_path)  # fmt: skip
+    assert replay.returncode == 0, replay.stderr
+    assert [t.state for t in trials_of(tmp_path / "results" / "endless", "endless")] == [
+        TrialState.COMPLETE
+    ] * 2
+
+
+@pytest.mark.parametrize(
+    ("mode", "reason"),
+    [
+        ("huge_steps", "returned an impossible result: steps: it trained 1,000,000,000,000,000,"),
+        ("overrun", "returned an impossible result: steps: it trained 6"),
+        ("sys_exit", "failed: the agent called sys.exit(3)"),
+        ("keyboard_interrupt", "failed: the agent raised KeyboardInterrupt"),
+    ],
+)
+def test_a_plugin_that_misbehaves_in_train_fails_its_own_trial(tmp_path, mode, reason):
+    (tmp_path / "space.yaml").write_text(MISBEHAVING.format(name=mode, mode=mode))
+    run = sweeper("run", "space.yaml", "--workers", "2", "--results", "results", cwd=tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "Traceback" not in run.stdout + run.stderr
+    assert "died" not in run.stdout
+    failed = [line for line in run.stdout.splitlines() if " failed: " in line]
+    assert len(failed) == 2 and all(reason in line for line in failed), run.stdout
+    assert failed[0].endswith("; queued for one retry")
+    trials = trials_of(tmp_path / "results" / mode, mode)
+    assert [t.state for t in trials] == [TrialState.FAIL, TrialState.FAIL]
+    assert "1/1 trials finished (1 failed)" in run.stdout
+
+
+def test_a_worker_that_exits_while_it_holds_a_trial_is_a_death(tmp_path):
+    """``os._exit(0)`` in ``train``: the worker ends with exit code 0, its trial RUNNING."""
+    (tmp_path / "space.yaml").write_text(MISBEHAVING.format(name="exits", mode="os_exit"))
+    run = sweeper("run", "space.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    deaths = [line for line in run.stdout.splitlines() if "exited (exit code 0) while it held"
+              in line]  # fmt: skip
+    assert len(deaths) == MAX_ATTEMPTS["died"]  # every attempt a worker's death
+    trials = trials_of(tmp_path / "results" / "exits", "exits")
+    assert len(trials) == MAX_ATTEMPTS["died"] and all(t.state == TrialState.FAIL for t in trials)
+    assert "1/1 trials finished (1 failed)" in run.stdout
+
+
+def test_a_broken_env_fails_only_the_trials_whose_env_broke(tmp_path):
+    """Six trials share a population; the fragile env breaks for seeds divisible by 3."""
+    (tmp_path / "fragile.yaml").write_text(
+        "name: fragile\nagent: dqn\nenv: tests.misbehaving:Fragile-v0\ntrials: 6\nseed: 1\n"
+        "eval_episodes: 2\nbudget: {max_steps: 300}\nfixed: {learning_starts: 50, "
+        "buffer_size: 1000, hidden_size: 16}\nparams: {lr: [0.001, 0.0005]}\n"
+    )
+    run = sweeper("run", "fragile.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
+    assert run.returncode == 0, run.stdout + run.stderr
+    trials = trials_of(tmp_path / "results" / "fragile", "fragile")
+    doomed = {t.user_attrs["slot"] for t in trials if t.user_attrs["seed"] % 3 == 0}
+    assert 0 < len(doomed) < 6
+    for trial in trials:
+        expected = TrialState.FAIL if trial.user_attrs["slot"] in doomed else TrialState.COMPLETE
+        assert trial.state == expected, trial.user_attrs
+    # each doomed slot: its first attempt and its one retry; the others at once
+    assert len(trials) == 6 + len(doomed)
+    assert run.stdout.count("RuntimeError: the fragile env broke") >= 2 * len(doomed)
+
+
+def test_neighbours_of_a_member_whose_env_broke_train_as_alone():
+    env, budget = EnvSpec("Fragile-v0", package="tests.misbehaving"), Budget(max_steps=200)
+    config = make_config("dqn", {"learning_starts": 20, "buffer_size": 500, "hidden_size": 16,
+                                 "batch_size": 16})  # fmt: skip
+    alone = [train_population([config], [seed], env, budget)[0] for seed in (1, 2)]
+    errors: dict[int, Exception] = {}
+    population = Population(DQNLearner(env), env, on_error=errors.__setitem__)
+    for seed in (1, 3, 2):  # seed 3 breaks mid-run
+        population.admit(config, seed, budget)
+    results = population.run()
+    assert list(errors) == [1] and "fragile env broke" in str(errors[1])
+    for mine, theirs in zip((results[0], results[2]), alone, strict=True):
+        assert np.array_equal(mine.scores, theirs.scores)
+        assert np.array_equal(mine.losses, theirs.losses, equal_nan=True)
+        assert all(np.array_equal(mine.weights[k], theirs.weights[k]) for k in mine.weights)
+
+
+@pytest.mark.parametrize(
+    ("argv", "reason"),
+    [
+        (["dqn", "--env", "tests.misbehaving:Fragile-v0", "--seed", "3", "--steps", "100"],
+         "training failed: RuntimeError: the fragile env broke"),
+        (["tests.misbehaving:MISBEHAVING", "--env", "CartPole-v1", "--set", "mode=huge_steps"],
+         "training failed: tests.misbehaving:MISBEHAVING's train returned an impossible result"),
+    ],
+    ids=["env raises", "impossible result"],
+)  # fmt: skip
+def test_sweeper_train_whose_env_breaks_is_one_line(tmp_path, argv, reason):
+    train = sweeper("train", *argv, "--out", "trained", cwd=tmp_path)
+    assert train.returncode == 1
+    errors = [line for line in train.stderr.splitlines() if "warning" not in line]
+    assert len(errors) == 1 and errors[0].startswith(f"sweeper: error: {reason}"), train.stderr
+    assert not (tmp_path / "trained").exists()
