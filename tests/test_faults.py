@@ -15,9 +15,11 @@ from pathlib import Path
 
 import optuna
 import pytest
+import yaml
 from optuna.trial import TrialState
 
 from sweeper.cli import main
+from sweeper.results import artifacts
 from sweeper.results.folder import prepare_sweep
 from sweeper.results.history import read_runs
 from sweeper.results.layout import JOURNAL_FILE
@@ -27,7 +29,7 @@ from sweeper.run.driver import create_studies
 from sweeper.run.phases import Phase
 from sweeper.run.supervisor import MAX_BARREN_DEATHS, Supervisor, SweepStopped
 from sweeper.run.worker import WorkerJob
-from sweeper.space import load_space
+from sweeper.space import load_space, parse_space
 from tests.conftest import SWEEPER, run_env
 from tests.test_sweep import SLOW_SPACE, trials_of
 
@@ -287,6 +289,52 @@ def test_a_trial_settled_by_another_worker_is_dropped_and_the_rest_train_on(
     ]  # fmt: skip
     out = capfd.readouterr().out
     assert f"(#{lost}): settled meanwhile by another worker" in out and "failed" not in out
+
+
+def test_a_pbt_trial_taken_over_leaves_its_checkpoint_to_its_retry(results, monkeypatch, capfd):
+    """A PBT population another worker settled (it took this one for dead) after its
+    first round: it stops at its next episode end, writes no trial folder and
+    leaves ``populations/<slot>.pt`` alone; the retry, in the same shared results
+    folder, goes on from that round and ends the population."""
+    import sweeper.run.populations as populations
+    from sweeper.run.claims import settle
+    from sweeper.run.progress import LiveStatus
+    from sweeper.run.worker import Heartbeat, work_phase
+    from tests.test_pbt_files import SPACE as PBT_SPACE
+
+    space = parse_space(yaml.safe_load(PBT_SPACE), source="pbt.yaml", default_name="taken")
+    folder, _ = prepare_sweep(space, results, None)
+    search, reruns = Phase(SEARCH, space, folder), Phase(RERUNS, space, folder)
+    create_studies([search, reruns])
+    study, rounds = search.open_study(), []
+    write = artifacts.write_file_atomic
+
+    def write_then_lose(path, data):
+        write(path, data)
+        if path.parent.name == "populations":
+            rounds.append(path.read_bytes())
+            if len(rounds) == 1:  # its first round written: another worker settles it now
+                (trial,) = study.get_trials(states=(TrialState.RUNNING,))
+                with search.lock():
+                    settle(study, trial, "worker elsewhere: silent (no heartbeat)", kind="died")
+                deadline = time.monotonic() + 60
+                while trial._trial_id not in heartbeat.taken and time.monotonic() < deadline:
+                    time.sleep(0.01)  # until the heartbeat (every 0.05 s) finds it settled
+
+    monkeypatch.setattr(populations.artifacts, "write_file_atomic", write_then_lose)
+    heartbeat = Heartbeat(interval=0.05)
+    job = WorkerJob(search, reruns, population=1)
+    assert work_phase(search, job, heartbeat, LiveStatus(folder, "test"), quota=None) == 2
+    heartbeat.stop()
+    lost, retry = search.open_study().get_trials()
+    assert (lost.state, retry.state) == (TrialState.FAIL, TrialState.COMPLETE)
+    assert retry.user_attrs["retry_of"] == lost.number
+    assert not (folder / "trials" / str(lost.number)).exists()  # it wrote nothing
+    assert (folder / "trials" / str(retry.number) / "lineage.json").is_file()
+    out = capfd.readouterr().out
+    assert f"(#{lost.number}): settled meanwhile by another worker" in out
+    assert "goes on from round 1" in out  # the retry took the round the lost one left
+    assert not (folder / "populations" / "0.pt").exists()  # the finished population's is gone
 
 
 def test_results_under_a_file_are_refused_before_training(tmp_path, capsys):

@@ -169,8 +169,11 @@ class TrialPool:
                     trained = train_population(spec.agent, spec.env, spec.budget,
                                                spec.population, held.reporter,
                                                spec.meta.get("label", ""))  # fmt: skip
-                    outcome = _write_population(spec, trained, held.out_dir, held.start)
-                    spec.population.checkpoint.unlink(missing_ok=True)  # its files say it all
+                    if _stopped(trained):  # its checkpoint is its retry's to go on from
+                        outcome = _stopped_outcome(trained, held.start)
+                    else:
+                        outcome = _write_population(spec, trained, held.out_dir, held.start)
+                        spec.population.checkpoint.unlink(missing_ok=True)  # its files say it
                 if self.failures:
                     return
                 if self.on_done is not None:
@@ -301,6 +304,26 @@ def _objective(name: str, result: RunResult, eval_mean: float | None) -> float:
     return value
 
 
+def _stopped(trained: PBTResult) -> bool:
+    """Whether a PBT population was stopped before its end: its reporter said stop
+    (the trial was taken over by another worker, which took this one for dead),
+    so its members left as pruned. A population has no pruner of its own, and
+    keeps its diverged members to replace them."""
+    return any(result.stop_reason in PRUNED_REASONS for result in trained.results)
+
+
+def _stopped_outcome(trained: PBTResult, start: float) -> TrialOutcome:
+    """What a stopped population tells: pruned, with nothing written and nothing
+    deleted (its last round's checkpoint stays for the retry to go on from)."""
+    return TrialOutcome(
+        objective=None, pruned=True, stop_reason="pruned",
+        steps=max(result.steps for result in trained.results),
+        episodes=max(result.episodes for result in trained.results),
+        train_last100=math.nan, eval_mean=None, wall_time_s=time.perf_counter() - start,
+        population=len(trained.results),
+    )  # fmt: skip
+
+
 def _write_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
                       start: float) -> TrialOutcome:  # fmt: skip
     """Evaluate every member of a PBT population as a trial is evaluated; write each
@@ -323,7 +346,7 @@ def _write_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
     for k, result in enumerate(trained.results):
         configs.append(make_config(spec.agent, {**job.members[k], **trained.params[k]}))
         outcomes.append(TrialOutcome(
-            objective=objectives[k], pruned=False,
+            objective=objectives[k], pruned=result.stop_reason in PRUNED_REASONS,
             stop_reason=result.stop_reason, steps=result.steps, episodes=result.episodes,
             train_last100=result.last100_mean, eval_mean=means[k], wall_time_s=wall,
             population=size))  # fmt: skip
