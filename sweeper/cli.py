@@ -48,6 +48,7 @@ from sweeper.results.folder import ResultsUnwritable, SweepMismatch, check_writa
 from sweeper.results.layout import VIDEOS_DIR, member_dir, sweep_dir, trial_dir
 from sweeper.results.leaderboard import params_text
 from sweeper.results.locks import DriverBusy
+from sweeper.results.standing import finished_in_plan
 from sweeper.results.study import (
     RERUNS,
     SEARCH,
@@ -561,7 +562,7 @@ def cmd_create(args: argparse.Namespace) -> int:
     space = named_space(args)
     sweep = api.create(space, args.results, storage=args.storage)
     view = sweep.view
-    done = sum(1 for t in view.search if t.state.is_finished())
+    done = sum(1 for t in view.search if finished_in_plan(t))
     print(f"sweep {space.name} in {redact(args.storage)}: {space.trials} search trials "
           f"planned ({done} finished), then {space.reruns} leaderboard re-runs; record in "
           f"{sweep.folder}")  # fmt: skip

@@ -28,6 +28,12 @@ class Candidate:
     trials: int  # search trials that drew these params
 
 
+def slot(trial: FrozenTrial) -> int:
+    """The planned place a search trial holds (``sweeper.space.seeding``), which a
+    retried or resumed trial keeps; its number, for a trial recorded without one."""
+    return int(trial.user_attrs.get("slot", trial.number))
+
+
 def completed(trials: list[FrozenTrial]) -> list[FrozenTrial]:
     return [
         t
@@ -37,15 +43,16 @@ def completed(trials: list[FrozenTrial]) -> list[FrozenTrial]:
 
 
 def distinct_configs(trials: list[FrozenTrial]) -> list[Candidate]:
-    """Completed trials grouped by their parameters, best group first."""
+    """Completed trials grouped by their parameters, best group first; ties go
+    to the lower slot, so retries and resumes change no order."""
     groups: dict[tuple, list[FrozenTrial]] = {}
-    for trial in completed(trials):
+    for trial in sorted(completed(trials), key=slot):
         groups.setdefault(tuple(sorted(trial.params.items())), []).append(trial)
     candidates = [
         Candidate(dict(key), max(group, key=lambda t: t.value), len(group))
         for key, group in groups.items()
     ]
-    return sorted(candidates, key=lambda c: (-c.best.value, c.best.number))
+    return sorted(candidates, key=lambda c: (-c.best.value, slot(c.best)))
 
 
 def queue_reruns(rerun_study: optuna.Study, search_study: optuna.Study, space: Space) -> int:
@@ -56,15 +63,17 @@ def queue_reruns(rerun_study: optuna.Study, search_study: optuna.Study, space: S
     configurations: queued configuration by configuration, one worker took the
     five runs of the slowest ones and trained on alone while the other idled
     (mountaincar_dqn, a gradient step every 4 env steps against every 10).
-    Each re-run's seed depends on its configuration and run only, so the order
-    changes no result. Returns how many were queued (0 if they already were)."""
+    Each re-run's seed depends on the slot of its configuration's best search
+    trial and its run only (``seeding.rerun_seed``), so neither the order nor a
+    retried or resumed search trial changes a result. Returns how many were
+    queued (0 if they already were)."""
     if rerun_study.get_trials(deepcopy=False):
         return 0
     candidates = distinct_configs(search_study.get_trials(deepcopy=False))
     queued = 0
     for run in range(1, space.leaderboard_seeds + 1):
         for rank, candidate in enumerate(candidates[: space.leaderboard_top], start=1):
-            seed = seeding.rerun_seed(space.seed, candidate.best.number, run)
+            seed = seeding.rerun_seed(space.seed, slot(candidate.best), run)
             rerun_study.enqueue_trial(
                 candidate.params,
                 user_attrs={

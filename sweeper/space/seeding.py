@@ -1,7 +1,11 @@
 """Every random number of a sweep derives from the sweep seed.
 
-A trial's seed is a function of (sweep seed, trial number), never of time or
-of which worker ran it, so the same sweep run twice gives the same numbers.
+A trial's seed is a function of (sweep seed, slot), never of its Optuna trial
+number, of time or of which worker ran it, so the same sweep run twice gives
+the same numbers. A slot is the place 0..N-1 a planned trial holds
+(``user_attrs["slot"]``); a retried, recovered or resumed trial keeps its slot
+but gets a new trial number. In a sweep run straight through, trial ``n``
+holds slot ``n``.
 """
 
 from __future__ import annotations
@@ -14,12 +18,14 @@ MAX_SEED = 2**32 - 1
 TRIAL, EVAL, SAMPLER, RERUN, RERUN_EVAL, CHECKPOINT_EVAL, POPULATION = range(7)
 
 
-def trial_seed(sweep_seed: int, number: int) -> int:
-    return derive_seed(sweep_seed, TRIAL, number)
+def trial_seed(sweep_seed: int, slot: int) -> int:
+    """The run seed of the search trial in ``slot``."""
+    return derive_seed(sweep_seed, TRIAL, slot)
 
 
-def sampler_seed(sweep_seed: int, number: int) -> int:
-    return derive_seed(sweep_seed, SAMPLER, number)
+def sampler_seed(sweep_seed: int, slot: int) -> int:
+    """The seed of the sampler that draws the search trial in ``slot``."""
+    return derive_seed(sweep_seed, SAMPLER, slot)
 
 
 def search_eval_seed(sweep_seed: int) -> int:
@@ -33,8 +39,12 @@ def checkpoint_eval_seed(sweep_seed: int) -> int:
     return derive_seed(sweep_seed, CHECKPOINT_EVAL)
 
 
-def rerun_seed(sweep_seed: int, source_trial: int, run: int) -> int:
-    return derive_seed(sweep_seed, RERUN, source_trial, run)
+def rerun_seed(sweep_seed: int, source_slot: int, run: int) -> int:
+    """Leaderboard re-run ``run`` (1..seeds) of the configuration whose best search
+    trial holds ``source_slot``: the slot, not that trial's number, so a sweep
+    whose trials were retried or resumed re-runs on the seeds of one run straight
+    through."""
+    return derive_seed(sweep_seed, RERUN, source_slot, run)
 
 
 def rerun_eval_seed(sweep_seed: int, run: int) -> int:
