@@ -325,7 +325,9 @@ class Population:
         return bool(stop(member.steps, score)) if stop is not None else False
 
     def _finish(self, finished: Sequence[tuple[int, str]]) -> None:
-        """Take finished members out: their results, then free their places."""
+        """Take finished members out: their results (handed on while the learner still
+        holds them, so that what ``on_finish`` does, such as a final evaluation,
+        runs in the learner's arithmetic mode), then free their places."""
         done = []
         for k, reason in finished:
             member = self.members.pop(k)
@@ -335,12 +337,14 @@ class Population:
             result.checkpoints = member.evaluations
             done.append((k, result))
             member.env.close()
-        self.learner.release(np.array([k for k, _ in finished], dtype=np.int64))
-        for k, result in done:
-            if self.on_finish is not None:
-                self.on_finish(k, result)
-            else:
-                self.results[k] = result
+        try:
+            for k, result in done:
+                if self.on_finish is not None:
+                    self.on_finish(k, result)
+                else:
+                    self.results[k] = result
+        finally:
+            self.learner.release(np.array([k for k, _ in finished], dtype=np.int64))
 
 
 def train_together(
