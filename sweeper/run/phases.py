@@ -80,13 +80,26 @@ class Phase:
         return total * (2 if spec.population else 1)
 
     def open_study(self) -> optuna.Study:
-        storage = open_storage(self.storage_url, self.sweep_dir)
-        return optuna.load_study(
-            study_name=self.study_name,
-            storage=storage,
-            sampler=quiet_sampler(),
-            pruner=make_pruner(self.space.pruner),
-        )
+        """The phase's study, opened once in this process and then reused.
+
+        A journal storage replays the whole file when it is opened, and then
+        reads only what was appended since: opened at each call (the driver's
+        run record asked twice a beat), a 400-trial journal cost its whole
+        replay every time (bench/storage_open.py). Not carried to the workers:
+        each process opens its own (``__getstate__``)."""
+        study = self.__dict__.get("_study")
+        if study is None:
+            study = optuna.load_study(
+                study_name=self.study_name,
+                storage=open_storage(self.storage_url, self.sweep_dir),
+                sampler=quiet_sampler(),
+                pruner=make_pruner(self.space.pruner),
+            )
+            object.__setattr__(self, "_study", study)
+        return study
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_study"}
 
     def trial_spec(self, trial: optuna.Trial, slot: int | None) -> TrialSpec:
         """Ask the trial for its parameters and record its slot, seed and label.
