@@ -58,8 +58,6 @@ from sweeper.results.study import (
     redact,
     secrets_of,
 )
-from sweeper.run.driver import default_workers
-from sweeper.run.supervisor import SweepStopped
 from sweeper.run.trial import TrialFailed, TrialSpec, run_trial
 from sweeper.run.worker import (
     DEFAULT_POPULATION,
@@ -76,6 +74,7 @@ from sweeper.space import (
     load_space,
 )
 from sweeper.space.schema import (
+    DEFAULT_WORKERS,
     MAX_TRIALS,
     EnvDocument,
     EvalEpisodes,
@@ -135,7 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             ResultsUnwritable, ResultsError) as error:  # fmt: skip
         print(f"sweeper: error: {clip(str(error), MAX_ERROR_CHARS)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except SweepStopped as stopped:
+    except api.SweepStopped as stopped:
         return stopped.code
     except DriverBusy as error:
         print(f"sweeper: error: {error}; wait for it or stop it first", file=sys.stderr)
@@ -205,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--workers",
         type=int,
-        default=default_workers(),
+        default=DEFAULT_WORKERS,
         help="worker processes (default: %(default)s)",
     )
     run.add_argument(

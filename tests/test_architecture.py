@@ -58,7 +58,7 @@ def package_of(module: str) -> str:
 
 
 def test_the_graph_sees_the_tree():
-    assert len(GRAPH) > 40 and "sweeper.run.driver" in GRAPH["sweeper.cli"]
+    assert len(GRAPH) > 40 and "sweeper.run.driver" in GRAPH["sweeper.api"]
 
 
 def test_agents_never_import_the_sweeper():
@@ -78,6 +78,16 @@ def test_each_layer_imports_only_the_layers_below_it():
             if target not in ("agents", layer, "sweeper") and target not in MAY_IMPORT[layer]:
                 wrong.append(f"{module} imports {dep}")
     assert wrong == []
+
+
+def test_the_command_line_runs_sweeps_through_the_api():
+    """docs/ARCHITECTURE.md: `run`, `create`, `report` and the rest go through
+    ``sweeper.api``; the command line calls ``sweeper/run/`` itself only for what
+    the API has no use for, a worker process (`sweeper worker`) and one trial
+    without a study (`sweeper train`)."""
+    run = {dep for dep in GRAPH["sweeper.cli"] if package_of(dep) == "sweeper.run"}
+    assert run == {"sweeper.run.worker", "sweeper.run.trial"}
+    assert "sweeper.api" in GRAPH["sweeper.cli"]
 
 
 def test_no_import_cycle():

@@ -36,10 +36,6 @@ from sweeper.space import Space
 from sweeper.space.schema import DEFAULT_WORKERS
 
 
-def default_workers() -> int:
-    return DEFAULT_WORKERS
-
-
 def create_studies(phases: list[Phase]) -> None:
     """Create both studies (once); the search study also records the resolved
     space, so a worker or a report can find everything in the storage alone."""
@@ -134,7 +130,7 @@ def run_sweep(
     ``interactive`` draws a live progress panel (default: when stdout is a
     terminal); otherwise progress comes as plain log lines."""
     folder, storage_url = prepare_sweep(space, results_root, storage_url)
-    workers = workers or default_workers()
+    workers = workers or DEFAULT_WORKERS
     job = worker_job(space, folder, storage_url, population)
     search, reruns = job.search, job.reruns
     with driver_lock(folder):
