@@ -104,28 +104,32 @@ def _folder(value: Any, argument: str = "results") -> Path:
     return Path(path)
 
 
-def load(source: str | Path | Mapping[str, Any], *, name: str | None = None) -> Space:
+def load(source: str | Path | Mapping[str, Any], *, name: str | None = None,
+         workers: int | None = None) -> Space:  # fmt: skip
     """A space, checked: a shipped space's name, a YAML file, or the same keys as a
-    dict (``name`` names a dict's sweep when it has no ``name:`` key). ``SpaceError``
-    for a space that is not valid; ``ArgumentError`` for an argument of another kind."""
+    dict (``name`` names a dict's sweep when it has no ``name:`` key), to be run by
+    ``workers`` processes (its memory check counts a PBT population each; None:
+    ``run``'s default). ``SpaceError`` for a space that is not valid;
+    ``ArgumentError`` for an argument of another kind."""
     name = _checked(SweepName | None, name, "name")
+    workers = _checked(Workers | None, workers, "workers")
     if isinstance(source, Mapping):
         return parse_space(dict(source), source="<dict>", default_name=name or "sweep",
-                           check_memory=True)  # fmt: skip
+                           check_memory=True, workers=workers)  # fmt: skip
     if not isinstance(source, (str, os.PathLike)):
         raise ArgumentError("source", "expected a space's name, a YAML file or a mapping, "
                             f"got {show_typed(source)}")  # fmt: skip
-    return load_space(str(source))
+    return load_space(str(source), workers=workers)
 
 
-def _space(space: Any) -> Space:
+def _space(space: Any, workers: int | None = None) -> Space:
     """``run``'s and ``create``'s ``space``: a ``Space``, or what ``load`` takes."""
     if isinstance(space, Space):
         return space
     if not isinstance(space, (str, os.PathLike, Mapping)):
         raise ArgumentError("space", "expected a Space, a space's name, a YAML file or a "
                             f"mapping, got {show_typed(space)}")  # fmt: skip
-    return load(space)
+    return load(space, workers=workers)
 
 
 @contextlib.contextmanager
@@ -254,7 +258,7 @@ def run(space: Space | str | Path | Mapping[str, Any], results: str | Path = RES
     progress = _checked(Bool | None, progress, "progress")
     plots = _checked(Bool, plots, "plots")
     results, storage = _folder(results), _checked(Text | None, storage, "storage")
-    space = _space(space)
+    space = _space(space, workers)
     with _main_left_alone():
         run_sweep(space, results, storage_url=storage, workers=workers, population=population,
                   interactive=progress)  # fmt: skip

@@ -9,6 +9,7 @@ from pathlib import Path
 import optuna
 import pytest
 
+from sweeper import api
 from sweeper.cli import main
 from sweeper.results.study import SEARCH
 from sweeper.run.phases import Phase, quiet_sampler
@@ -220,6 +221,9 @@ def test_pbt_populations_trained_at_once_all_count_against_the_machine(
     err = capsys.readouterr().err
     assert "2 populations of 200 members trained at once (one a worker; --workers 3)" in err
     assert err.count("\n") == 1 and list(results.iterdir()) == []
+    with pytest.raises(SpaceError, match=r"trained at once \(one a worker; --workers 3\)"):
+        api.run(str(path), results, workers=3)  # the API counts its workers too
+    assert list(results.iterdir()) == []
     load_space(str(write_space(space.format(trials=1), name="one")))  # one population at once
 
 
