@@ -33,6 +33,18 @@ fixed: {{mode: {mode}}}
 params: {{}}
 """
 
+DQN = """\
+name: {name}
+agent: dqn
+env: tests.misbehaving:{env}
+trials: {trials}
+seed: 1
+eval_episodes: 2
+budget: {{max_steps: 300}}
+fixed: {{learning_starts: 50, buffer_size: 1000, hidden_size: 16}}
+params: {{lr: [0.001, 0.0005]}}
+"""
+
 
 def sweeper(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     """A command as a user runs it, with the repository (and so ``tests.misbehaving``) on
@@ -58,11 +70,7 @@ def test_an_env_that_never_ends_is_cut_and_says_so_in_one_line(tmp_path):
     result = json.loads((tmp_path / "episodes" / "result.json").read_text())
     assert (result["episodes"], result["steps"]) == (3, 120)
     # A sweep's training, evaluation and replay end as well.
-    (tmp_path / "endless.yaml").write_text(
-        "name: endless\nagent: dqn\nenv: tests.misbehaving:Endless-v0\ntrials: 2\nseed: 1\n"
-        "eval_episodes: 2\nbudget: {max_steps: 300}\nfixed: {learning_starts: 50, "
-        "buffer_size: 1000, hidden_size: 16}\nparams: {lr: [0.001, 0.0005]}\n"
-    )
+    (tmp_path / "endless.yaml").write_text(DQN.format(name="endless", env="Endless-v0", trials=2))
     run = sweeper("run", "endless.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stderr.count(warning) == 1
@@ -112,11 +120,7 @@ def test_a_worker_that_exits_while_it_holds_a_trial_is_a_death(tmp_path):
 
 def test_a_broken_env_fails_only_the_trials_whose_env_broke(tmp_path):
     """Six trials share a population; the fragile env breaks for seeds divisible by 3."""
-    (tmp_path / "fragile.yaml").write_text(
-        "name: fragile\nagent: dqn\nenv: tests.misbehaving:Fragile-v0\ntrials: 6\nseed: 1\n"
-        "eval_episodes: 2\nbudget: {max_steps: 300}\nfixed: {learning_starts: 50, "
-        "buffer_size: 1000, hidden_size: 16}\nparams: {lr: [0.001, 0.0005]}\n"
-    )
+    (tmp_path / "fragile.yaml").write_text(DQN.format(name="fragile", env="Fragile-v0", trials=6))
     run = sweeper("run", "fragile.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
     assert run.returncode == 0, run.stdout + run.stderr
     trials = trials_of(tmp_path / "results" / "fragile", "fragile")

@@ -28,25 +28,13 @@ from sweeper.run.phases import Phase
 from sweeper.run.populations import train_population
 from sweeper.space import parse_space
 from tests.test_damaged_results import fails_in_one_line, json_file, text
+from tests.test_pbt import PBT_SPACE
 
 # Two rounds (at 300 and 600 env steps) of four members: a second or so.
-SPACE = """\
-agent: dqn
-sampler: pbt
-trials: 1
-seed: 3
-budget: {max_steps: 900}
-eval_episodes: 3
-fixed: {learning_starts: 100, buffer_size: 2000, hidden_size: 16}
-params:
-  lr: [0.0001, 0.0005, 0.001, 0.005]
-  gamma: {low: 0.9, high: 0.999}
-  batch_size: [16, 32]
-pbt:
-  population: 4
-  interval: 300
-  eval_episodes: 2
-"""
+# test_pbt's population, in three rounds of 300 env steps
+SPACE = PBT_SPACE.replace("max_steps: 8000", "max_steps: 900").replace(
+    "interval: 500", "interval: 300"
+)
 WIDE = SPACE.replace("hidden_size: 16", "hidden_size: 32")  # another sweep's networks
 
 
