@@ -31,9 +31,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 SWEEPER = str(Path(sys.executable).parent / "sweeper")
 OUT = ROOT / "results" / "reproduce"
 ONE_THREAD = {**os.environ, "OMP_NUM_THREADS": "1"}  # every command's environment
@@ -137,15 +136,18 @@ def run_sections(names: list[str]) -> int:
 
 
 def measure(name: str, args: list[str]) -> dict:
+    from sweeper.results import trial_files
+
     out = OUT / name
     command = [SWEEPER, "train", *args, "--out", str(out)]
     print("$", shlex.join(["sweeper", "train", *args]), flush=True)
     done = subprocess.run(command, capture_output=True, text=True, env=ONE_THREAD)
     if done.returncode != 0:
         raise SystemExit(f"{name}: sweeper train failed ({done.returncode}): {done.stderr}")
-    result = json.loads((out / "result.json").read_text())
-    returns = np.load(out / "eval.npy")
-    scores = np.load(out / "scores.npy")
+    result, scores = trial_files.read_result(out), trial_files.read_scores(out)
+    returns = trial_files.read_eval(out)
+    if returns is None:
+        raise SystemExit(f"{name}: sweeper train left no {trial_files.EVAL} in {out}")
     return {
         "name": name,
         "command": shlex.join(["sweeper", "train", *args]),

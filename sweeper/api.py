@@ -56,7 +56,7 @@ from sweeper.reports.report import (
     resolve_sweep,
     result_table,
 )
-from sweeper.results import artifacts, layout
+from sweeper.results import layout, trial_files
 from sweeper.results.artifacts import DamagedFile, ResultsError
 from sweeper.results.folder import ResultsUnwritable, SweepMismatch
 from sweeper.results.leaderboard import search_table
@@ -193,12 +193,8 @@ class Sweep:
         pruned sweep). Files are checked as they are read (``DamagedFile``).
         ``ValueError`` for a trial this sweep has not, or has not finished."""
         folder = self._finished(number, RERUNS if _checked(Bool, rerun, "rerun") else SEARCH)
-        curves = {}
-        for key in ("scores", "losses", "eval"):
-            path = folder / f"{key}.npy"
-            if path.exists():
-                curves[key] = artifacts.read_array(path)
-        checkpoints = artifacts.read_json(folder / "result.json").get("checkpoints") or []
+        curves = trial_files.read_curves(folder)
+        checkpoints = trial_files.read_result(folder).get("checkpoints") or []
         if checkpoints:
             curves["checkpoints"] = np.asarray(checkpoints, dtype=np.float64)
         return curves
@@ -234,7 +230,7 @@ class Sweep:
             raise ValueError(f"number: sweep {self.space.name} has no {kind} "
                              f"{show(number)} ({numbers})")  # fmt: skip
         folder = layout.trial_dir(self.folder, phase, number)
-        if not (folder / "result.json").is_file():
+        if not (folder / trial_files.RESULT).is_file():
             raise ValueError(f"{folder}: not a finished trial")
         return folder
 

@@ -42,10 +42,10 @@ from sweeper.reports.report import (
     space_from_storage,
     status_line,
 )
-from sweeper.results import artifacts
+from sweeper.results import artifacts, trial_files
 from sweeper.results.artifacts import ResultsError
 from sweeper.results.folder import ResultsUnwritable, SweepMismatch, check_writable
-from sweeper.results.layout import VIDEOS_DIR, member_dir, sweep_dir, trial_dir
+from sweeper.results.layout import VIDEOS_DIR, sweep_dir, trial_dir
 from sweeper.results.leaderboard import params_text
 from sweeper.results.locks import DriverBusy
 from sweeper.results.standing import finished_in_plan
@@ -510,7 +510,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     flag(bounded(0, MAX_TRIALS), args.member, "--member")
     given = Path(args.sweep)
     try:
-        one_trial = args.trial is None and (given / "config.json").is_file()
+        one_trial = args.trial is None and (given / trial_files.CONFIG).is_file()
     except OSError as error:  # a name too long to look up, say
         raise UsageError(f"sweep: {clip(args.sweep)}: {error.strerror}") from None
     if one_trial:
@@ -532,7 +532,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
                              "pruned before its files, or run on another machine)")  # fmt: skip
         videos = f"{'rerun' if args.rerun else 'trial'}-{args.trial}"
         if args.member is not None:
-            folder, videos = member_dir(folder, args.member), f"{videos}-member-{args.member}"
+            folder = trial_files.member_dir(folder, args.member)
+            videos = f"{videos}-member-{args.member}"
             if not folder.is_dir():
                 raise UsageError(
                     f"--member {args.member}: {folder} does not exist (trial "
@@ -641,9 +642,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     )
     folder = re.sub(r"[^\w.-]", "-", args.agent)  # package.module:NAME: no ':' in paths
     out = args.out or Path("results") / "train" / f"{folder}-seed{args.seed}-{_digest(spec)}"
-    if (out / "result.json").is_file():
+    if (out / trial_files.RESULT).is_file():
         print(f"already trained: {out} (delete it to train again)")
-        result = artifacts.read_json(out / "result.json")
+        result = trial_files.read_result(out)
     else:
         check_train_out(out)
         use_one_core()
@@ -659,7 +660,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         f"last-100 training mean {result['train_last100']:.2f}, "
         f"{result['wall_time_s']:.0f} s"
     )
-    curves = out / "curves.png"
+    curves = out / trial_files.CURVES
     if not curves.exists():
         plot_trial(out, curves, f"{args.agent}, seed {args.seed}: {_budget_text(budget)}\n"
                    + params_text(values), threshold=env.solved_threshold)  # fmt: skip

@@ -41,7 +41,7 @@ import optuna
 from optuna.trial import TrialState
 
 from sweeper.reports.report import SweepView, finished_populations
-from sweeper.results import artifacts, layout
+from sweeper.results import artifacts, layout, trial_files
 from sweeper.results.leaderboard import completed, leaderboard, params_text
 from sweeper.results.standing import stopped
 from sweeper.results.study import RERUNS, SEARCH
@@ -98,7 +98,7 @@ def _solved_line(ax: plt.Axes, threshold: float | None) -> None:
 
 def plot_trial(trial_folder: Path, path: Path, title: str, threshold: float | None) -> None:
     """Reward per episode with its moving average, and the loss curve under it."""
-    scores, losses = _curves(trial_folder)
+    scores, losses = trial_files.read_training(trial_folder)
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True,
                                       gridspec_kw={"height_ratios": [3, 2]})  # fmt: skip
     episodes = np.arange(1, len(scores) + 1)
@@ -124,30 +124,17 @@ def plot_trial(trial_folder: Path, path: Path, title: str, threshold: float | No
     save_figure(fig, path)
 
 
-def _curves(trial_folder: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    """A trial's episode returns and, for learners, its losses (one per episode)."""
-    scores = artifacts.read_array(trial_folder / "scores.npy")
-    losses_file = trial_folder / "losses.npy"
-    if not losses_file.exists():
-        return scores, None
-    losses = artifacts.read_array(losses_file)
-    if len(losses) != len(scores):
-        raise artifacts.DamagedFile(
-            losses_file, f"{len(losses)} losses for the {len(scores)} episodes of scores.npy"
-        )
-    return scores, losses
-
-
 def plot_trials(view: SweepView, plots: PlotSet) -> None:
     """One picture per finished trial of both phases, redrawn only when out of date."""
     threshold = view.space.solved_threshold
     for kind, trials in ((SEARCH, view.search), (RERUNS, view.reruns)):
         for trial in trials:
             source = layout.trial_dir(view.folder, kind, trial.number)
-            if not (source / "result.json").exists():
+            result = source / trial_files.RESULT
+            if not result.exists():
                 continue  # not finished, or its files live on another machine
             path = picture_path(view, layout.TRIALS_DIR[kind], f"{trial.number}.png")
-            if path.exists() and path.stat().st_mtime >= (source / "result.json").stat().st_mtime:
+            if path.exists() and path.stat().st_mtime >= result.stat().st_mtime:
                 plots.kept += 1
                 continue
             label = trial.user_attrs.get("label", f"trial {trial.number}")
@@ -192,9 +179,10 @@ def plot_top_curves(view: SweepView, path: Path) -> str | None:
     best = sorted(completed(view.search), key=lambda t: (-t.value, t.number))[:top]
     curves = []
     for trial in best:
-        scores_file = layout.trial_dir(view.folder, SEARCH, trial.number) / "scores.npy"
-        if scores_file.exists():
-            curves.append((trial, artifacts.read_array(scores_file)))
+        found = trial_files.read_curves(layout.trial_dir(view.folder, SEARCH, trial.number),
+                                        ("scores",))  # fmt: skip
+        if "scores" in found:
+            curves.append((trial, found["scores"]))
     if not curves:
         return "no finished trial has its scores here"
     fig, ax = plt.subplots(figsize=(9, 5.5))

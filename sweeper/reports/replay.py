@@ -23,7 +23,7 @@ from agents import ConfigError, EnvSpec, get_agent, make_config
 from agents.base import AgentSpec, Policy
 from agents.rollout import act_one
 from agents.schema import bounded, validate
-from sweeper.results import artifacts
+from sweeper.results import artifacts, trial_files
 from sweeper.results.artifacts import DamagedFile
 from sweeper.space import MAX_EVAL_EPISODES, build_env
 from sweeper.space.schema import EnvDocument
@@ -47,18 +47,18 @@ def load_trial_policy(folder: Path) -> tuple[Policy, dict[str, Any]]:
     Every file is checked as it is read, before anything is played or filmed:
     one that does not fit (an unknown agent, weights of another network) is a
     ``DamagedFile`` naming it, never a crash deep in the agent or numpy."""
-    record_path = folder / "config.json"
+    record_path = folder / trial_files.CONFIG
     if not record_path.is_file():
-        raise ReplayError(f"{folder}: no config.json (not a finished trial)")
-    record = artifacts.read_json(record_path)
+        raise ReplayError(f"{folder}: no {trial_files.CONFIG} (not a finished trial)")
+    record = trial_files.read_config(folder)
     agent, config, env = _trial_setup(record, record_path)
     if not agent.learns:
         return agent.load_policy(config, None, env, record["seed"]), record
-    weights_path = folder / "weights.pt"
+    weights_path = folder / trial_files.WEIGHTS
     if not weights_path.is_file():
-        raise ReplayError(f"{folder}: no weights.pt; this {record['agent']} trial "
+        raise ReplayError(f"{folder}: no {trial_files.WEIGHTS}; this {record['agent']} trial "
                           "left no trained weights to replay")  # fmt: skip
-    weights = artifacts.load_weights(weights_path)
+    weights = trial_files.read_weights(folder)
     try:
         return agent.load_policy(config, weights, env, record["seed"]), record
     except (KeyError, ValueError, TypeError, IndexError, RuntimeError) as error:
@@ -89,8 +89,7 @@ def replay(folder: Path, episodes: int, video_dir: Path | None = None,
     """Play ``episodes`` greedy episodes of the trial in ``folder``; with ``video_dir``
     (confined by the caller: ``artifacts.sweep_path``) film each into an MP4 there."""
     policy, record = load_trial_policy(folder)
-    eval_path = folder / "eval.npy"
-    evaluated = artifacts.read_array(eval_path) if eval_path.exists() else None
+    evaluated = trial_files.read_eval(folder)
     env_spec = EnvSpec(**record["env"])
     first = record["eval_seed"] if seed is None else seed
     if video_dir is None:

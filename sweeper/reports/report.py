@@ -11,7 +11,7 @@ import pandas as pd
 from optuna.trial import FrozenTrial
 
 from agents.pbt import lineage_problem
-from sweeper.results import artifacts, layout
+from sweeper.results import artifacts, layout, trial_files
 from sweeper.results.history import read_runs, runs_summary
 from sweeper.results.leaderboard import completed, leaderboard, search_table
 from sweeper.results.standing import Standing, standing
@@ -263,8 +263,8 @@ def population_files(folder: Path, number: int,
     ``recorded`` (the same ones in every entry when None). DamagedFile naming
     the file otherwise."""
     trial = layout.trial_dir(folder, SEARCH, number)
-    result_path, lineage_path = trial / "result.json", trial / layout.LINEAGE_FILE
-    result = artifacts.read_json(result_path)
+    result_path, lineage_path = trial / trial_files.RESULT, trial / trial_files.LINEAGE
+    result = trial_files.read_result(trial)
     members, best = result.get("members"), result.get("best_member")
     if not isinstance(members, list) or not members or not all(map(is_summary, members)):
         raise artifacts.DamagedFile(result_path, "members: expected a list of each member's "
@@ -272,7 +272,7 @@ def population_files(folder: Path, number: int,
     if type(best) is not int or not 0 <= best < len(members):
         raise artifacts.DamagedFile(result_path, f"best_member: expected a member below "
                                     f"{len(members)}, got {best!r}")  # fmt: skip
-    lineage = artifacts.read_json(lineage_path)
+    lineage = trial_files.read_lineage(trial)
     problem = lineage_problem(lineage, len(members), recorded)
     if problem:
         raise artifacts.DamagedFile(lineage_path, problem)

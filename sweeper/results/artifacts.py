@@ -5,7 +5,8 @@ so ``trials/<number>/`` either holds every file of a finished trial or does
 not exist; single files (the leaderboard, sweep.json) go through a temporary
 file and ``os.replace``. A crash mid-write never leaves half a result.
 
-The folder's layout (what is where) is ``sweeper.results.layout``.
+The folder's layout (what is where) is ``sweeper.results.layout``; a trial's
+files (their names, their writing and reading) are ``sweeper.results.trial_files``.
 
 Reading goes through here too (``read_json``, ``read_array``, ``load_weights``),
 so a file that is damaged or was tampered with gives one ``DamagedFile`` error
@@ -217,17 +218,14 @@ def _read_bytes(path: Path) -> bytes:
 JSON_NAMES = {dict: "an object", list: "an array", str: "a string", bool: "true or false",
               int: "an integer", float: "a number", type(None): "null"}  # fmt: skip
 NUMBER = (int, float)
-# What each JSON file of the layout holds, checked as it is read: its top-level
-# type and the keys its readers use, with their types. Other files: any JSON.
-JSON_FILES: dict[str, tuple[type, dict[str, tuple[type, ...]]]] = {
+# What a JSON file holds, checked as it is read: its top-level type and the keys
+# its readers use, with their types.
+JsonShape = tuple[type, dict[str, tuple[type, ...]]]
+# The shapes of the sweep's own JSON files; a trial's are sweeper.results.trial_files'
+# (JSON_SHAPES), which passes them in. Other files: any JSON.
+JSON_FILES: dict[str, JsonShape] = {
     "sweep.json": (dict, {"space": (dict,), "storage": (str, type(None))}),
-    "config.json": (dict, {"agent": (str,), "config": (dict,), "env": (dict,), "seed": (int,),
-                           "eval_seed": (int,)}),
-    "result.json": (dict, {"stop_reason": (str,), "steps": (int,), "episodes": (int,),
-                           "train_last100": NUMBER, "eval_mean": (*NUMBER, type(None)),
-                           "wall_time_s": NUMBER}),
     "runs.json": (list, {}),
-    "lineage.json": (list, {}),  # its entries: agents.pbt.lineage_problem
 }  # fmt: skip
 
 
@@ -235,14 +233,15 @@ def _kind(types: tuple[type, ...]) -> str:
     return " or ".join(JSON_NAMES.get(t, t.__name__) for t in types)
 
 
-def read_json(path: Path) -> Any:
-    """A JSON file of the layout, checked against ``JSON_FILES``: DamagedFile if it
-    is not JSON or not the shape its readers rely on."""
+def read_json(path: Path, shape: JsonShape | None = None) -> Any:
+    """A JSON file of the layout, checked against ``shape`` (None: its name's in
+    ``JSON_FILES``): DamagedFile if it is not JSON or not the shape its readers
+    rely on."""
     try:
         payload = json.loads(_read_bytes(path))
     except (UnicodeDecodeError, json.JSONDecodeError) as error:
         raise DamagedFile(path, f"not JSON ({error})") from None
-    top, keys = JSON_FILES.get(path.name, (object, {}))
+    top, keys = shape or JSON_FILES.get(path.name, (object, {}))
     if not isinstance(payload, top):
         raise DamagedFile(path, f"expected {_kind((top,))}, got {_kind((type(payload),))}")
     for key, types in keys.items():

@@ -1,21 +1,16 @@
 """The results folder's layout: every name in it, and the paths built from them.
 
 The one place that says what is where, for the code that runs a sweep and the
-code that reads it back alike. ``results/<sweep>/`` holds::
+code that reads it back alike, down to each trial's folder; what a trial's folder
+holds (the names of its files, their writing and their reading) is
+``sweeper.results.trial_files``. ``results/<sweep>/`` holds::
 
     sweep.json                 the resolved space the sweep was created from
     journal.log                Optuna journal storage (the default storage)
     journal.damaged.log        lines of a damaged journal, set aside (sweeper.results.journal)
-    trials/<number>/           one search trial (files: sweeper.results.artifacts)
-        scores.npy             return of every training episode
-        losses.npy             mean TD loss of every episode (NaN: no update)
-        eval.npy               returns of the greedy evaluation episodes
-        config.json            resolved config, params, seed, env, budget
-        result.json            objective, stop reason, steps, wall time
-        weights.pt             trained weights (a state_dict)
-        lineage.json           a PBT population's lineage (sampler: pbt; its own
-                               files are its best member's)
-        members/<k>/           each member of a PBT population: the same files
+    trials/<number>/           one search trial: its files (sweeper.results.trial_files),
+                               scores.npy, config.json, result.json..., and a PBT
+                               population's lineage.json and members/<k>/
     reruns/<number>/           one leaderboard re-run, same files
     populations/<slot>.pt      a training PBT population's last round (agents.pbt),
                                which a resumed or retried trial goes on from
@@ -47,8 +42,6 @@ LEADERBOARD_CSV = "leaderboard.csv"
 RUNS_JSON = "runs.json"
 PLOTS_DIR = "plots"
 POPULATIONS_DIR = "populations"
-LINEAGE_FILE = "lineage.json"
-MEMBERS_DIR = "members"
 TENSORBOARD_DIR = "tensorboard"
 PAGE = "report.html"
 VIDEOS_DIR = "videos"
@@ -90,11 +83,6 @@ def population_checkpoint(sweep: Path, slot: int) -> Path:
     followed: its reader sets it aside (``sweeper.run.populations``) and an
     atomic write replaces the link, never what it points to."""
     return sweep_path(sweep, POPULATIONS_DIR) / f"{slot}.pt"
-
-
-def member_dir(trial: Path, member: int) -> Path:
-    """Member ``member``'s files inside a PBT population's trial folder."""
-    return trial / MEMBERS_DIR / str(member)
 
 
 def tensorboard_dir(sweep: Path, phase: str, number: int) -> Path:

@@ -26,7 +26,7 @@ from agents.evaluation import evaluate
 from agents.pbt import PBTResult
 from agents.population import Population
 from sweeper.results import artifacts
-from sweeper.results.layout import LINEAGE_FILE, member_dir
+from sweeper.results.trial_files import member_dir, write_lineage, write_trial
 from sweeper.run.populations import PopulationSpec, train_population
 
 # Stop reasons that end a trial as PRUNED in the study: its score is not comparable.
@@ -367,16 +367,17 @@ def _write_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
         }
 
     def fill(folder: Path) -> None:
-        _fill(
+        write_trial(
             folder,
             {**member_record(best), "label": spec.meta.get("label"), "best_member": best},
             trained.results[best],
             evaluations[best],
-            head,
+            head.to_dict(),
         )
-        artifacts.write_json_atomic(folder / LINEAGE_FILE, trained.lineage)
+        write_lineage(folder, trained.lineage)
         for k, result in enumerate(trained.results):
-            _fill(member_dir(folder, k), member_record(k), result, evaluations[k], outcomes[k])
+            write_trial(member_dir(folder, k), member_record(k), result, evaluations[k],
+                        outcomes[k].to_dict())  # fmt: skip
 
     artifacts.write_dir_atomic(out_dir, fill)
     return head
@@ -406,20 +407,5 @@ def _write(
     returns: np.ndarray,
     outcome: TrialOutcome,
 ) -> None:
-    artifacts.write_dir_atomic(
-        out_dir, lambda folder: _fill(folder, _record(spec, config), result, returns, outcome)
-    )
-
-
-def _fill(folder: Path, record: dict[str, Any], result: RunResult, returns: np.ndarray,
-          outcome: TrialOutcome) -> None:  # fmt: skip
-    """One run's files in ``folder`` (``sweeper.results.layout``)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    artifacts.write_file_atomic(folder / "scores.npy", artifacts.npy_bytes(result.scores))
-    if result.losses is not None:
-        artifacts.write_file_atomic(folder / "losses.npy", artifacts.npy_bytes(result.losses))
-    artifacts.write_file_atomic(folder / "eval.npy", artifacts.npy_bytes(returns))
-    if result.weights is not None:
-        artifacts.write_file_atomic(folder / "weights.pt", artifacts.torch_bytes(result.weights))
-    artifacts.write_json_atomic(folder / "config.json", record)
-    artifacts.write_json_atomic(folder / "result.json", outcome.to_dict())
+    artifacts.write_dir_atomic(out_dir, lambda folder: write_trial(
+        folder, _record(spec, config), result, returns, outcome.to_dict()))  # fmt: skip
