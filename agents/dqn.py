@@ -22,7 +22,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import pairwise
@@ -434,33 +433,16 @@ def flushing_denormals() -> bool:
     return bool((tiny * np.float32(1.0))[0] == 0)
 
 
-class _DenormalFlush(threading.local):
-    """Denormal floats (tiny Adam moments late in training) take a slow path on
-    x86 (docs/PERFORMANCE.md); flushing them to zero is exact enough and much
-    faster. The flag is this thread's FPU mode (``torch.set_flush_denormal``), so
-    numpy's and the kernels' arithmetic flush too. It is set while any DQN
-    learner of this thread holds a member, and put back as it was when the last
-    one is empty again, so a process that trained (a notebook, ``sweeper train``)
-    keeps its own mode afterwards. (Without it the first Adam moments of dead
-    units stay denormal instead of zero: measured, 749 of 19,984 after 50k env
-    steps of 4 agents.)"""
-
-    learners = 0  # learners of this thread that hold members
-    before = False  # whether the thread flushed before the first of them
-
-    def hold(self) -> None:
-        if self.learners == 0:
-            self.before = flushing_denormals()
-            torch.set_flush_denormal(True)
-        self.learners += 1
-
-    def let_go(self) -> None:
-        self.learners -= 1
-        if self.learners == 0 and not self.before:
-            torch.set_flush_denormal(False)
-
-
-_FLUSH = _DenormalFlush()
+# Denormal floats (tiny Adam moments late in training) take a slow path on x86
+# (docs/PERFORMANCE.md); flushing them to zero is exact enough and much faster.
+# The flag is the thread's FPU mode (``torch.set_flush_denormal``), so numpy's
+# and the kernels' arithmetic flush too. A learner sets it while it has members,
+# again at every tick it acts and learns (about 0.1 us: another learner of the
+# thread may have put its own mode back meanwhile), and puts back the mode it
+# found once it is empty, so a process that trained (a notebook, ``sweeper
+# train``) keeps its own mode afterwards. (Without the flag the first Adam
+# moments of dead units stay denormal instead of zero: measured, 749 of 19,984
+# after 50k env steps of 4 agents.)
 
 
 class DQNLearner:
@@ -494,7 +476,7 @@ class DQNLearner:
         self.replay = ReplayRing([], self.obs_dim)
         for name, dtype in _COLUMNS.items():
             setattr(self, name, np.zeros(0, dtype=dtype))
-        self.flushing = False  # holds _FLUSH: while it has members
+        self.mode_found: bool | None = None  # the thread's flush mode before its first member
 
     # -- members joining and leaving -------------------------------------------------
 
@@ -589,17 +571,22 @@ class DQNLearner:
         self._flush_while_members()
 
     def _flush_while_members(self, holding: bool | None = None) -> None:
-        """Denormals flushed while this learner has members (``_DenormalFlush``);
+        """Denormals flushed while this learner has members, the thread's mode put
+        back once it has none (see the comment above ``DQNLearner``);
         ``holding=False``: no longer, whatever it holds (a run that raised)."""
         holding = bool(self.configs) if holding is None else holding
-        if holding != self.flushing:
-            self.flushing = holding
-            (_FLUSH.hold if holding else _FLUSH.let_go)()
+        if holding and self.mode_found is None:
+            self.mode_found = flushing_denormals()
+            torch.set_flush_denormal(True)
+        elif not holding and self.mode_found is not None:
+            torch.set_flush_denormal(self.mode_found)
+            self.mode_found = None
 
     # -- acting and learning ---------------------------------------------------------
 
     def act(self, members: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Epsilon-greedy actions (``members`` ascending); one batched forward pass per group."""
+        torch.set_flush_denormal(True)  # this tick's arithmetic flushes (see above)
         actions = np.zeros(len(members), dtype=np.int64)
         for group in self.groups.values():
             rows = np.searchsorted(members, group.members)

@@ -3,6 +3,7 @@ gradients, the hand-written backward pass, Adam."""
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 
 import gymnasium as gym
@@ -11,7 +12,7 @@ import pytest
 import torch
 
 from agents import Budget, EnvSpec, make_config
-from agents.dqn import DQNLearner, next_state_value, td_loss
+from agents.dqn import DQNLearner, flushing_denormals, next_state_value, td_loss, train
 from agents.nets import StackedAdam, StackedMLP
 from agents.population import Population
 
@@ -321,3 +322,39 @@ def test_adam_compiles_where_numba_has_nowhere_to_cache_it(monkeypatch):
     assert np.array_equal(results[0], results[1])
     assert np.array_equal(results[0][0], arrays[0][0])  # row 0 was not due
     assert not np.array_equal(results[0][1], arrays[0][1])
+
+
+class Watcher:
+    """A reporter that notes whether denormals were flushed while the run trained
+    (and with ``fail``, raises at its first report, as Ctrl-C in a notebook would)."""
+
+    def __init__(self, fail: bool) -> None:
+        self.seen: set[bool] = set()
+        self.fail = fail
+
+    def report(self, value: float, episodes: int, steps: int) -> None:
+        self.seen.add(flushing_denormals())
+        if self.fail:
+            raise KeyboardInterrupt
+
+    def should_stop(self) -> bool:
+        return False
+
+
+@pytest.mark.parametrize("fail", [False, True], ids=["to its end", "raising"])
+@pytest.mark.parametrize("before", [False, True], ids=["not flushing", "flushing"])
+def test_training_dqn_flushes_denormals_and_puts_the_mode_back(before, fail):
+    """A notebook that trains DQN (or runs a sweep's trial in-process) keeps its own
+    floating-point mode: denormals are flushed while the learner has members
+    (docs/PERFORMANCE.md), then the thread's mode is what it was."""
+    config = make_config("dqn", {"learning_starts": 32, "buffer_size": 500,
+                                 "hidden_size": 16, "batch_size": 16})  # fmt: skip
+    torch.set_flush_denormal(before)
+    try:
+        watcher = Watcher(fail)
+        with pytest.raises(KeyboardInterrupt) if fail else contextlib.nullcontext():
+            train(config, EnvSpec("CartPole-v1"), 0, Budget(max_steps=200), watcher)
+        assert watcher.seen == {True}
+        assert flushing_denormals() is before
+    finally:
+        torch.set_flush_denormal(False)

@@ -31,7 +31,7 @@ from sweeper.run.supervisor import MAX_BARREN_DEATHS, Supervisor, SweepStopped
 from sweeper.run.worker import WorkerJob
 from sweeper.space import load_space, parse_space
 from tests.conftest import SWEEPER, run_env
-from tests.test_sweep import SLOW_SPACE, trials_of
+from tests.test_sweep import SLOW_SPACE, trials_of, trials_so_far
 
 SPACE = SLOW_SPACE.replace("trials: 6", "trials: 8")
 
@@ -62,9 +62,7 @@ def workers_of(driver: int) -> list[int]:
 
 def busy_worker(folder: Path, name: str, driver: int) -> int | None:
     """The pid of a live worker of ``driver`` that holds a claimed, running trial."""
-    if not (folder / "journal.log").exists():
-        return None
-    for trial in trials_of(folder, name):
+    for trial in trials_so_far(folder, name):
         if trial.state == TrialState.RUNNING and trial.user_attrs.get("claimed"):
             pid = int(trial.user_attrs["worker"].rsplit(":", 1)[1])
             return pid if pid in workers_of(driver) else None
@@ -72,7 +70,7 @@ def busy_worker(folder: Path, name: str, driver: int) -> int | None:
 
 
 def running(folder: Path, name: str) -> int:
-    return sum(t.state == TrialState.RUNNING for t in trials_of(folder, name))
+    return sum(t.state == TrialState.RUNNING for t in trials_so_far(folder, name))
 
 
 def assert_exact(folder: Path, name: str, planned: int) -> list[optuna.trial.FrozenTrial]:
@@ -126,7 +124,7 @@ def test_ctrl_c_stops_cleanly_and_the_same_command_resumes(write_space, results)
     path = write_space(space, name="interrupt")
     folder = results / "interrupt"
     process = start(path, results, "--population", "2")
-    wait_for(lambda: (folder / "journal.log").exists() and running(folder, "interrupt") == 4,
+    wait_for(lambda: running(folder, "interrupt") == 4,
              process)  # fmt: skip
     os.killpg(process.pid, signal.SIGINT)  # what a terminal sends on Ctrl-C
     out, _ = process.communicate(timeout=120)
@@ -149,7 +147,7 @@ def test_a_second_ctrl_c_stops_at_once_and_the_orphans_are_recovered(write_space
     path = write_space(SPACE, name="twice")
     folder = results / "twice"
     process = start(path, results, "--population", "2")
-    wait_for(lambda: (folder / "journal.log").exists() and running(folder, "twice") >= 2,
+    wait_for(lambda: running(folder, "twice") >= 2,
              process)  # fmt: skip
     os.killpg(process.pid, signal.SIGINT)
     time.sleep(0.2)
@@ -477,7 +475,7 @@ def test_workers_of_a_killed_driver_stop_and_leave_their_trials_to_the_next_run(
     path = write_space(ENDLESS, name="orphans")
     folder = results / "orphans"
     process = start(path, results, "--population", "2")
-    wait_for(lambda: (folder / "journal.log").exists() and running(folder, "orphans") == 4,
+    wait_for(lambda: running(folder, "orphans") == 4,
              process)  # fmt: skip
     workers = workers_of(process.pid)
     assert len(workers) == 2
@@ -499,7 +497,7 @@ def test_a_run_killed_within_seconds_still_counts_its_time(write_space, results)
     path = write_space(ENDLESS, name="short")
     folder = results / "short"
     process = start(path, results)
-    wait_for(lambda: (folder / "journal.log").exists() and running(folder, "short") >= 1,
+    wait_for(lambda: running(folder, "short") >= 1,
              process)  # fmt: skip
     time.sleep(3)
     os.killpg(process.pid, signal.SIGKILL)  # the driver and its workers, at once

@@ -23,7 +23,7 @@ from sweeper.run.progress import LiveStatus
 from sweeper.run.worker import Heartbeat, WorkerJob, work_phase
 from sweeper.space import load_space
 from tests.test_faults import start, wait_for, workers_of
-from tests.test_sweep import trials_of
+from tests.test_sweep import trials_of, trials_so_far
 from tests.test_ux import check_png
 
 ASHA_SPACE = """\
@@ -124,9 +124,7 @@ def test_a_killed_worker_loses_none_of_its_late_admitted_trials(write_space, res
 
     def late_trial():
         """A running trial admitted after another of its worker's running ones."""
-        if not (folder / "journal.log").exists():
-            return None
-        running = [t for t in trials_of(folder, "late")
+        running = [t for t in trials_so_far(folder, "late")
                    if t.state == TrialState.RUNNING and t.user_attrs.get("claimed")]  # fmt: skip
         for trial in running:
             worker = trial.user_attrs["worker"]

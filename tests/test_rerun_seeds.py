@@ -6,19 +6,14 @@ and training DQN leaves the process's denormal mode as it found it."""
 
 from __future__ import annotations
 
-import contextlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import optuna
 import pytest
-import torch
 from optuna.trial import TrialState
 
-from agents import Budget, EnvSpec, make_config
-from agents.dqn import train
 from sweeper.cli import main
 from sweeper.results.study import RERUNS, SEARCH, open_storage, study_name
 from sweeper.space import load_space, seeding
@@ -115,45 +110,3 @@ def test_create_counts_a_retried_trial_once(sweeps, capsys):
     assert main(["create", str(space), "--results", str(retried.folder.parent),
                  "--storage", retried.storage]) == 0  # fmt: skip
     assert "3 search trials planned (3 finished)" in capsys.readouterr().out
-
-
-def flushes() -> bool:
-    """Whether this thread's float arithmetic flushes denormals to zero now."""
-    tiny = np.array([np.finfo(np.float32).smallest_subnormal], dtype=np.float32)
-    return bool((tiny * np.float32(1.0))[0] == 0)
-
-
-class Watcher:
-    """A reporter that notes whether denormals were flushed while the run trained
-    (and with ``fail``, raises at its first report, as Ctrl-C in a notebook would)."""
-
-    def __init__(self, fail: bool) -> None:
-        self.seen: set[bool] = set()
-        self.fail = fail
-
-    def report(self, value: float, episodes: int, steps: int) -> None:
-        self.seen.add(flushes())
-        if self.fail:
-            raise KeyboardInterrupt
-
-    def should_stop(self) -> bool:
-        return False
-
-
-@pytest.mark.parametrize("fail", [False, True], ids=["to its end", "raising"])
-@pytest.mark.parametrize("before", [False, True], ids=["not flushing", "flushing"])
-def test_training_dqn_flushes_denormals_and_puts_the_mode_back(before, fail):
-    """A notebook that trains DQN (or runs a sweep's trial in-process) keeps its own
-    floating-point mode: denormals are flushed while the learner has members
-    (docs/PERFORMANCE.md), then the thread's mode is what it was."""
-    config = make_config("dqn", {"learning_starts": 32, "buffer_size": 500,
-                                 "hidden_size": 16, "batch_size": 16})  # fmt: skip
-    torch.set_flush_denormal(before)
-    try:
-        watcher = Watcher(fail)
-        with pytest.raises(KeyboardInterrupt) if fail else contextlib.nullcontext():
-            train(config, EnvSpec("CartPole-v1"), 0, Budget(max_steps=200), watcher)
-        assert watcher.seen == {True}
-        assert flushes() is before
-    finally:
-        torch.set_flush_denormal(False)

@@ -49,6 +49,18 @@ def trials_of(folder: Path, name: str, phase: str = SEARCH) -> list[optuna.trial
     return study.get_trials()
 
 
+def trials_so_far(folder: Path, name: str) -> list[optuna.trial.FrozenTrial]:
+    """The search trials of a sweep being made right now, for tests that poll it:
+    none while its journal or its study is not there yet (a run creates the
+    journal file, then records the study in it)."""
+    if not (folder / "journal.log").exists():
+        return []
+    try:
+        return trials_of(folder, name)
+    except KeyError:  # Optuna's "Record does not exist": the study is not recorded yet
+        return []
+
+
 def test_smoke_sweep_writes_every_artifact(smoke):
     space = load_space("smoke")
     search = trials_of(smoke, "smoke")
