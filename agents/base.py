@@ -107,17 +107,18 @@ class EnvSpec:
         """The steps an episode is cut at where the env's registration sets no
         limit and the space none either (``DEFAULT_EPISODE_CAP``); None otherwise."""
         registered = registered or self.registered()
-        if "max_episode_steps" in self.kwargs or registered.max_episode_steps is not None:
+        if self.kwargs.get("max_episode_steps") is not None or registered.max_episode_steps:
             return None
         return DEFAULT_EPISODE_CAP
 
     def make(self, **extra: Any) -> gym.Env:
         """A fresh environment. ``extra`` is for things like ``render_mode``."""
         registered = self.registered()
+        kwargs = dict(self.kwargs)
         cap = self.episode_cap(registered)
-        if cap is not None:
-            extra = {"max_episode_steps": cap, **extra}
-        instance = gym.make(registered, **dict(self.kwargs), **extra)
+        if cap is not None:  # kwargs' own max_episode_steps is none: the cap takes its place
+            kwargs["max_episode_steps"] = cap
+        instance = gym.make(registered, **kwargs, **extra)
         space = instance.unwrapped.action_space
         if type(space) is gym.spaces.Discrete:
             instance.unwrapped.action_space = QuickDiscrete(space)
@@ -424,6 +425,17 @@ class RunResult:
         if budget.max_episodes is not None and len(scores) > budget.max_episodes:
             return (f"scores: {len(scores):,} episodes, beyond its budget of "
                     f"{budget.max_episodes:,}")  # fmt: skip
+        losses = self.losses
+        if losses is not None and not (isinstance(losses, np.ndarray) and losses.ndim == 1
+                                       and losses.dtype.kind in "biuf"
+                                       and len(losses) == len(scores)):  # fmt: skip
+            return "losses: expected None or a 1-d array of numbers, one for each episode"
+        weights = self.weights
+        if weights is not None and not (
+            isinstance(weights, dict)
+            and all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in weights.items())
+        ):
+            return "weights: expected None or a dict of names -> torch tensors (a state_dict)"
         if not isinstance(self.stop_reason, str):
             return f"stop_reason: expected a string, got {clip(repr(self.stop_reason))}"
         return None

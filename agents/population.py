@@ -47,6 +47,7 @@ proves it for members admitted mid-run and for neighbours that leave).
 from __future__ import annotations
 
 import contextlib
+import signal
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -88,7 +89,16 @@ class StackedLearner(Protocol):
 
 FinishCallback = Callable[[int, RunResult], None]
 # A member whose env raised (in reset or step) and left: (member, the env's error).
-ErrorCallback = Callable[[int, Exception], None]
+ErrorCallback = Callable[[int, BaseException], None]
+
+
+def env_fault(error: BaseException) -> bool:
+    """Whether ``error``, raised inside an env's ``step`` or ``reset``, is the env's
+    own: anything but a real Ctrl-C (a ``KeyboardInterrupt`` where SIGINT is not
+    ignored, as it is in a sweep's worker processes)."""
+    if isinstance(error, KeyboardInterrupt):
+        return signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    return True
 
 
 @dataclass
@@ -170,13 +180,14 @@ class Population:
         reporter told (``Reporter.checkpoint``), which may stop it ("pruned").
         ``state`` (from ``export_member``) makes it continue that member's
         learning instead of starting afresh; its env still starts from ``seed``."""
-        member = self.next_id
-        self.next_id += 1
+        # ids are the rows of obs: a member whose env fails before its row is added takes none
         env = self.env.make()
         first = np.asarray(env.reset(seed=int(seed))[0], dtype=np.float32)
         if self.obs is None:
             self.obs = np.zeros((0, first.size), dtype=np.float32)
         self.obs = np.concatenate([self.obs, first[None]])
+        member = self.next_id
+        self.next_id += 1
         if state is None:
             self.learner.admit(member, config, int(seed))
         else:
@@ -248,7 +259,7 @@ class Population:
         obs = self.obs[live]  # a copy (fancy indexing)
         actions = self.learner.act(live, obs)
         observations, rewards, terminated, ended, resets = [], [], [], [], {}
-        broken: dict[int, Exception] = {}  # member -> its env's error (``on_error``)
+        broken: dict[int, BaseException] = {}  # member -> its env's error (``on_error``)
         for k, action in zip(ids, actions.tolist(), strict=True):
             env = self.members[k].env
             try:
@@ -256,8 +267,8 @@ class Population:
                 if term or trunc:  # copied first: an env may reuse its buffer for reset's
                     observation = np.array(observation, dtype=np.float32)
                     resets[len(observations)] = env.reset()[0]
-            except Exception as error:
-                if self.on_error is None:
+            except BaseException as error:  # an env's sys.exit or KeyboardInterrupt too
+                if self.on_error is None or not env_fault(error):
                     raise
                 broken[k] = error
                 continue
@@ -296,7 +307,7 @@ class Population:
         if finished:
             self._finish(finished)
 
-    def _leave_broken(self, broken: dict[int, Exception]) -> None:
+    def _leave_broken(self, broken: dict[int, BaseException]) -> None:
         """Take out the members whose env raised, and tell ``on_error``."""
         assert self.on_error is not None
         for k in broken:

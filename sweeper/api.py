@@ -207,8 +207,9 @@ class Sweep:
         if self.space.pbt is None:
             raise ValueError(f"sweep {self.space.name} has no PBT populations: its sampler is "
                              f"{self.space.sampler}, not pbt")  # fmt: skip
+        number = _checked(TRIAL_NUMBER, number, "number")  # 1.0 is trial 1, as for curves
         self._finished(number, SEARCH)
-        _, lineage = population_files(self.folder, number)
+        _, lineage = population_files(self.folder, number, self.space.pbt.plan)
         rows = [{"steps": e["steps"], "member": e["member"],
                  "score": math.nan if e["score"] is None else e["score"],
                  "copied": -1 if e["copied"] is None else e["copied"], **e["params"]}

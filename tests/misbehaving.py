@@ -19,7 +19,12 @@ import numpy as np
 from agents import AgentSpec, Budget, EnvNeeds, EnvSpec, Reporter, RunResult
 from agents.base import EpisodeLog
 
-MODES = ("ok", "huge_steps", "overrun", "sys_exit", "os_exit", "keyboard_interrupt")
+MODES = ("ok", "huge_steps", "overrun", "sys_exit", "os_exit", "os_exit_4", "keyboard_interrupt",
+         "base_exception", "bad_losses", "bad_weights")
+
+
+class PluginsOwn(BaseException):
+    """An exception a careless plugin derives from BaseException."""
 
 
 @dataclass(frozen=True)
@@ -45,8 +50,12 @@ def train(config: MisbehavingConfig, env: EnvSpec, seed: int, budget: Budget,
         sys.exit(3)
     if config.mode == "os_exit":
         os._exit(0)
+    if config.mode == "os_exit_4":  # the exit code of a worker that found the disk full
+        os._exit(4)
     if config.mode == "keyboard_interrupt":
         raise KeyboardInterrupt
+    if config.mode == "base_exception":
+        raise PluginsOwn("a plugin's own BaseException")
     start = time.perf_counter()
     instance = env.make()
     instance.reset(seed=seed)
@@ -67,6 +76,10 @@ def train(config: MisbehavingConfig, env: EnvSpec, seed: int, budget: Budget,
     result = log.result(steps, reason, start, RandomPolicy())
     if config.mode == "huge_steps":
         result.steps = 10**30
+    if config.mode == "bad_losses":
+        result.losses = np.array([object()] * len(result.scores), dtype=object)
+    if config.mode == "bad_weights":
+        result.weights = {"w": np.zeros(3)}
     return result
 
 
@@ -98,14 +111,21 @@ class Endless(gym.Env):
 class Fragile(Endless):
     """An env whose episodes end after 20 steps, and which breaks in its second
     episode when it was first reset with a seed divisible by 3: one trial's env
-    fails, not its neighbours' (evaluation plays one episode per env: it never breaks)."""
+    fails, not its neighbours' (evaluation plays one episode per env: it never breaks).
+    ``breaks`` says how: a RuntimeError ("runtime"), sys.exit ("exit"), or a
+    RuntimeError at that first reset, as its trial is admitted ("reset")."""
 
     doomed = False
     steps = 0
 
+    def __init__(self, breaks: str = "runtime") -> None:
+        self.breaks = breaks
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None and self.steps == 0:
             self.doomed = seed % 3 == 0
+            if self.doomed and self.breaks == "reset":
+                raise RuntimeError("the fragile env broke")
         self.t = 0
         return super().reset(seed=seed, options=options)
 
@@ -113,6 +133,8 @@ class Fragile(Endless):
         self.t += 1
         self.steps += 1
         if self.doomed and self.steps == 25:
+            if self.breaks == "exit":
+                sys.exit(0)
             raise RuntimeError("the fragile env broke")
         return np.zeros(2, dtype=np.float32), 1.0, self.t >= 20, False, {}
 

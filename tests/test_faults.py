@@ -344,7 +344,7 @@ def test_results_under_a_file_are_refused_before_training(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("where", ["tensorboard/search", "tensorboard/reruns", "populations",
-                                   "trials"])  # fmt: skip
+                                   "trials", "plots/trials"])  # fmt: skip
 @pytest.mark.parametrize("made", ["a symlink out", "a file"])
 def test_a_folder_of_the_sweep_that_is_a_symlink_out_or_a_file_is_refused_before_training(
     tmp_path, capsys, where, made

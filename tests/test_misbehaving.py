@@ -17,6 +17,7 @@ from agents import Budget, EnvSpec, make_config
 from agents.dqn import DQNLearner, train_population
 from agents.population import Population
 from sweeper.run.claims import MAX_ATTEMPTS
+from sweeper.run.trial import TrialFailed, TrialPool, TrialSpec, run_trial
 from tests.conftest import ROOT, SWEEPER, run_env
 from tests.test_sweep import trials_of
 
@@ -36,7 +37,7 @@ params: {{}}
 DQN = """\
 name: {name}
 agent: dqn
-env: tests.misbehaving:{env}
+env: {env}
 trials: {trials}
 seed: 1
 eval_episodes: 2
@@ -69,8 +70,15 @@ def test_an_env_that_never_ends_is_cut_and_says_so_in_one_line(tmp_path):
     assert train.returncode == 0 and train.stderr == "", train.stderr
     result = json.loads((tmp_path / "episodes" / "result.json").read_text())
     assert (result["episodes"], result["steps"]) == (3, 120)
+    # A limit of none in the kwargs is no limit: the cap stays, and says so.
+    train = sweeper("train", "dqn", "--env", "tests.misbehaving:Endless-v0", "--episodes", "1",
+                    "--env-set", "max_episode_steps=null", "--eval-episodes", "1", "--out",
+                    "none", cwd=tmp_path)  # fmt: skip
+    assert train.returncode == 0 and train.stderr == warning, train.stderr
+    assert json.loads((tmp_path / "none" / "result.json").read_text())["steps"] == 10_000
     # A sweep's training, evaluation and replay end as well.
-    (tmp_path / "endless.yaml").write_text(DQN.format(name="endless", env="Endless-v0", trials=2))
+    endless = "tests.misbehaving:Endless-v0"
+    (tmp_path / "endless.yaml").write_text(DQN.format(name="endless", env=endless, trials=2))
     run = sweeper("run", "endless.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
     assert run.returncode == 0, run.stdout + run.stderr
     assert run.stderr.count(warning) == 1
@@ -87,8 +95,11 @@ def test_an_env_that_never_ends_is_cut_and_says_so_in_one_line(tmp_path):
     [
         ("huge_steps", "returned an impossible result: steps: it trained 1,000,000,000,000,000,"),
         ("overrun", "returned an impossible result: steps: it trained 6"),
-        ("sys_exit", "failed: the agent called sys.exit(3)"),
-        ("keyboard_interrupt", "failed: the agent raised KeyboardInterrupt"),
+        ("sys_exit", "failed: its agent or env called sys.exit(3)"),
+        ("keyboard_interrupt", "failed: its agent or env raised KeyboardInterrupt"),
+        ("base_exception", "failed: tests.misbehaving.PluginsOwn: a plugin's own BaseException"),
+        ("bad_losses", "returned an impossible result: losses: expected None or a 1-d array"),
+        ("bad_weights", "returned an impossible result: weights: expected None or a dict"),
     ],
 )
 def test_a_plugin_that_misbehaves_in_train_fails_its_own_trial(tmp_path, mode, reason):
@@ -105,22 +116,36 @@ def test_a_plugin_that_misbehaves_in_train_fails_its_own_trial(tmp_path, mode, r
     assert "1/1 trials finished (1 failed)" in run.stdout
 
 
-def test_a_worker_that_exits_while_it_holds_a_trial_is_a_death(tmp_path):
-    """``os._exit(0)`` in ``train``: the worker ends with exit code 0, its trial RUNNING."""
-    (tmp_path / "space.yaml").write_text(MISBEHAVING.format(name="exits", mode="os_exit"))
+@pytest.mark.parametrize(
+    ("mode", "death"),
+    [("os_exit", "exited (exit code 0) while it held trials"),
+     ("os_exit_4", "died (exit code 4); its 1 running trial(s) are queued for a retry")],
+    ids=["code 0", "code 4 with room on the disk"],
+)  # fmt: skip
+def test_a_worker_that_exits_while_it_holds_a_trial_is_a_death(tmp_path, mode, death):
+    """``os._exit`` in ``train``: the worker ends with the exit code of a finished one (0), or
+    of one that found the disk full (4) where the disk has room, its trial RUNNING."""
+    (tmp_path / "space.yaml").write_text(MISBEHAVING.format(name="exits", mode=mode))
     run = sweeper("run", "space.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
     assert run.returncode == 0, run.stdout + run.stderr
-    deaths = [line for line in run.stdout.splitlines() if "exited (exit code 0) while it held"
-              in line]  # fmt: skip
+    assert "disk" not in run.stdout + run.stderr
+    deaths = [line for line in run.stdout.splitlines() if death in line]
     assert len(deaths) == MAX_ATTEMPTS["died"]  # every attempt a worker's death
     trials = trials_of(tmp_path / "results" / "exits", "exits")
     assert len(trials) == MAX_ATTEMPTS["died"] and all(t.state == TrialState.FAIL for t in trials)
     assert "1/1 trials finished (1 failed)" in run.stdout
 
 
-def test_a_broken_env_fails_only_the_trials_whose_env_broke(tmp_path):
+@pytest.mark.parametrize(
+    ("breaks", "reason"),
+    [("runtime", "RuntimeError: the fragile env broke"),
+     ("exit", "its agent or env called sys.exit(0)")],
+    ids=["raises", "exits"],
+)  # fmt: skip
+def test_a_broken_env_fails_only_the_trials_whose_env_broke(tmp_path, breaks, reason):
     """Six trials share a population; the fragile env breaks for seeds divisible by 3."""
-    (tmp_path / "fragile.yaml").write_text(DQN.format(name="fragile", env="Fragile-v0", trials=6))
+    env = f"{{id: Fragile-v0, package: tests.misbehaving, kwargs: {{breaks: {breaks}}}}}"
+    (tmp_path / "fragile.yaml").write_text(DQN.format(name="fragile", env=env, trials=6))
     run = sweeper("run", "fragile.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
     assert run.returncode == 0, run.stdout + run.stderr
     trials = trials_of(tmp_path / "results" / "fragile", "fragile")
@@ -131,7 +156,9 @@ def test_a_broken_env_fails_only_the_trials_whose_env_broke(tmp_path):
         assert trial.state == expected, trial.user_attrs
     # each doomed slot: its first attempt and its one retry; the others at once
     assert len(trials) == 6 + len(doomed)
-    assert run.stdout.count("RuntimeError: the fragile env broke") >= 2 * len(doomed)
+    failed = [line for line in run.stdout.splitlines() if " failed: " in line]  # re-runs too
+    assert all(reason in line for line in failed), failed
+    assert sum(line.startswith("[fragile] ") for line in failed) == 2 * len(doomed)
 
 
 def test_neighbours_of_a_member_whose_env_broke_train_as_alone():
@@ -167,3 +194,30 @@ def test_sweeper_train_whose_env_breaks_is_one_line(tmp_path, argv, reason):
     errors = [line for line in train.stderr.splitlines() if "warning" not in line]
     assert len(errors) == 1 and errors[0].startswith(f"sweeper: error: {reason}"), train.stderr
     assert not (tmp_path / "trained").exists()
+
+
+def test_a_trial_whose_env_fails_at_its_admission_leaves_its_neighbours_as_alone(tmp_path):
+    """The env of the second of three trials admitted together fails at its first reset
+    (its seed, 3, is doomed): only it fails, and the others end as they would alone."""
+    env = EnvSpec("Fragile-v0", {"breaks": "reset"}, package="tests.misbehaving")
+    values = {"learning_starts": 20, "buffer_size": 500, "hidden_size": 16, "batch_size": 16}
+
+    def spec(seed: int) -> TrialSpec:  # evaluated on seed 1 alone: not a doomed one
+        return TrialSpec("dqn", values, env, Budget(max_steps=200), seed, eval_seed=1,
+                         eval_episodes=1)  # fmt: skip
+
+    outcomes, failures = {}, []
+    pool = TrialPool(lambda tag, outcome: outcomes.__setitem__(tag, outcome))
+    for tag, seed in enumerate((1, 3, 2)):
+        pool.admit(spec(seed), tmp_path / str(tag), tag=tag)
+    while len(pool):
+        try:
+            pool.step()
+        except TrialFailed as failed:
+            failures += failed.failures
+    assert [tag for tag, _ in failures] == [1] and "fragile env broke" in str(failures[0][1])
+    for tag, seed in ((0, 1), (2, 2)):
+        alone = run_trial(spec(seed), tmp_path / f"alone{seed}")
+        assert outcomes[tag].objective == alone.objective and outcomes[tag].steps == 200
+        assert np.array_equal(np.load(tmp_path / str(tag) / "scores.npy"),
+                              np.load(tmp_path / f"alone{seed}" / "scores.npy"))  # fmt: skip

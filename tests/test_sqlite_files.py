@@ -85,3 +85,17 @@ def test_a_create_that_fails_takes_back_every_file_it_made(tmp_path, monkeypatch
     with pytest.raises(sqlalchemy.exc.OperationalError):
         create_sweep(load_space("smoke"), kept)
     assert [p.name for p in (kept / "smoke").iterdir()] == ["notes.txt"]
+
+
+@pytest.mark.parametrize("url", ["sqlite:///", "sqlite:///:memory:"])
+def test_a_sqlite_database_in_memory_is_refused_before_anything_is_written(tmp_path, capsys, url):
+    from sweeper import api
+    from sweeper.results.study import StorageUrlError
+
+    results = tmp_path / "results"
+    assert main(["run", "smoke", "--storage", url, "--results", str(results)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "a SQLite database in memory ends with its process" in err
+    with pytest.raises(StorageUrlError, match="in memory ends with its process"):
+        api.run("smoke", results, storage=url)
+    assert not results.exists()

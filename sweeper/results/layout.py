@@ -60,7 +60,8 @@ RUN_WRITES = (*TRIALS_DIR.values(), POPULATIONS_DIR, PLOTS_DIR, TENSORBOARD_DIR,
 # The folders a run makes files in, checked before it starts: each must be a folder
 # (or not there yet), and none may lead out of the results folder.
 RUN_DIRS = (*TRIALS_DIR.values(), POPULATIONS_DIR, PLOTS_DIR, LIVE_DIR, TENSORBOARD_DIR,
-            *(f"{TENSORBOARD_DIR}/{phase}" for phase in TRIALS_DIR))  # fmt: skip
+            *(f"{TENSORBOARD_DIR}/{phase}" for phase in TRIALS_DIR),
+            *(f"{PLOTS_DIR}/{folder}" for folder in TRIALS_DIR.values()))  # fmt: skip
 
 
 def sweep_dir(results_root: Path, name: str) -> Path:

@@ -58,6 +58,7 @@ def _database(url: str) -> RDBStorage:
 
     A SQLite file must be there: connecting to a missing one would create it,
     empty (``check_sqlite_file``)."""
+    parse_storage_url(url)
     check_sqlite_file(url)
     if not _stamped(unpooled_engine(url)):
         raise NoSweepsHere(
@@ -95,6 +96,7 @@ def create_tables(url: str) -> None:
 
     A SQLite file is made here if it is missing, and must be writable
     (``check_sqlite_file``)."""
+    parse_storage_url(url)  # what the command line checks first, for the API too
     check_sqlite_file(url, writes=True)
     with database_lock(url, "sweeper:tables"):
         RDBStorage(url).engine.dispose()
@@ -194,6 +196,10 @@ def parse_storage_url(url: str) -> URL:
         ) from None
     except (ArgumentError, ValueError) as error:  # no such dialect
         raise StorageUrlError(f"--storage: {error}") from None
+    if parsed.get_backend_name() == "sqlite" and parsed.database in (None, "", ":memory:"):
+        raise StorageUrlError("--storage: a SQLite database in memory ends with its process, "
+                              "and a sweep's workers are processes of their own; give a "
+                              "file, sqlite:///path/sweep.db")  # fmt: skip
     return parsed
 
 

@@ -19,6 +19,7 @@ import sys
 from collections.abc import Callable
 
 from sweeper.results import artifacts, journal
+from sweeper.results.folder import ResultsUnwritable, check_writable
 from sweeper.results.layout import live_path
 from sweeper.run.claims import recover_worker
 from sweeper.run.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, work_sweep
@@ -119,7 +120,7 @@ class Supervisor:
             return
         live_path(self.job.search.sweep_dir, worker).unlink(missing_ok=True)  # not shown any more
         artifacts.remove_leftovers(self.job.search.sweep_dir, process.pid)  # killed mid-write
-        if code == EXIT_DISK:
+        if code == EXIT_DISK and self.disk_is_full():
             # It queued its trials again before it exited, unless the storage was
             # full too; then the room the journal kept for this is freed, and
             # whatever it left RUNNING is queued here, still without an attempt.
@@ -137,6 +138,15 @@ class Supervisor:
         if not self.interrupts and not self.disk_error and not self.gave_up:
             self.replaced += 1
             self.start(dataclasses.replace(self.job, quota=None, rerun_quota=None))
+
+    def disk_is_full(self) -> bool:
+        """Whether the results folder really cannot take files now: a worker's exit
+        code says so (``EXIT_DISK``), but a plugin's ``os._exit(4)`` says the same."""
+        try:
+            check_writable(self.job.search.sweep_dir)
+        except ResultsUnwritable:
+            return True
+        return False
 
     def reap_ended(self, worker: str, code: int) -> None:
         """A worker that exited as a finished or stopped one does holds no trial; one

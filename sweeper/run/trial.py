@@ -80,7 +80,7 @@ class TrialFailed(Exception):
     population, only the member whose env broke), their evaluation or files.
     ``failures`` holds (tag, error) for each; the pool trains on without them."""
 
-    def __init__(self, failures: list[tuple[Any, Exception]]) -> None:
+    def __init__(self, failures: list[tuple[Any, BaseException]]) -> None:
         super().__init__("; ".join(failure_reason(error) for _, error in failures))
         self.failures = failures
 
@@ -88,9 +88,9 @@ class TrialFailed(Exception):
 def failure_reason(error: BaseException) -> str:
     """Why a trial failed, in one line."""
     if isinstance(error, SystemExit):
-        return f"the agent called sys.exit({error.code!r})"
+        return f"its agent or env called sys.exit({error.code!r})"
     if isinstance(error, KeyboardInterrupt):
-        return "the agent raised KeyboardInterrupt"
+        return "its agent or env raised KeyboardInterrupt"
     if isinstance(error, ImpossibleResult):
         return str(error)
     return "".join(traceback.format_exception_only(error)).strip() or type(error).__name__
@@ -118,7 +118,7 @@ class TrialPool:
         self.populations: dict[str, Population] = {}
         self.held: dict[tuple[str, int], _Held] = {}  # (agent, member) -> trial
         self.alone: list[_Held] = []  # trials of agents without a population engine
-        self.failures: list[tuple[Any, Exception]] = []  # since the last step()
+        self.failures: list[tuple[Any, BaseException]] = []  # since the last step()
 
     def __len__(self) -> int:
         return len(self.held) + len(self.alone)
@@ -203,7 +203,7 @@ class TrialPool:
     def _finish(self, agent: str, member: int, result: RunResult) -> None:
         self._done(self.held.pop((agent, member)), result)
 
-    def _broke(self, agent: str, member: int, error: Exception) -> None:
+    def _broke(self, agent: str, member: int, error: BaseException) -> None:
         """A member whose env raised has left its population: its trial failed."""
         self.failures.append((self.held.pop((agent, member)).tag, error))
 

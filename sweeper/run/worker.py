@@ -324,9 +324,11 @@ class Running:
     the worker claims again. A trial whose own work failed (``TrialFailed``: its
     agent, its env, its result) fails with its retry while the others train on.
     If training raises otherwise, every trial held is settled: queued again as
-    it was (Ctrl-C, a full disk) or failed with its retry. A ``KeyboardInterrupt``
-    or ``SystemExit`` can only come from an agent here (a worker ignores SIGINT,
-    and its own exit is outside): it fails the trials, not the worker.
+    it was (Ctrl-C, a full disk) or failed with its retry. Any other
+    ``BaseException`` (``SystemExit``, ``KeyboardInterrupt``, a plugin's own) can
+    only come from an agent or env here (a worker ignores SIGINT, its own exit
+    is outside, and its stop is ``Interrupted``): it fails the trials, not the
+    worker.
     """
 
     def __init__(self, study: optuna.Study, phase: Phase, heartbeat: Heartbeat,
@@ -417,13 +419,13 @@ class Running:
         except TrialFailed as failed:
             for number, error in failed.failures:
                 self.fail([self.held.pop(number)], error)
-        except (KeyboardInterrupt, SystemExit) as error:  # raised by an agent
-            self.fail(self._drop_all(), error)
         except Exception as error:
             if is_disk_error(error):
                 journal.release_reserve(self.phase.sweep_dir)  # room for the journal's records
                 self.settle_all(f"not written: {error}", kind="interrupted")
                 raise DiskError(f"cannot write results ({error})") from None
+            self.fail(self._drop_all(), error)
+        except BaseException as error:  # sys.exit, KeyboardInterrupt...: an agent's or env's
             self.fail(self._drop_all(), error)
 
     def settle_all(self, reason: str, *, kind: str) -> None:
