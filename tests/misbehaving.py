@@ -19,8 +19,18 @@ import numpy as np
 from agents import AgentSpec, Budget, EnvNeeds, EnvSpec, Reporter, RunResult
 from agents.base import EpisodeLog
 
-MODES = ("ok", "huge_steps", "overrun", "sys_exit", "os_exit", "os_exit_4", "keyboard_interrupt",
-         "base_exception", "bad_losses", "bad_weights")
+MODES = (
+    "ok",
+    "huge_steps",
+    "overrun",
+    "sys_exit",
+    "os_exit",
+    "os_exit_4",
+    "keyboard_interrupt",
+    "base_exception",
+    "bad_losses",
+    "bad_weights",
+)
 
 
 class PluginsOwn(BaseException):
