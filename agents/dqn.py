@@ -22,7 +22,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any, Literal
@@ -32,12 +32,12 @@ import numpy as np
 import torch
 
 from agents.base import Budget, EnvSpec, Reporter, RunResult
-from agents.config import check_range, config_to_dict
+from agents.config import build_config, check_range, config_to_dict
 from agents.nets import StackedAdam, StackedMLP
 from agents.population import FinishCallback, train_together
 from agents.replay import ReplayRing, Ring, replay_bytes
 from agents.schedules import EpsilonSchedule
-from agents.schema import ConfigError
+from agents.schema import ConfigError, show
 
 # What the stacked learner keeps per network parameter (``_Group``): float32
 # weights, their gradient, Adam's two moments and the target network's copy.
@@ -391,24 +391,123 @@ class DQNMemberState:
                 "diverged": self.diverged}  # fmt: skip
 
     @classmethod
-    def from_plain(cls, plain: dict[str, Any], obs_dim: int) -> DQNMemberState:
-        values = dict(plain["config"])
-        values["hidden_sizes"] = tuple(values.get("hidden_sizes", ()))
-        saved = plain["ring"]
-        ring = Ring(int(saved["capacity"]), obs_dim)
-        rows = saved["rows"].numpy()
-        if rows.shape[0] > ring.capacity or rows.shape[1:] != ring.rows.shape[1:]:
-            raise ValueError(f"a replay memory of shape {tuple(rows.shape)} does not fit "
-                             f"{ring.capacity} rows of {ring.rows.shape[1]}")  # fmt: skip
-        ring.rows[: len(rows)] = rows
-        ring.size, ring.position = len(rows), int(saved["position"])
+    def from_plain(cls, plain: Any, obs_dim: int, n_actions: int,
+                   config: DQNConfig | None = None) -> DQNMemberState:  # fmt: skip
+        """A state back from ``to_plain``, for an env of ``obs_dim`` and ``n_actions``;
+        ValueError naming the first thing that is not as ``to_plain`` writes it (its
+        config's values, the replay memory's capacity, position and rows, every
+        tensor's dtype and shape as its config's networks need them, the generator,
+        the counters), or, with ``config``, not a state of a member training with
+        ``config``. Checked before anything sized by the file is allocated."""
+        if not isinstance(plain, Mapping) or set(plain) != set(_PLAIN_KEYS):
+            got = ", ".join(sorted(map(str, plain))) if isinstance(plain, Mapping) else None
+            raise ValueError(f"expected a member's state of {', '.join(_PLAIN_KEYS)}, got "
+                             f"{got or type(plain).__name__}")  # fmt: skip
+        own = _config_from_plain(plain["config"])
+        if config is not None and own != config:
+            changed = "; ".join(f"{f.name}: {show(getattr(own, f.name))}, expected "
+                                f"{show(getattr(config, f.name))}"
+                                for f in dataclasses.fields(DQNConfig)
+                                if getattr(own, f.name) != getattr(config, f.name))  # fmt: skip
+            raise ValueError(f"config: not the one it trains with ({changed})")
+        saved = _saved_ring(plain["ring"], own.buffer_size, obs_dim)
         nets = plain["nets"]
-        return cls(DQNConfig(**values),
+        if not isinstance(nets, Mapping) or set(nets) != {*_NET_TENSORS, "adam_steps"}:
+            raise ValueError(f"nets: expected {', '.join(_NET_TENSORS)} and adam_steps")
+        shape = (1, own.parameter_count(obs_dim, n_actions))
+        for name in _NET_TENSORS:
+            problem = _tensor_problem(nets[name], shape)
+            if problem:
+                raise ValueError(f"nets: {name}: {problem}")
+        _check_counter("nets: adam_steps", nets["adam_steps"])
+        try:
+            probe = np.random.default_rng()
+            probe.bit_generator.state = plain["rng"]
+            same = probe.bit_generator.state == plain["rng"]
+        except (TypeError, ValueError, KeyError, OverflowError) as error:
+            raise ValueError(f"rng: not a PCG64 generator's state ({error})") from None
+        if not same:
+            raise ValueError("rng: not a PCG64 generator's state (not as numpy gives it back)")
+        epsilon = plain["epsilon"]
+        if not _real(epsilon) or not 0.0 <= epsilon <= 1.0:
+            raise ValueError(f"epsilon: expected a number in 0..1, got {show(epsilon)}")
+        for name in ("steps", "episodes", "loss_count"):
+            _check_counter(name, plain[name])
+        if not _real(plain["loss_sum"]) or not math.isfinite(plain["loss_sum"]):
+            raise ValueError(f"loss_sum: expected a finite number, got {show(plain['loss_sum'])}")
+        if not isinstance(plain["diverged"], bool):
+            raise ValueError(f"diverged: expected true or false, got {show(plain['diverged'])}")
+        ring = Ring(own.buffer_size, obs_dim)  # all checked: now its rows are allocated
+        ring.size, ring.position = len(saved["rows"]), saved["position"]
+        ring.rows[: ring.size] = saved["rows"].numpy()
+        return cls(own,
                    _NetState(nets["params"], nets["target"], nets["exp_avg"],
-                             nets["exp_avg_sq"], int(nets["adam_steps"])),
-                   plain["rng"], ring, float(plain["epsilon"]), int(plain["steps"]),
-                   int(plain["episodes"]), float(plain["loss_sum"]), int(plain["loss_count"]),
-                   bool(plain["diverged"]))  # fmt: skip
+                             nets["exp_avg_sq"], nets["adam_steps"]),
+                   plain["rng"], ring, float(epsilon), plain["steps"], plain["episodes"],
+                   float(plain["loss_sum"]), plain["loss_count"], plain["diverged"])  # fmt: skip
+
+
+# What ``DQNMemberState.to_plain`` writes, and its networks' tensors.
+_PLAIN_KEYS = ("config", "nets", "rng", "ring", "epsilon", "steps", "episodes", "loss_sum",
+               "loss_count", "diverged")  # fmt: skip
+_NET_TENSORS = ("params", "target", "exp_avg", "exp_avg_sq")
+
+
+def _config_from_plain(values: Any) -> DQNConfig:
+    """A member's config back from ``config_to_dict``: every field, each validated."""
+    names = [f.name for f in dataclasses.fields(DQNConfig)]
+    if not isinstance(values, Mapping) or set(values) != set(names):
+        raise ValueError(f"config: expected every hyperparameter of DQNConfig ({', '.join(names)})")
+    try:
+        return build_config(DQNConfig, values)
+    except ConfigError as error:
+        raise ValueError(f"config: {error}") from None
+
+
+def _saved_ring(saved: Any, capacity: int, obs_dim: int) -> Mapping[str, Any]:
+    """``saved``, a replay ring of ``capacity`` rows as ``to_plain`` writes it: its
+    capacity, stored rows and position checked (nothing allocated)."""
+    if not isinstance(saved, Mapping) or set(saved) != {"rows", "capacity", "position"}:
+        raise ValueError("ring: expected its rows, capacity and position")
+    if not _integer(saved["capacity"]) or saved["capacity"] != capacity:
+        raise ValueError(f"ring: capacity: expected {capacity}, its config's buffer_size, got "
+                         f"{show(saved['capacity'])}")  # fmt: skip
+    rows, width = saved["rows"], 2 * obs_dim + 3
+    stored = rows.shape[0] if isinstance(rows, torch.Tensor) and rows.ndim == 2 else capacity
+    problem = _tensor_problem(rows, (min(stored, capacity), width))
+    if problem:
+        raise ValueError(f"ring: rows: {problem} (at most {capacity} rows)")
+    position = saved["position"]
+    if (stored < capacity and position != stored) or not _integer(position) or not (
+            0 <= position < capacity):  # fmt: skip
+        want = f"{stored} after {stored} of {capacity} rows" if stored < capacity else (
+            f"a row below {capacity}")  # fmt: skip
+        raise ValueError(f"ring: position: expected {want}, got {show(position)}")
+    return saved
+
+
+def _tensor_problem(value: Any, shape: tuple[int, ...]) -> str | None:
+    """Why ``value`` is not a plain float32 tensor of ``shape`` on the CPU, or None."""
+    if (type(value) is torch.Tensor and value.dtype == torch.float32
+            and tuple(value.shape) == shape and value.layout == torch.strided
+            and value.device.type == "cpu" and not value.requires_grad):  # fmt: skip
+        return None
+    got = (f"{str(value.dtype).removeprefix('torch.')} of shape {tuple(value.shape)}"
+           if isinstance(value, torch.Tensor) else type(value).__name__)  # fmt: skip
+    return f"expected a float32 tensor of shape {shape}, got {got}"
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _check_counter(name: str, value: Any) -> None:
+    if not _integer(value) or not 0 <= value < 2**63:
+        raise ValueError(f"{name}: expected a non-negative integer, got {show(value)}")
 
 
 # Per-member counters and settings of a DQNLearner, indexed by member id.
@@ -528,8 +627,11 @@ class DQNLearner:
         self.release(np.array([member], dtype=np.int64))
         self.import_member(member, state)
 
-    def member_from_plain(self, plain: dict[str, Any]) -> DQNMemberState:
-        return DQNMemberState.from_plain(plain, self.obs_dim)
+    def member_from_plain(self, plain: Any, config: DQNConfig | None = None) -> DQNMemberState:
+        """A member's state back from its ``to_plain()``; ValueError naming what is not a
+        state of a member of this env (or, with ``config``, of one training with
+        ``config``): ``DQNMemberState.from_plain``."""
+        return DQNMemberState.from_plain(plain, self.obs_dim, self.n_actions, config)
 
     def _join(self, member: int, config: DQNConfig, nets: _NetState, rng, ring: Ring,
               **counters) -> None:  # fmt: skip

@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -52,6 +53,7 @@ import numpy as np
 from agents.base import Budget, EnvSpec, Reporter, RunResult, derive_seed
 from agents.evaluation import evaluate
 from agents.population import MemberRecord, Population, StackedLearner
+from agents.schema import show
 
 ReplayRule = Literal["copy", "keep"]
 # Streams of a population's seeds, so that no two uses collide.
@@ -229,7 +231,8 @@ class PBTCheckpoint:
         space (or a starting value); the lineage has every member's entry at step
         0 (its starting params) and at each round so far, in order, its last
         round's params those of ``params``; ``rng`` is a generator's state numpy
-        takes. (Each member's state is the learner's to read: ``member_from_plain``.)"""
+        takes. (Each member's state is the learner's to read: ``member_from_plain``,
+        for the config it trains with, ``member_configs``.)"""
         size, start = len(configs), [_start(config, plan) for config in configs]
         assert budget.max_steps is not None  # train_pbt needs it
         last = (budget.max_steps - 1) // plan.interval  # the last boundary below the budget
@@ -248,14 +251,14 @@ class PBTCheckpoint:
             problem = _params_problem(params, plan, start)
             if problem:
                 raise ValueError(f"params[{k}]: {problem}")
-        problem = lineage_problem(self.lineage, size, plan.recorded)
+        problem = lineage_problem(self.lineage, size, plan)
         if problem:
             raise ValueError(f"lineage: {problem}")
         if len(self.lineage) != size * (self.round + 1):
             raise ValueError(f"lineage: {len(self.lineage)} entries, expected {size} members "
                              f"x {self.round + 1} (step 0 and {self.round} rounds)")  # fmt: skip
         for i, entry in enumerate(self.lineage):
-            problem = _entry_problem(entry, i, size, plan, start)
+            problem = _entry_problem(entry, i, size, start)
             if problem:
                 raise ValueError(f"lineage: entry {i}: {problem}")
         for k, params in enumerate(self.params):
@@ -266,15 +269,36 @@ class PBTCheckpoint:
         except (TypeError, ValueError, KeyError, OverflowError) as error:
             raise ValueError(f"rng: not a PCG64 generator's state ({error})") from None
 
+    def member_configs(self, configs: Sequence[Any], plan: PBTPlan) -> list[Any]:
+        """The config each member trains with at this round (the checkpoint ``check``ed
+        for ``configs`` and ``plan``): its ``params`` applied to the config of the member
+        whose state it holds, its own starting one, or where it copied a member, that
+        member's then (a copy takes its source's whole state: what PBT never changes
+        too, such as its network); with ``replay: keep`` it keeps its own replay
+        memory, so its own ``buffer_size``."""
+        size, now = len(configs), list(configs)
+        for round_ in range(1, self.round + 1):
+            before = list(now)
+            for entry in self.lineage[round_ * size : (round_ + 1) * size]:
+                k, source = entry["member"], entry["copied"]
+                if source is not None:
+                    now[k] = before[source]
+                    if plan.replay == "keep" and hasattr(configs[k], "buffer_size"):
+                        now[k] = dataclasses.replace(now[k], buffer_size=configs[k].buffer_size)
+        return [dataclasses.replace(config, **params)
+                for config, params in zip(now, self.params, strict=True)]  # fmt: skip
 
-def lineage_problem(lineage: Any, members: int,
-                    recorded: Sequence[str] | None = None) -> str | None:  # fmt: skip
+
+def lineage_problem(lineage: Any, members: int, plan: PBTPlan | None = None) -> str | None:
     """Why ``lineage`` is not the lineage of ``members`` members as ``train_pbt``
     records it, or None: a list of rounds (step 0 first, then later and later
-    env steps), each an entry of every member in order; an entry a dict of
-    ``LINEAGE_KEYS``, its score a number or None, whom it copied a member or
-    None, its params a dict of the hyperparameters ``recorded`` (of the first
-    entry's when None)."""
+    env steps below 2**63), each an entry of every member in order; an entry a
+    dict of ``LINEAGE_KEYS``, its score a finite number or None, whom it copied a
+    member or None, its params a dict of numbers, text or booleans, the same
+    hyperparameters in every entry. With ``plan``: round r at env step
+    ``r x interval``, the params those of ``plan.recorded``, each mutated one
+    inside its space, and from round 1 on, each carried one a starting value (one
+    of step 0's: ``_params_problem``)."""
     if not isinstance(lineage, list):
         return f"expected a list of entries, got {type(lineage).__name__}"
     if not lineage or len(lineage) % members:
@@ -282,13 +306,32 @@ def lineage_problem(lineage: Any, members: int,
     for i, entry in enumerate(lineage):
         problem = _lineage_entry_problem(entry, members, lineage, i)
         if problem is None:
-            names = set(recorded if recorded is not None else lineage[0]["params"])
+            names = set(plan.recorded if plan is not None else lineage[0]["params"])
             if set(entry["params"]) != names:
                 problem = f"params: expected {', '.join(sorted(names)) or 'none'}, got " + (
                     ", ".join(sorted(map(str, entry["params"]))) or "none")  # fmt: skip
+        if problem is None and plan is not None:
+            problem = _planned_entry_problem(entry, i, members, plan, lineage)
         if problem:
             return f"entry {i}: {problem}"
     return None
+
+
+def _planned_entry_problem(entry: Mapping[str, Any], i: int, members: int, plan: PBTPlan,
+                           lineage: list) -> str | None:  # fmt: skip
+    """Why entry ``i`` (its shape checked) is not one ``train_pbt`` under ``plan``
+    records: its round's env step, its params inside the space."""
+    round_ = i // members
+    if entry["steps"] != round_ * plan.interval:
+        return f"steps: expected {round_ * plan.interval}, got {entry['steps']}"
+    if round_ == 0:
+        mutables = {m.name: m for m in plan.mutables}
+        for name, value in entry["params"].items():
+            if name in mutables and not _fits(mutables[name], value):
+                return f"params: {name}: {show(value)} is not in its space"
+        return None
+    problem = _params_problem(entry["params"], plan, [e["params"] for e in lineage[:members]])
+    return f"params: {problem}" if problem else None
 
 
 def _lineage_entry_problem(entry: Any, members: int, lineage: list, i: int) -> str | None:
@@ -305,11 +348,16 @@ def _lineage_entry_problem(entry: Any, members: int, lineage: list, i: int) -> s
             continue
         if not _integer(value) or value < 0 or (key != "steps" and value >= members):
             bound = "" if key == "steps" else f" below {members}"
-            return f"{key}: expected a non-negative integer{bound}, got {value!r}"
-    if entry["score"] is not None and not _number(entry["score"]):
-        return f"score: expected a number or none, got {entry['score']!r}"
+            return f"{key}: expected a non-negative integer{bound}, got {show(value)}"
+    if entry["steps"] >= 2**63:
+        return f"steps: expected an env step below 2**63, got {show(entry['steps'])}"
+    if entry["score"] is not None and not finite_number(entry["score"]):
+        return f"score: expected a finite number or none, got {show(entry['score'])}"
     if not isinstance(entry["params"], Mapping):
         return f"params: expected a dict, got {type(entry['params']).__name__}"
+    for name, value in entry["params"].items():
+        if not isinstance(value, str | bool) and not finite_number(value):
+            return f"params: {name}: expected a number, text or a boolean, got {show(value)}"
     round_, member = divmod(i, members)
     if entry["member"] != member:
         return f"member: expected {member} (each round lists every member in order)"
@@ -326,6 +374,13 @@ def _integer(value: Any) -> bool:
 
 def _number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def finite_number(value: Any) -> bool:
+    """A number a float holds, not NaN or infinite (an integer of 400 digits is not)."""
+    if not _number(value):
+        return False
+    return math.isfinite(value) if isinstance(value, float) else abs(value) <= sys.float_info.max
 
 
 def _start(config: Any, plan: PBTPlan) -> dict[str, Any]:
@@ -364,7 +419,7 @@ def _params_problem(params: Any, plan: PBTPlan, start: Sequence[Mapping[str, Any
         starting = any(value == s[name] and type(value) is type(s[name]) for s in start)
         if not starting and (name not in mutables or not _fits(mutables[name], value)):
             where = "its space" if name in mutables else "the members' starting values"
-            return f"{name}: {value!r} is not in {where}"
+            return f"{name}: {show(value)} is not in {where}"
     return None
 
 
@@ -384,13 +439,11 @@ def _fits(mutable: Mutable, value: Any) -> bool:
     return True
 
 
-def _entry_problem(entry: Mapping[str, Any], i: int, size: int, plan: PBTPlan,
+def _entry_problem(entry: Mapping[str, Any], i: int, size: int,
                    start: Sequence[Mapping[str, Any]]) -> str | None:  # fmt: skip
-    """Why lineage entry ``i`` (its shape checked: ``lineage_problem``) is not the
+    """Why lineage entry ``i`` (checked by ``lineage_problem`` for the plan) is not the
     one ``train_pbt`` records there: member ``i % size`` at round ``i // size``."""
     round_, member = divmod(i, size)
-    if entry["steps"] != round_ * plan.interval:
-        return f"steps: expected {round_ * plan.interval}, got {entry['steps']}"
     if round_ == 0:
         if entry["score"] is not None or entry["copied"] is not None:
             return "a score or a copy at step 0"
@@ -401,8 +454,7 @@ def _entry_problem(entry: Mapping[str, Any], i: int, size: int, plan: PBTPlan,
         return "no score at a round"
     if entry["copied"] == member:
         return f"member {member} copied itself"
-    problem = _params_problem(entry["params"], plan, start)
-    return f"params: {problem}" if problem else None
+    return None
 
 
 @dataclass

@@ -34,8 +34,10 @@ integer ids the engine gives out, ascending, never reused.
 - for population-based training (``agents.pbt``), also ``inherit(member, source,
   changes, replay)``: ``member`` takes ``source``'s whole learning state, its
   config changed by ``changes``, keeping its own generator (and its own replay
-  memory when ``replay`` is "keep"); and ``member_from_plain(plain)``, a state
-  back from its ``to_plain()`` (checkpoints on disk hold plain data only).
+  memory when ``replay`` is "keep"); and ``member_from_plain(plain, config)``, a
+  state back from its ``to_plain()`` (checkpoints on disk hold plain data only),
+  checked whole, and against ``config`` when given: ValueError naming what does
+  not fit, before anything the file sizes is allocated.
 
 **Each member trains bitwise as alone.** A member's arithmetic may never depend
 on who else is in the population: the learner gives each member its own

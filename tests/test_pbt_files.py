@@ -20,6 +20,8 @@ import pytest
 import torch
 import yaml
 
+from agents import get_agent, make_config
+from agents.pbt import PBTCheckpoint
 from sweeper import api
 from sweeper.cli import main
 from sweeper.results.artifacts import DamagedFile
@@ -131,6 +133,38 @@ def member_generator(plain: dict) -> None:
     plain["learners"][1]["rng"] = {}
 
 
+def first_learner(change: Callable[[dict], object]) -> Callable[[dict], bytes]:
+    """This population's round-1 checkpoint, its member 0's learner state changed."""
+    return edited(lambda plain: change(plain["learners"][0]))
+
+
+def ring_capacity(state: dict) -> None:
+    state["ring"]["capacity"] = 10**13  # 400 TiB of rows, were they allocated
+
+
+def ring_position(state: dict) -> None:
+    state["ring"]["position"] = 10**9
+
+
+def weights_float64(state: dict) -> None:
+    state["nets"]["params"] = state["nets"]["params"].to(torch.float64)
+
+
+def member_uinteger(state: dict) -> None:
+    state["rng"]["uinteger"] = -1
+
+
+def learner_lr(state: dict) -> None:
+    state["config"]["lr"] = 0.5
+
+
+def wide_learners(made: dict) -> bytes:
+    """This population's checkpoint with the learner states of another sweep's (its
+    networks twice as wide), all else its own."""
+    wide = torch.load(io.BytesIO(made["wide"]), weights_only=True)
+    return edited(lambda plain: plain.__setitem__("learners", wide["learners"]))(made)
+
+
 CHECKPOINT_CASES = [
     pytest.param(setting("rng", {}), "damaged", "not a PBT checkpoint (rng: not a PCG64 "
                  "generator's state (", id="rng-empty"),
@@ -161,7 +195,24 @@ CHECKPOINT_CASES = [
                  "not a PBT checkpoint (lineage: 1 entries, not rounds of 4 members)",
                  id="lineage-short"),
     pytest.param(edited(member_generator), "damaged",
-                 "not a PBT checkpoint (learners[1]: state must be", id="member-rng"),
+                 "not a PBT checkpoint (learners[1]: rng: not a PCG64 "
+                 "generator's state (state must be", id="member-rng"),
+    pytest.param(first_learner(ring_capacity), "damaged", "not a PBT checkpoint (learners[0]: "
+                 "ring: capacity: expected 2000, its config's buffer_size",
+                 id="member-ring-capacity"),
+    pytest.param(first_learner(ring_position), "damaged", "not a PBT checkpoint (learners[0]: "
+                 "ring: position: expected 300 after 300 of 2000 rows",
+                 id="member-ring-position"),
+    pytest.param(first_learner(weights_float64), "damaged", "not a PBT checkpoint (learners[0]: "
+                 "nets: params: expected a float32 tensor of shape (1, 484",
+                 id="member-weights-float64"),
+    pytest.param(first_learner(member_uinteger), "damaged", "not a PBT checkpoint (learners[0]: "
+                 "rng: not a PCG64 generator's state (", id="member-rng-uinteger"),
+    pytest.param(first_learner(learner_lr), "damaged", "not a PBT checkpoint (learners[0]: "
+                 "config: not the one it trains with (lr: 0.5, expected ",
+                 id="member-config-lr"),
+    pytest.param(wide_learners, "damaged", "not a PBT checkpoint (learners[0]: config: not the "
+                 "one it trains with (", id="learners-of-another-sweep"),
     pytest.param(lambda made: made["wide"], "foreign", "another population's checkpoint "
                  "(written for another sweep, slot or plan)", id="other-sweep-wider"),
     pytest.param(lambda made: made["slot 1"], "foreign", "another population's checkpoint "
@@ -188,6 +239,34 @@ def test_a_checkpoint_it_cannot_go_on_from_is_set_aside_and_the_population_start
     assert same_run(trained, made["whole"])  # from step 0, never from the bad file
 
 
+@pytest.mark.parametrize(("damage", "problem"), [
+    (ring_capacity, "ring: capacity: expected 2000, its config's buffer_size, got "
+     "10000000000000"),
+    (ring_position, "ring: position: expected 300 after 300 of 2000 rows, got 1000000000"),
+    (weights_float64, "nets: params: expected a float32 tensor of shape (1, 484), got float64 "
+     "of shape (1, 484)"),
+    (learner_lr, "config: not the one it trains with (lr: 0.5, expected 0.0005)"),
+])  # fmt: skip
+def test_a_member_state_is_checked_whole_against_the_config_it_trains_with(
+    made, tmp_path, damage, problem
+):
+    """What the warning line clips: the learner's own words, before it allocates."""
+    space, agent, _, job = population(tmp_path / "pbt")
+    checkpoint = PBTCheckpoint.from_plain(torch.load(io.BytesIO(made["this"]),
+                                                     weights_only=True))  # fmt: skip
+    configs = [make_config(agent, values) for values in job.members]
+    now = checkpoint.member_configs(configs, job.plan)
+    learner = get_agent(agent).learner(space.env)
+    learner.member_from_plain(checkpoint.learners[0], now[0])  # as written: taken
+    damage(checkpoint.learners[0])
+    with pytest.raises(ValueError) as error:
+        learner.member_from_plain(checkpoint.learners[0], now[0])
+    assert str(error.value) == problem
+    wide = torch.load(io.BytesIO(made["wide"]), weights_only=True)["learners"][0]
+    with pytest.raises(ValueError, match=r"hidden_size: 32, expected 16\b"):
+        learner.member_from_plain(wide, now[0])
+
+
 def test_its_own_checkpoint_is_taken_and_the_population_goes_on_from_it(made, tmp_path, capsys):
     sweep = tmp_path / "results" / "pbt"
     space, agent, budget, job = population(sweep)
@@ -198,6 +277,28 @@ def test_its_own_checkpoint_is_taken_and_the_population_goes_on_from_it(made, tm
                                        "each member), 0.pt\n")  # fmt: skip
     assert same_run(trained, made["whole"])
     assert sorted(p.name for p in job.checkpoint.parent.iterdir()) == ["0.pt"]
+
+
+@pytest.mark.parametrize("replay", ["copy", "keep"])
+def test_a_member_that_copied_one_of_another_replay_size_goes_on_with_the_size_it_has(
+    tmp_path, capsys, replay
+):
+    """A copy takes its source's buffer_size (``copy``) or keeps its own (``keep``): the
+    config its state is checked against is the one it has, not its starting one."""
+    text = SPACE.replace("buffer_size: 2000, ", "").replace(
+        "params:\n", "params:\n  buffer_size: [1000, 2000]\n").replace(
+        "pbt:\n", f"pbt:\n  replay: {replay}\n")  # fmt: skip
+    plain = torch.load(io.BytesIO(round_one(tmp_path, text)), weights_only=True)
+    space, agent, budget, job = population(tmp_path, text)
+    copied = [(e["member"], e["copied"]) for e in plain["lineage"][4:] if e["copied"] is not None]
+    sizes = [state["config"]["buffer_size"] for state in plain["learners"]]
+    assert any(job.members[k]["buffer_size"] != job.members[source]["buffer_size"]
+               for k, source in copied)  # fmt: skip
+    assert sizes == [job.members[k if replay == "keep" else dict(copied).get(k, k)]["buffer_size"]
+                     for k in range(4)]  # fmt: skip
+    capsys.readouterr()
+    train_population(agent, space.env, budget, job, label="population 0")
+    assert capsys.readouterr().out.startswith("population 0: goes on from round 1 ")
 
 
 def test_a_symlinked_checkpoint_is_set_aside_unfollowed(made, tmp_path, capsys):
@@ -282,6 +383,20 @@ def without_lr(lineage: list) -> None:
     del lineage[6]["params"]["lr"]
 
 
+def from_round_one(key: str, value: object) -> Callable[[Path], None]:
+    """``lineage.json`` with ``key`` (a dotted ``params.name`` for a hyperparameter) set to
+    ``value`` in every entry from round 1 on."""
+
+    def change(lineage: list) -> None:
+        for entry in lineage[4:]:
+            if key.startswith("params."):
+                entry["params"][key.removeprefix("params.")] = value
+            else:
+                entry[key] = value
+
+    return lineage_edited(change)
+
+
 LINEAGE_CASES = [
     pytest.param(json_file([1, 2, 3]), "3 entries, not rounds of 4 members", id="numbers"),
     pytest.param(json_file([1, 2, 3, 4]), "entry 0: expected an entry of steps, member, score, "
@@ -294,6 +409,18 @@ LINEAGE_CASES = [
                  id="no-member"),
     pytest.param(lineage_edited(without_lr), "entry 6: params: expected batch_size, gamma, lr, "
                  "got batch_size, gamma", id="no-lr"),
+    pytest.param(from_round_one("steps", 10**400), "entry 4: steps: expected an env step "
+                 "below 2**63, got 1000000", id="steps-huge"),
+    pytest.param(from_round_one("score", 10**400), "entry 4: score: expected a finite number "
+                 "or none, got 1000000", id="score-huge"),
+    pytest.param(from_round_one("params.lr", "abc"), "entry 4: params: lr: 'abc' is not in "
+                 "its space", id="lr-text"),
+    pytest.param(from_round_one("params.lr", [1, 2]), "entry 4: params: lr: expected a "
+                 "number, text or a boolean, got [1, 2]", id="lr-list"),
+    pytest.param(from_round_one("params.lr", {}), "entry 4: params: lr: expected a number, "
+                 "text or a boolean, got {}", id="lr-dict"),
+    pytest.param(from_round_one("params.lr", None), "entry 4: params: lr: expected a number, "
+                 "text or a boolean, got None", id="lr-null"),
     pytest.param(json_file({"steps": 0}), "expected an array, got an object", id="object"),
     pytest.param(text, "not JSON (", id="text"),
 ]  # fmt: skip
@@ -313,7 +440,9 @@ def test_a_damaged_lineage_is_one_line_from_report_and_a_damaged_file_from_the_a
 
 
 @pytest.mark.parametrize(("damage", "problem"), [
-    case for case in LINEAGE_CASES if case.id in ("four-numbers", "no-member", "no-lr")
+    case for case in LINEAGE_CASES
+    if case.id in ("four-numbers", "no-member", "no-lr", "steps-huge", "score-huge", "lr-text",
+                   "lr-list")
 ])  # fmt: skip
 def test_a_damaged_lineage_is_one_line_from_plot(sweep, capsys, damage, problem):
     shutil.rmtree(sweep / "plots")  # else up-to-date pictures are kept, their files unread
@@ -321,6 +450,60 @@ def test_a_damaged_lineage_is_one_line_from_plot(sweep, capsys, damage, problem)
     damage(path)
     err = fails_in_one_line(capsys, "plot", "pbt", "--results", str(sweep.parent))
     assert f"{path}: {problem}" in err
+
+
+def members_edited(key: str, value: object) -> Callable[[Path], None]:
+    """``result.json`` with ``key`` of every member's summary set to ``value``."""
+
+    def edit(path: Path) -> None:
+        result = json.loads(path.read_text())
+        for member in result["members"]:
+            member[key] = value
+        path.write_text(json.dumps(result))
+
+    return edit
+
+
+@pytest.mark.parametrize(("damage", "problem"), [
+    pytest.param(members_edited("eval_mean", "abc"), "members[0]: eval_mean: expected a finite "
+                 "number or none, got 'abc'", id="eval-mean-text"),
+    pytest.param(members_edited("copies", "x"), "members[0]: copies: expected a non-negative "
+                 "integer, got 'x'", id="copies-text"),
+    pytest.param(members_edited("member", "zz"), "members[0]: member: expected 0, got 'zz'",
+                 id="member-text"),
+    pytest.param(members_edited("end", {"lr": [1]}), "members[0]: end: not member 0's "
+                 "hyperparameters of its last round in lineage.json", id="end-list"),
+])  # fmt: skip
+def test_a_damaged_population_result_is_one_line_from_report_and_a_damaged_file_from_the_api(
+    sweep, capsys, damage, problem
+):
+    path = next(sweep.glob("trials/*")) / "result.json"
+    damage(path)
+    err = fails_in_one_line(capsys, "report", "pbt", "--results", str(sweep.parent))
+    assert f"{path}: {problem}" in err
+    with pytest.raises(DamagedFile, match="^" + str(path).replace(".", r"\.")) as error:
+        api.open_sweep("pbt", sweep.parent).lineage(0)
+    assert error.value.problem.startswith(problem)
+
+
+# test_pbt's population mutating a text and a boolean hyperparameter (and batch_size)
+CHOICES = SPACE.replace("  lr: [0.0001, 0.0005, 0.001, 0.005]\n",
+                        "  loss: [mse, huber]\n  double: [true, false]\n")  # fmt: skip
+
+
+def test_a_population_mutating_text_and_boolean_hyperparameters_runs_and_draws_its_lineage(
+    write_space, results, capfd
+):
+    path = write_space(CHOICES, name="pbt")
+    assert main(["run", str(path), "--results", str(results), "--workers", "1"]) == 0
+    out, err = capfd.readouterr()
+    assert "Traceback" not in out + err and "lineage.png" in out, out + err
+    assert (results / "pbt" / "plots" / "lineage.png").stat().st_size > 0
+    lineage = lineage_of(results / "pbt")
+    assert {e["params"]["loss"] for e in lineage} <= {"mse", "huber"}
+    assert {type(e["params"]["double"]) for e in lineage} == {bool}
+    assert main(["plot", "pbt", "--results", str(results)]) == 0  # from its files, again
+    assert main(["report", "pbt", "--results", str(results)]) == 0
 
 
 def test_a_population_whose_folder_is_elsewhere_is_said_so_in_the_report(sweep, capsys):

@@ -342,6 +342,8 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
                              sharex=True, squeeze=False)  # fmt: skip
     for column, (trial, lineage, best) in enumerate(found):
         members = sorted({e["member"] for e in lineage})
+        levels = {name: _levels([e["params"][name] for e in lineage], pbt.plan, name)
+                  for name in pbt.plan.recorded}  # fmt: skip
         for member in members:
             entries = [e for e in lineage if e["member"] == member]
             steps = [e["steps"] for e in entries] + [view.space.budget.max_steps]
@@ -352,11 +354,12 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
                 axes[0][column].plot(*zip(*scored, strict=True), **style)
             copies = [e for e in entries if e["copied"] is not None]
             for row, name in enumerate(pbt.plan.recorded, start=1):
-                values = [_plottable(e["params"][name]) for e in entries]
+                values = [_plottable(e["params"][name], levels[name]) for e in entries]
                 values.append(values[-1])  # held to the end of the budget
                 axes[row][column].step(steps, values, where="post", **style)
                 axes[row][column].scatter([e["steps"] for e in copies],
-                                          [_plottable(e["params"][name]) for e in copies],
+                                          [_plottable(e["params"][name], levels[name])
+                                           for e in copies],
                                           marker="x", s=14, color="tab:red", zorder=4)  # fmt: skip
             axes[0][column].scatter([e["steps"] for e in copies], [e["score"] for e in copies],
                                     marker="x", s=14, color="tab:red", zorder=4)  # fmt: skip
@@ -368,6 +371,11 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
         for row, name in enumerate(rows):
             axes[row][0].set_ylabel(name if row else
                                     f"round score ({pbt.plan.eval_episodes} ep.)")  # fmt: skip
+            choices = levels[name] if row else None
+            if choices is not None:  # a category's place, named by its value
+                axes[row][column].set_yticks(range(len(choices)), [str(c) for c in choices])
+                axes[row][column].set_ylim(-0.5, len(choices) - 0.5)
+                continue
             values = [v for line in axes[row][column].get_lines() for v in line.get_ydata()]
             if row and values and min(values) > 0 and max(values) / min(values) > 20:
                 axes[row][column].set_yscale("log")
@@ -383,9 +391,29 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
     return None
 
 
-def _plottable(value):
-    """A hyperparameter on an axis: numbers as they are, anything else as its text."""
-    return value if isinstance(value, int | float) and not isinstance(value, bool) else str(value)
+def _levels(values: list, plan, name: str) -> list | None:
+    """The categories of a hyperparameter's axis, or None where every value is a
+    number (an axis of numbers): its choices in the space's order when it is
+    mutated from a list, then any other value as first met (text, booleans)."""
+    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+        return None
+    levels: list = []
+    choices = [c for m in plan.mutables if m.name == name for c in m.choices]
+    for value in [*choices, *values]:
+        if _place(levels, value) is None:
+            levels.append(value)
+    return levels
+
+
+def _place(levels: list, value) -> int | None:
+    """Where ``value`` is among ``levels`` (``True`` is not 1), or None."""
+    return next((i for i, level in enumerate(levels)
+                 if level == value and type(level) is type(value)), None)  # fmt: skip
+
+
+def _plottable(value, levels: list | None):
+    """A hyperparameter on its axis: a number as it is, else its category's place."""
+    return value if levels is None else _place(levels, value)
 
 
 SUMMARY_PLOTS: dict[str, Callable[[SweepView, Path], str | None]] = {

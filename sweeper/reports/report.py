@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,7 +9,8 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial
 
-from agents.pbt import lineage_problem
+from agents.pbt import PBTPlan, finite_number, lineage_problem
+from agents.schema import show
 from sweeper.results import artifacts, layout, trial_files
 from sweeper.results.history import read_runs, runs_summary
 from sweeper.results.leaderboard import completed, leaderboard, search_table
@@ -251,39 +251,62 @@ def finished_populations(view: SweepView):
             yield trial, None, f"no folder {folder}"
             continue
         assert view.space.pbt is not None
-        recorded = view.space.pbt.plan.recorded
-        yield trial, population_files(view.folder, trial.number, recorded), None
+        yield trial, population_files(view.folder, trial.number, view.space.pbt.plan), None
 
 
 def population_files(folder: Path, number: int,
-                     recorded: Sequence[str] | None = None) -> tuple[dict, list[dict]]:  # fmt: skip
+                     plan: PBTPlan | None = None) -> tuple[dict, list[dict]]:  # fmt: skip
     """A finished PBT population's ``result.json`` (with ``best_member`` and each
-    member's summary) and its lineage: one dict per member and round, as
-    ``agents.pbt.lineage_problem`` says, each recording the hyperparameters
-    ``recorded`` (the same ones in every entry when None). DamagedFile naming
-    the file otherwise."""
+    member's summary: ``summary_problem``) and its lineage: one dict per member
+    and round, as ``agents.pbt.lineage_problem`` says for ``plan`` (the same
+    hyperparameters in every entry when None), each member's ``end`` its last
+    round's params. DamagedFile naming the file otherwise."""
     trial = layout.trial_dir(folder, SEARCH, number)
     result_path, lineage_path = trial / trial_files.RESULT, trial / trial_files.LINEAGE
     result = trial_files.read_result(trial)
     members, best = result.get("members"), result.get("best_member")
-    if not isinstance(members, list) or not members or not all(map(is_summary, members)):
+    if not isinstance(members, list) or not members or not all(
+            isinstance(m, dict) for m in members):  # fmt: skip
         raise artifacts.DamagedFile(result_path, "members: expected a list of each member's "
                                     "summary (not a PBT population's result)")  # fmt: skip
+    for k, member in enumerate(members):
+        problem = summary_problem(member, k)
+        if problem:
+            raise artifacts.DamagedFile(result_path, f"members[{k}]: {problem}")
     if type(best) is not int or not 0 <= best < len(members):
         raise artifacts.DamagedFile(result_path, f"best_member: expected a member below "
                                     f"{len(members)}, got {best!r}")  # fmt: skip
     lineage = trial_files.read_lineage(trial)
-    problem = lineage_problem(lineage, len(members), recorded)
+    problem = lineage_problem(lineage, len(members), plan)
     if problem:
         raise artifacts.DamagedFile(lineage_path, problem)
+    last = lineage[-len(members) :]  # the last round, every member in order
+    for k, member in enumerate(members):
+        if member["end"] != last[k]["params"]:
+            raise artifacts.DamagedFile(result_path, f"members[{k}]: end: not member {k}'s "
+                                        f"hyperparameters of its last round in "
+                                        f"{trial_files.LINEAGE}")  # fmt: skip
     return result, lineage
 
 
-def is_summary(member: object) -> bool:
-    """Whether ``member`` is a member's summary as a population's ``result.json``
-    holds it (what the report reads of it)."""
-    return isinstance(member, dict) and isinstance(member.get("end"), dict) and all(
-        key in member for key in ("member", "eval_mean", "copies"))  # fmt: skip
+def summary_problem(member: dict, k: int) -> str | None:
+    """Why ``member`` is not member ``k``'s summary as a population's ``result.json``
+    holds it (what the report reads of it), or None: its number, its greedy
+    ``eval_mean`` (a finite number, or none), how many ``copies`` it made, its
+    ``end`` hyperparameters (a dict, checked against the lineage)."""
+    for key in ("member", "eval_mean", "copies", "end"):
+        if key not in member:
+            return f"no {key!r} in it"
+    if type(member["member"]) is not int or member["member"] != k:
+        return f"member: expected {k}, got {show(member['member'])}"
+    mean = member["eval_mean"]
+    if mean is not None and not finite_number(mean):
+        return f"eval_mean: expected a finite number or none, got {show(mean)}"
+    if type(member["copies"]) is not int or member["copies"] < 0:
+        return f"copies: expected a non-negative integer, got {show(member['copies'])}"
+    if not isinstance(member["end"], dict):
+        return f"end: expected a dict of hyperparameters, got {show(member['end'])}"
+    return None
 
 
 def schedule(lineage: list[dict], member: int) -> pd.DataFrame:

@@ -93,8 +93,11 @@ def train_population(agent: str, env: EnvSpec, budget: Budget, job: PopulationSp
 # The key of a round checkpoint that says which population it was written for.
 IDENTITY = "identity"
 # How reading plain data that is not what it should be fails (torch's shape errors
-# are RuntimeErrors).
-UNREADABLE = (ValueError, KeyError, TypeError, AttributeError, IndexError, RuntimeError)
+# are RuntimeErrors, a number too large for numpy an OverflowError). Not MemoryError:
+# a learner checks every size in a state before it allocates it, so running out of
+# memory is the machine's, and must not set a good checkpoint aside.
+UNREADABLE = (ValueError, KeyError, TypeError, AttributeError, IndexError, RuntimeError,
+              OverflowError)  # fmt: skip
 
 
 def identity(agent: str, env: EnvSpec, budget: Budget, job: PopulationSpec) -> str:
@@ -115,8 +118,10 @@ def read_checkpoint(path: Path, owner: str, make_learner: Callable[[], Any],
     than fail): a symlink (never followed), a damaged file, another population's
     (its identity is not ``owner``), one that ``PBTCheckpoint.check`` refuses for
     ``configs``, ``plan`` and ``budget``, or one with a member's state that a
-    learner of ``make_learner`` does not take (each is put in one once here, so
-    that a damaged one is found now, not when training goes on)."""
+    learner of ``make_learner`` does not take as a member training with the
+    config it has at that round (``PBTCheckpoint.member_configs``; each is put in
+    one once here, so that a damaged one is found now, not when training goes
+    on)."""
     if path.is_symlink():
         return _set_aside(path, "symlink", f"a symlink (to {os.readlink(path)}), not a PBT "
                                            "checkpoint; not followed")  # fmt: skip
@@ -131,10 +136,10 @@ def read_checkpoint(path: Path, owner: str, make_learner: Callable[[], Any],
                                                "another sweep, slot or plan)")  # fmt: skip
         checkpoint = PBTCheckpoint.from_plain(plain)
         checkpoint.check(configs, plan, budget)
-        probe = make_learner()
+        probe, now = make_learner(), checkpoint.member_configs(configs, plan)
         for k, state in enumerate(checkpoint.learners):
             try:
-                probe.import_member(k, probe.member_from_plain(state))
+                probe.import_member(k, probe.member_from_plain(state, now[k]))
             except UNREADABLE as error:
                 raise ValueError(f"learners[{k}]: {error or repr(error)}") from None
             probe.release(np.array([k], dtype=np.int64))
