@@ -37,7 +37,7 @@ from agents.nets import StackedAdam, StackedMLP
 from agents.population import FinishCallback, train_together
 from agents.replay import ReplayRing, Ring, replay_bytes
 from agents.schedules import EpsilonSchedule
-from agents.schema import ConfigError, show
+from agents.schema import ConfigError, is_integer, is_number, show
 
 # What the stacked learner keeps per network parameter (``_Group``): float32
 # weights, their gradient, Adam's two moments and the target network's copy.
@@ -429,11 +429,11 @@ class DQNMemberState:
         if not same:
             raise ValueError("rng: not a PCG64 generator's state (not as numpy gives it back)")
         epsilon = plain["epsilon"]
-        if not _real(epsilon) or not 0.0 <= epsilon <= 1.0:
+        if not is_number(epsilon) or not 0.0 <= epsilon <= 1.0:
             raise ValueError(f"epsilon: expected a number in 0..1, got {show(epsilon)}")
         for name in ("steps", "episodes", "loss_count"):
             _check_counter(name, plain[name])
-        if not _real(plain["loss_sum"]) or not math.isfinite(plain["loss_sum"]):
+        if not is_number(plain["loss_sum"]) or not math.isfinite(plain["loss_sum"]):
             raise ValueError(f"loss_sum: expected a finite number, got {show(plain['loss_sum'])}")
         if not isinstance(plain["diverged"], bool):
             raise ValueError(f"diverged: expected true or false, got {show(plain['diverged'])}")
@@ -469,7 +469,7 @@ def _saved_ring(saved: Any, capacity: int, obs_dim: int) -> Mapping[str, Any]:
     capacity, stored rows and position checked (nothing allocated)."""
     if not isinstance(saved, Mapping) or set(saved) != {"rows", "capacity", "position"}:
         raise ValueError("ring: expected its rows, capacity and position")
-    if not _integer(saved["capacity"]) or saved["capacity"] != capacity:
+    if not is_integer(saved["capacity"]) or saved["capacity"] != capacity:
         raise ValueError(f"ring: capacity: expected {capacity}, its config's buffer_size, got "
                          f"{show(saved['capacity'])}")  # fmt: skip
     rows, width = saved["rows"], 2 * obs_dim + 3
@@ -478,7 +478,7 @@ def _saved_ring(saved: Any, capacity: int, obs_dim: int) -> Mapping[str, Any]:
     if problem:
         raise ValueError(f"ring: rows: {problem} (at most {capacity} rows)")
     position = saved["position"]
-    if (stored < capacity and position != stored) or not _integer(position) or not (
+    if (stored < capacity and position != stored) or not is_integer(position) or not (
             0 <= position < capacity):  # fmt: skip
         want = f"{stored} after {stored} of {capacity} rows" if stored < capacity else (
             f"a row below {capacity}")  # fmt: skip
@@ -497,16 +497,8 @@ def _tensor_problem(value: Any, shape: tuple[int, ...]) -> str | None:
     return f"expected a float32 tensor of shape {shape}, got {got}"
 
 
-def _integer(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _real(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
 def _check_counter(name: str, value: Any) -> None:
-    if not _integer(value) or not 0 <= value < 2**63:
+    if not is_integer(value) or not 0 <= value < 2**63:
         raise ValueError(f"{name}: expected a non-negative integer, got {show(value)}")
 
 

@@ -53,7 +53,7 @@ import numpy as np
 from agents.base import Budget, EnvSpec, Reporter, RunResult, derive_seed
 from agents.evaluation import evaluate
 from agents.population import MemberRecord, Population, StackedLearner
-from agents.schema import show
+from agents.schema import is_integer, is_number, show
 
 ReplayRule = Literal["copy", "keep"]
 # Streams of a population's seeds, so that no two uses collide.
@@ -236,7 +236,7 @@ class PBTCheckpoint:
         size, start = len(configs), [_start(config, plan) for config in configs]
         assert budget.max_steps is not None  # train_pbt needs it
         last = (budget.max_steps - 1) // plan.interval  # the last boundary below the budget
-        if not _integer(self.round) or not 1 <= self.round <= last:
+        if not is_integer(self.round) or not 1 <= self.round <= last:
             raise ValueError(f"round: expected an integer in 1..{last}, got {self.round!r}")
         steps = self.round * plan.interval
         for name, found in (("learners", self.learners), ("records", self.records),
@@ -346,7 +346,7 @@ def _lineage_entry_problem(entry: Any, members: int, lineage: list, i: int) -> s
         value = entry[key]
         if key == "copied" and value is None:
             continue
-        if not _integer(value) or value < 0 or (key != "steps" and value >= members):
+        if not is_integer(value) or value < 0 or (key != "steps" and value >= members):
             bound = "" if key == "steps" else f" below {members}"
             return f"{key}: expected a non-negative integer{bound}, got {show(value)}"
     if entry["steps"] >= 2**63:
@@ -368,17 +368,9 @@ def _lineage_entry_problem(entry: Any, members: int, lineage: list, i: int) -> s
     return None
 
 
-def _integer(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
 def finite_number(value: Any) -> bool:
     """A number a float holds, not NaN or infinite (an integer of 400 digits is not)."""
-    if not _number(value):
+    if not is_number(value):
         return False
     return math.isfinite(value) if isinstance(value, float) else abs(value) <= sys.float_info.max
 
@@ -389,7 +381,7 @@ def _start(config: Any, plan: PBTPlan) -> dict[str, Any]:
 
 
 def _record_problem(record: MemberRecord, steps: int) -> str | None:
-    if not _integer(record.steps) or record.steps != steps:
+    if not is_integer(record.steps) or record.steps != steps:
         return f"steps: expected {steps}, the round's, got {record.steps!r}"
     for name in ("scores", "losses", "lengths", "evaluations"):
         values = getattr(record, name)
@@ -397,12 +389,12 @@ def _record_problem(record: MemberRecord, steps: int) -> str | None:
             continue
         if not isinstance(values, list):
             return f"{name}: expected a list, got {type(values).__name__}"
-        kind = _integer if name == "lengths" else _number
+        kind = is_integer if name == "lengths" else is_number
         if name != "evaluations" and not all(kind(v) for v in values):
             return f"{name}: expected a list of {'integers' if name == 'lengths' else 'numbers'}"
     if record.losses is not None and len(record.losses) != len(record.scores):
         return f"losses: {len(record.losses)} for {len(record.scores)} episodes"
-    if not all(isinstance(e, list | tuple) and len(e) == 2 and all(map(_number, e))
+    if not all(isinstance(e, list | tuple) and len(e) == 2 and all(map(is_number, e))
                for e in record.evaluations):  # fmt: skip
         return "evaluations: expected a list of (steps, score) pairs"
     return None
@@ -429,7 +421,7 @@ def _fits(mutable: Mutable, value: Any) -> bool:
         return any(value == c and isinstance(value, bool) == isinstance(c, bool)
                    for c in mutable.choices)  # fmt: skip
     assert mutable.low is not None and mutable.high is not None
-    if not _number(value) or not mutable.low <= value <= mutable.high:
+    if not is_number(value) or not mutable.low <= value <= mutable.high:
         return False
     if mutable.integer and not float(value).is_integer():
         return False

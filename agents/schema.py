@@ -135,6 +135,16 @@ Text = StrictStr
 
 
 @functools.cache
+def is_integer(value: Any) -> bool:
+    """A plain int (not a bool), as a value read back from a file must be."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def is_number(value: Any) -> bool:
+    """A plain int or float (not a bool)."""
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def bounded(low: int, high: int | None = None) -> Any:
     """An ``Integer`` from ``low`` to ``high`` (no upper bound if None); the one way a
     count, a seed or a size is bounded, in a space or on the command line. The same
