@@ -24,6 +24,7 @@ that cannot take them is one line (``artifacts.Unwritable``).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import warnings
@@ -279,10 +280,12 @@ def plot_importances(view: SweepView, path: Path) -> str | None:
     from optuna.visualization.matplotlib import plot_param_importances
 
     finished = completed(view.search)
-    if not any(len({t.params.get(n) for t in finished}) > 1
-               for n in {n for t in finished for n in t.params}):  # fmt: skip
+    names = sorted({n for t in finished for n in t.params})
+    if not any(len({t.params.get(n) for t in finished}) > 1 for n in names):
         return "no searched parameter takes more than one value"
-    return _optuna_plot(plot_param_importances, view, path)
+    # named in a fixed order: Optuna otherwise takes them in a set's order, which
+    # changes from process to process, and ties in importance then swap their bars
+    return _optuna_plot(functools.partial(plot_param_importances, params=names), view, path)
 
 
 def plot_checkpoints(view: SweepView, path: Path) -> str | None:
