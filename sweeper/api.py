@@ -34,11 +34,9 @@ another process), both ``RuntimeError``. Each of these is importable from here.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
-import sys
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -130,30 +128,6 @@ def _space(space: Any, workers: int | None = None) -> Space:
         raise ArgumentError("space", "expected a Space, a space's name, a YAML file or a "
                             f"mapping, got {show_typed(space)}")  # fmt: skip
     return load(space, workers=workers)
-
-
-@contextlib.contextmanager
-def _main_left_alone() -> Iterator[None]:
-    """While ``run`` starts workers. Each is a fresh process (multiprocessing's
-    ``spawn``), which would first run the caller's ``__main__`` again, found by its
-    ``__file__`` (or ``__spec__``, for ``python -m``): a script without
-    ``if __name__ == "__main__":`` would then start the whole sweep again in every
-    worker, each refused with ``DriverBusy``. A worker needs nothing of the
-    script (its job is data; agents and envs come from their modules, imported
-    by name in every process, docs/EXTENDING.md), so meanwhile ``__main__``
-    names no file, as in a notebook, and multiprocessing leaves it alone."""
-    main = sys.modules.get("__main__")
-    saved = {key: vars(main)[key] for key in ("__file__", "__spec__")
-             if main is not None and key in vars(main)}  # fmt: skip
-    if "__file__" in saved:
-        del main.__file__
-    if "__spec__" in saved:
-        main.__spec__ = None
-    try:
-        yield
-    finally:
-        for key, value in saved.items():
-            setattr(main, key, value)
 
 
 @dataclass
@@ -248,7 +222,7 @@ def run(space: Space | str | Path | Mapping[str, Any], results: str | Path = RES
     early, it raises ``SweepStopped``; run again, it resumes.
 
     The workers are fresh processes that never run the calling script again, so
-    a script needs no ``if __name__ == "__main__":`` guard (``_main_left_alone``);
+    a script needs no ``if __name__ == "__main__":`` guard (``sweeper.run.supervisor``);
     what they train comes from the space alone."""
     workers = _checked(Workers | None, workers, "workers")
     population = _checked(Population | None, population, "population")
@@ -256,9 +230,8 @@ def run(space: Space | str | Path | Mapping[str, Any], results: str | Path = RES
     plots = _checked(Bool, plots, "plots")
     results, storage = _folder(results), _checked(Text | None, storage, "storage")
     space = _space(space, workers)
-    with _main_left_alone():
-        run_sweep(space, results, storage_url=storage, workers=workers, population=population,
-                  interactive=progress)  # fmt: skip
+    run_sweep(space, results, storage_url=storage, workers=workers, population=population,
+              interactive=progress)  # fmt: skip
     view = load_sweep(layout.sweep_dir(results, space.name), storage)
     return Sweep(view, plot_sweep(view) if plots else None)
 

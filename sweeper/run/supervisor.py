@@ -9,6 +9,7 @@ loky breaks as a whole when one worker is killed).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import multiprocessing
 import multiprocessing.connection
@@ -16,7 +17,7 @@ import os
 import signal
 import socket
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 from sweeper.results import artifacts, journal
 from sweeper.results.folder import ResultsUnwritable, check_writable
@@ -72,7 +73,8 @@ class Supervisor:
     def start(self, job: WorkerJob) -> None:
         job = dataclasses.replace(job, driver=os.getpid())
         process = self.context.Process(target=worker_main, args=(job,), name="sweeper-worker")
-        process.start()
+        with _main_left_alone():
+            process.start()
         self.processes[process.sentinel] = process
 
     def on_interrupt(self, *_: object) -> None:
@@ -195,6 +197,30 @@ class Supervisor:
     def stop_all(self, disk_error: bool = False) -> None:
         self.disk_error = self.disk_error or disk_error
         self.signal_all(signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _main_left_alone() -> Iterator[None]:
+    """While a worker process starts. Each is a fresh process (multiprocessing's
+    ``spawn``), which would first run the caller's ``__main__`` again, found by its
+    ``__file__`` (or ``__spec__``, for ``python -m``): a script without
+    ``if __name__ == "__main__":`` would then start the whole sweep again in every
+    worker, each refused with ``DriverBusy``. A worker needs nothing of the
+    script (its job is data; agents and envs come from their modules, imported
+    by name in every process, docs/EXTENDING.md), so meanwhile ``__main__``
+    names no file, as in a notebook, and multiprocessing leaves it alone."""
+    main = sys.modules.get("__main__")
+    saved = {key: vars(main)[key] for key in ("__file__", "__spec__")
+             if main is not None and key in vars(main)}  # fmt: skip
+    if "__file__" in saved:
+        del main.__file__
+    if "__spec__" in saved:
+        main.__spec__ = None
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            setattr(main, key, value)
 
 
 def worker_main(job: WorkerJob) -> None:
