@@ -64,7 +64,7 @@ def workers_of(driver: int) -> list[int]:
 def run(space: Path, results: Path, rng: random.Random, kill_driver_at: float,
         env: dict[str, str]) -> tuple[int, int, int]:  # fmt: skip
     """One ``sweeper run``; returns (its exit code, workers killed, 1 if the driver was)."""
-    command = [SWEEPER, "run", str(space), "--results", str(results), "--population", "4"]
+    command = [SWEEPER, "run", str(space), "--results", str(results), "--side-by-side", "4"]
     log = open(results.parent / "sweeper.log", "a")  # noqa: SIM115 - closed with the run
     process = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT,
                                start_new_session=True)  # fmt: skip

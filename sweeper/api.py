@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,7 +64,7 @@ from sweeper.results.study import RERUNS, SEARCH, StorageMismatch, StorageUrlErr
 from sweeper.run.driver import create_sweep, run_sweep
 from sweeper.run.supervisor import SweepStopped
 from sweeper.space import Space, SpaceError, load_space, parse_space
-from sweeper.space.schema import Population, SweepName, Workers
+from sweeper.space.schema import SideBySide, SweepName, Workers
 
 __all__ = [
     "RESULTS", "ArgumentError", "DamagedFile", "DriverBusy", "ResultsError",
@@ -212,25 +213,31 @@ class Sweep:
 
 def run(space: Space | str | Path | Mapping[str, Any], results: str | Path = RESULTS, *,
         storage: str | None = None, workers: int | None = None,
-        population: int | None = None, progress: bool | None = False,
-        plots: bool = True) -> Sweep:  # fmt: skip
+        side_by_side: int | None = None, progress: bool | None = False,
+        plots: bool = True, population: int | None = None) -> Sweep:  # fmt: skip
     """Run (or resume) a sweep to its end and return it. ``progress`` draws the
     live panel (False: progress as log lines on stdout; None: the panel when
     stdout is a terminal, as ``sweeper run`` does); ``plots`` draws every picture
-    into its ``plots/`` folder. ``workers`` and ``population`` take the bounds of
-    ``sweeper run --workers`` and ``--population`` (``ArgumentError``). Stopped
+    into its ``plots/`` folder. ``workers`` and ``side_by_side`` take the bounds of
+    ``sweeper run --workers`` and ``--side-by-side`` (``ArgumentError``); ``population``
+    is ``side_by_side``'s old name, taken with a ``DeprecationWarning``. Stopped
     early, it raises ``SweepStopped``; run again, it resumes.
 
     The workers are fresh processes that never run the calling script again, so
     a script needs no ``if __name__ == "__main__":`` guard (``sweeper.run.supervisor``);
     what they train comes from the space alone."""
     workers = _checked(Workers | None, workers, "workers")
-    population = _checked(Population | None, population, "population")
+    if population is not None:
+        warnings.warn("api.run(population=...) is now side_by_side=...; the old name will go",
+                      DeprecationWarning, stacklevel=2)  # fmt: skip
+        if side_by_side is None:
+            side_by_side = population
+    side_by_side = _checked(SideBySide | None, side_by_side, "side_by_side")
     progress = _checked(Bool | None, progress, "progress")
     plots = _checked(Bool, plots, "plots")
     results, storage = _folder(results), _checked(Text | None, storage, "storage")
     space = _space(space, workers)
-    run_sweep(space, results, storage_url=storage, workers=workers, population=population,
+    run_sweep(space, results, storage_url=storage, workers=workers, side_by_side=side_by_side,
               interactive=progress)  # fmt: skip
     view = load_sweep(layout.sweep_dir(results, space.name), storage)
     return Sweep(view, plot_sweep(view) if plots else None)

@@ -60,7 +60,7 @@ from sweeper.results.study import (
 )
 from sweeper.run.trial import TrialFailed, TrialSpec, run_trial
 from sweeper.run.worker import (
-    DEFAULT_POPULATION,
+    DEFAULT_SIDE_BY_SIDE,
     EXIT_DISK,
     EXIT_INTERRUPTED,
     work_sweep,
@@ -78,8 +78,8 @@ from sweeper.space.schema import (
     MAX_TRIALS,
     EnvDocument,
     EvalEpisodes,
-    Population,
     Seed,
+    SideBySide,
     SweepName,
     Workers,
 )
@@ -207,11 +207,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_WORKERS,
         help="worker processes (default: %(default)s)",
     )
-    run.add_argument(
-        "--population",
-        type=int,
-        help="trials each worker trains side by side, with stacked networks (default: "
-        + ", ".join(f"{n} for {s}" for s, n in DEFAULT_POPULATION.items())
+    _side_by_side_flag(
+        run,
+        "trials each worker trains side by side, with stacked networks (default: "
+        + ", ".join(f"{n} for {s}" for s, n in DEFAULT_SIDE_BY_SIDE.items())
         + " sampling; 1 trains one at a time)",
     )
     run.add_argument("--name", help="sweep name (default: the space's name)")
@@ -366,9 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=Path("results"),
         help="where this worker writes artifacts (default: %(default)s)",
     )
-    worker.add_argument(
-        "--population", type=int, help="trials trained side by side (default: as sweeper run)"
-    )
+    _side_by_side_flag(worker, "trials trained side by side (default: as sweeper run)")
     worker.set_defaults(handler=cmd_worker)
 
     listing = commands.add_parser(
@@ -379,6 +376,24 @@ def build_parser() -> argparse.ArgumentParser:
     _results_flags(listing, storage=False)
     listing.set_defaults(handler=cmd_list)
     return parser
+
+
+def _side_by_side_flag(parser: argparse.ArgumentParser, help: str) -> None:
+    """``--side-by-side K``, and ``--population K``, its name before 2026-12-19:
+    still taken, with a one-line warning that says the new name."""
+    parser.add_argument("--side-by-side", type=int, help=help)
+    parser.add_argument("--population", type=int, dest="side_by_side",
+                        action=_RenamedFlag, help=argparse.SUPPRESS)  # fmt: skip
+
+
+class _RenamedFlag(argparse.Action):
+    """A flag that was renamed: it sets its new name's value and says the new name."""
+
+    def __call__(self, parser, namespace, values, option_string=None):  # type: ignore[no-untyped-def]
+        new = "--" + self.dest.replace("_", "-")
+        print(f"sweeper: warning: {option_string} is now {new}; the old name will go",
+              file=sys.stderr)  # fmt: skip
+        setattr(namespace, self.dest, values)
 
 
 def _results_flags(parser: argparse.ArgumentParser, *, storage: bool) -> None:
@@ -425,9 +440,9 @@ def named_space(args: argparse.Namespace) -> Space:
 def cmd_run(args: argparse.Namespace) -> int:
     space = named_space(args)
     flag(Workers, args.workers, "--workers")
-    flag(Population, args.population, "--population")
+    flag(SideBySide, args.side_by_side, "--side-by-side")
     sweep = api.run(space, args.results, storage=args.storage, workers=args.workers,
-                    population=args.population, progress=None)  # fmt: skip
+                    side_by_side=args.side_by_side, progress=None)  # fmt: skip
     print()
     print(sweep.report())
     print(plot_summary(sweep.plots))
@@ -573,7 +588,7 @@ def cmd_create(args: argparse.Namespace) -> int:
 
 
 def cmd_worker(args: argparse.Namespace) -> int:
-    flag(Population, args.population, "--population")
+    flag(SideBySide, args.side_by_side, "--side-by-side")
     flag(SweepName, args.sweep, "sweep")
     try:
         space = space_from_storage(args.sweep, args.storage)
@@ -583,7 +598,7 @@ def cmd_worker(args: argparse.Namespace) -> int:
         raise UsageError(f"--storage: {error}") from None
     folder = sweep_dir(args.results, space.name)
     check_writable(folder)
-    job = worker_job(space, folder, args.storage, args.population)
+    job = worker_job(space, folder, args.storage, args.side_by_side)
     print(f"worker joining sweep {space.name} on {redact(args.storage)}; artifacts in {folder}")
     code = work_sweep(job)
     if code == 0:

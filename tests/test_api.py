@@ -113,27 +113,36 @@ def test_a_script_without_a_main_guard_runs_as_written(tmp_path):
 
 
 @pytest.mark.parametrize("given", [{"workers": 10**6}, {"workers": -3}, {"workers": 0},
-                                   {"population": -1}, {"population": 0},
-                                   {"population": 10**9}])  # fmt: skip
-def test_workers_and_population_have_the_cli_flags_bounds(tmp_path, capsys, given):
+                                   {"side_by_side": -1}, {"side_by_side": 0},
+                                   {"side_by_side": 10**9}])  # fmt: skip
+def test_workers_and_side_by_side_have_the_cli_flags_bounds(tmp_path, capsys, given):
     (key, value), results = next(iter(given.items())), tmp_path / "results"
+    flag = key.replace("_", "-")
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(TINY))
     expected = cli_error(capsys, ["run", str(path), "--results", str(results),
-                                  f"--{key}", str(value)])  # fmt: skip
-    assert expected.startswith(f"{key}: expected ")
+                                  f"--{flag}", str(value)])  # fmt: skip
+    assert expected.startswith(f"{flag}: expected ")
     with pytest.raises(ValueError) as raised:
         api.run(TINY, results, plots=False, **given)
-    assert str(raised.value) == expected
+    assert str(raised.value) == key + expected.removeprefix(flag)
     assert isinstance(raised.value, api.ArgumentError) and raised.value.key == key
     assert not results.exists()
+
+
+def test_population_is_side_by_sides_old_name(tmp_path):
+    old_name = pytest.warns(DeprecationWarning, match=r"now side_by_side")
+    with old_name, pytest.raises(api.ArgumentError, match=r"^side_by_side: expected a positive"):
+        api.run(TINY, tmp_path / "results", plots=False, population=0)
+    assert not (tmp_path / "results").exists()
 
 
 @pytest.mark.parametrize(("call", "message"), [
     (lambda r: api.run(TINY, r, workers="two"), "workers: expected an integer, got 'two'"),
     (lambda r: api.run(TINY, r, workers=True), "workers: expected an integer, got True"),
     (lambda r: api.run(TINY, r, workers=2.5), "workers: expected an integer, got 2.5"),
-    (lambda r: api.run(TINY, r, population=math.nan), "population: expected an integer, got nan"),
+    (lambda r: api.run(TINY, r, side_by_side=math.nan),
+     "side_by_side: expected an integer, got nan"),
     (lambda r: api.run(TINY, r, progress="no"), "progress: expected true or false, got 'no'"),
     (lambda r: api.run(TINY, r, plots=None), "plots: expected true or false, got None"),
     (lambda r: api.run(TINY, 5), "results: expected a folder (a str or a Path), got int 5"),

@@ -98,8 +98,14 @@ def test_report_unknown_sweep_names_the_existing_ones(results, capsys):
 def test_bad_run_flags(results, capsys):
     assert main(["run", "smoke", "--results", str(results), "--workers", "0"]) == 2
     assert "--workers: expected a positive integer, got 0" in capsys.readouterr().err
+    assert main(["run", "smoke", "--results", str(results), "--side-by-side", "0"]) == 2
+    assert "--side-by-side: expected a positive integer, got 0" in capsys.readouterr().err
+    # --side-by-side's old name is still taken, and says the new one
     assert main(["run", "smoke", "--results", str(results), "--population", "0"]) == 2
-    assert "--population: expected a positive integer, got 0" in capsys.readouterr().err
+    assert capsys.readouterr().err.splitlines() == [
+        "sweeper: warning: --population is now --side-by-side; the old name will go",
+        "sweeper: error: --side-by-side: expected a positive integer, got 0",
+    ]
     assert main(["run", "smoke", "--results", str(results), "--name", "../x"]) == 2
     assert "--name: expected letters" in capsys.readouterr().err
     assert list(results.iterdir()) == []
@@ -219,7 +225,7 @@ def test_train_never_replaces_what_is_at_its_out_path(kind, tmp_path, capsys):
         (["run", "smoke", "--results", ""], "run: argument --results: expected a folder"),
         (["run", "smoke", "--workers", "abc"], "run: argument --workers: invalid int value"),
         (["run", "smoke", "--workers", "100000"], "--workers: expected at most"),
-        (["run", "smoke", "--population", "100000000"], "--population: expected at most 100000"),
+        (["run", "smoke", "--side-by-side", "100000000"], "--side-by-side: expected at most 1000"),
         (
             ["replay", "smoke", "--trial", "0", "--seed", "-1"],
             "--seed: expected a non-negative integer",

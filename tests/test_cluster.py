@@ -114,7 +114,7 @@ def test_eight_workers_started_together_after_create_all_join(postgres, write_sp
     assert f"{planned} search trials planned (0 finished)" in created.stdout
     assert trials(url, name) == []  # nothing ran
     env = {**run_env(), "SWEEPER_STORAGE": without_password(url), "PGPASSWORD": PASSWORD}
-    command = [SWEEPER, "worker", name, "--population", "2", "--results", str(results)]
+    command = [SWEEPER, "worker", name, "--side-by-side", "2", "--results", str(results)]
     workers = [
         subprocess.Popen(
             command, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE
@@ -169,7 +169,7 @@ def test_a_worker_refused_by_a_full_server_waits_for_a_slot(full_postgres, write
     errors = tmp_path / "worker.err"
     with open(errors, "w") as err:
         worker = subprocess.Popen(
-            [SWEEPER, "worker", name, "--storage", url, "--population", "2", "--results",
+            [SWEEPER, "worker", name, "--storage", url, "--side-by-side", "2", "--results",
              str(results)], env={**run_env(), "SWEEPER_CONNECT_WAIT_S": "300"},
             stdout=subprocess.PIPE, stderr=err, text=True,
         )  # fmt: skip
@@ -234,7 +234,7 @@ def test_a_slurm_array_of_the_shipped_template_runs_a_sweep_to_its_end(
                              env=env, capture_output=True, text=True, timeout=120)  # fmt: skip
     assert created.returncode == 0, created.stderr
     job_env = {**env, "SWEEP": name, "SWEEPER": SWEEPER, "SWEEPER_RESULTS": str(results),
-               "SWEEPER_POPULATION": "2"}  # fmt: skip
+               "SWEEPER_SIDE_BY_SIDE": "2"}  # fmt: skip
     started = time.monotonic()
     submitted = slurm.sbatch(TEMPLATE, f"--array=0-{tasks - 1}", env=job_env, cwd=tmp_path,
                              timeout=900)  # fmt: skip

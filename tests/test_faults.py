@@ -94,7 +94,7 @@ def test_a_killed_worker_is_replaced_and_its_trials_retried(write_space, results
     # Trials long enough that the victim is still training when the kill lands.
     path = write_space(SPACE.replace("max_steps: 2500", "max_steps: 8000"), name="kill_worker")
     folder = results / "kill_worker"
-    process = start(path, results, "--population", "2")
+    process = start(path, results, "--side-by-side", "2")
 
     wait_for(lambda: busy_worker(folder, "kill_worker", process.pid) is not None, process)
     victim = busy_worker(folder, "kill_worker", process.pid)
@@ -123,7 +123,7 @@ def test_ctrl_c_stops_cleanly_and_the_same_command_resumes(write_space, results)
     space = SPACE.replace("max_steps: 2500", "max_steps: 20000").replace("trials: 8", "trials: 4")
     path = write_space(space, name="interrupt")
     folder = results / "interrupt"
-    process = start(path, results, "--population", "2")
+    process = start(path, results, "--side-by-side", "2")
     wait_for(lambda: running(folder, "interrupt") == 4,
              process)  # fmt: skip
     os.killpg(process.pid, signal.SIGINT)  # what a terminal sends on Ctrl-C
@@ -146,7 +146,7 @@ def test_ctrl_c_stops_cleanly_and_the_same_command_resumes(write_space, results)
 def test_a_second_ctrl_c_stops_at_once_and_the_orphans_are_recovered(write_space, results):
     path = write_space(SPACE, name="twice")
     folder = results / "twice"
-    process = start(path, results, "--population", "2")
+    process = start(path, results, "--side-by-side", "2")
     wait_for(lambda: running(folder, "twice") >= 2,
              process)  # fmt: skip
     os.killpg(process.pid, signal.SIGINT)
@@ -263,13 +263,13 @@ def test_a_trial_settled_by_another_worker_is_dropped_and_the_rest_train_on(
 
     def write_then_lose(self, key, value):
         set_user_attr(self, key, value)
-        if when == "just before its tell" and key == "population" and self is taken[0]:
+        if when == "just before its tell" and key == "side_by_side" and self is taken[0]:
             take(self)  # its last result written, its tell next
 
     monkeypatch.setattr(worker, "claim_batch", claim_then_lose_one)
     monkeypatch.setattr(optuna.Trial, "set_user_attr", write_then_lose)
     heartbeat = Heartbeat(interval=0.05)  # finds a trial taken at its next stamp
-    job = WorkerJob(search, reruns, population=4)
+    job = WorkerJob(search, reruns, side_by_side=4)
     assert work_phase(search, job, heartbeat, LiveStatus(folder, "test"), quota=None) == 5
     heartbeat.stop()
     trials = search.open_study().get_trials()
@@ -321,7 +321,7 @@ def test_a_pbt_trial_taken_over_leaves_its_checkpoint_to_its_retry(results, monk
 
     monkeypatch.setattr(populations.artifacts, "write_file_atomic", write_then_lose)
     heartbeat = Heartbeat(interval=0.05)
-    job = WorkerJob(search, reruns, population=1)
+    job = WorkerJob(search, reruns, side_by_side=1)
     assert work_phase(search, job, heartbeat, LiveStatus(folder, "test"), quota=None) == 2
     heartbeat.stop()
     lost, retry = search.open_study().get_trials()
@@ -397,7 +397,7 @@ def test_a_full_disk_stops_the_sweep_without_corrupting_it(mounts, write_space):
     results = where / "results"
     path = write_space(SPACE.replace("max_steps: 2500", "max_steps: 8000"), name="full")
     folder = results / "full"
-    process = start(path, results, "--population", "2")
+    process = start(path, results, "--side-by-side", "2")
     wait_for(lambda: len(list(folder.glob("trials/*/result.json"))) >= 1, process)
     # The whole sweep (driver and workers: one process group) is held while the
     # disk fills, so that it meets a full disk mid-run however fast it trains.
@@ -474,7 +474,7 @@ def test_workers_of_a_killed_driver_stop_and_leave_their_trials_to_the_next_run(
 ):
     path = write_space(ENDLESS, name="orphans")
     folder = results / "orphans"
-    process = start(path, results, "--population", "2")
+    process = start(path, results, "--side-by-side", "2")
     wait_for(lambda: running(folder, "orphans") == 4,
              process)  # fmt: skip
     workers = workers_of(process.pid)

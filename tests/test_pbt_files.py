@@ -27,7 +27,7 @@ from sweeper.cli import main
 from sweeper.results.artifacts import DamagedFile
 from sweeper.results.study import SEARCH
 from sweeper.run.phases import Phase
-from sweeper.run.populations import train_population
+from sweeper.run.populations import train_pbt_population
 from sweeper.space import parse_space
 from tests.test_damaged_results import fails_in_one_line, json_file, text
 from tests.test_pbt import PBT_SPACE
@@ -41,10 +41,10 @@ WIDE = SPACE.replace("hidden_size: 16", "hidden_size: 32")  # another sweep's ne
 
 
 def population(sweep: Path, space_text: str = SPACE, slot: int = 0):
-    """(space, agent, budget, the PopulationSpec of ``slot``) of a sweep in folder ``sweep``."""
+    """(space, agent, budget, the PBTSpec of ``slot``) of a sweep in folder ``sweep``."""
     space = parse_space(yaml.safe_load(space_text), source="pbt.yaml", default_name="pbt")
     agent, _, budget = space.setup({})
-    return space, agent, budget, Phase(SEARCH, space, sweep).population(slot)
+    return space, agent, budget, Phase(SEARCH, space, sweep).pbt_population(slot)
 
 
 class Stop(Exception):
@@ -71,7 +71,7 @@ def round_one(sweep: Path, space_text: str = SPACE, slot: int = 0) -> bytes:
     """The bytes of a population's checkpoint at its first round, as the sweeper wrote it."""
     space, agent, budget, job = population(sweep, space_text, slot)
     with pytest.raises(Stop):
-        train_population(agent, space.env, budget, job, StopAfterARound(job.checkpoint))
+        train_pbt_population(agent, space.env, budget, job, StopAfterARound(job.checkpoint))
     return job.checkpoint.read_bytes()
 
 
@@ -84,7 +84,7 @@ def made(tmp_path_factory) -> dict:
     checkpoints = {"this": round_one(root / "cut"), "wide": round_one(root / "wide", WIDE),
                    "slot 1": round_one(root / "slot", slot=1)}  # fmt: skip
     assert torch.load(io.BytesIO(checkpoints["this"]), weights_only=True)["round"] == 1
-    return {"whole": train_population(agent, space.env, budget, job), **checkpoints}
+    return {"whole": train_pbt_population(agent, space.env, budget, job), **checkpoints}
 
 
 def same_run(a, b) -> bool:
@@ -230,7 +230,7 @@ def test_a_checkpoint_it_cannot_go_on_from_is_set_aside_and_the_population_start
     bad = damage(made)
     checkpoint.write_bytes(bad)
     space, agent, budget, job = population(sweep)
-    trained = train_population(agent, space.env, budget, job, label="population 0")
+    trained = train_pbt_population(agent, space.env, budget, job, label="population 0")
     out = capsys.readouterr().out
     assert out.startswith(f"warning: {checkpoint}: {problem}"), out
     assert out.endswith(f"; set aside as 0.pt.{tag}, the population starts again from step "
@@ -272,7 +272,7 @@ def test_its_own_checkpoint_is_taken_and_the_population_goes_on_from_it(made, tm
     space, agent, budget, job = population(sweep)
     job.checkpoint.parent.mkdir(parents=True)
     job.checkpoint.write_bytes(made["this"])
-    trained = train_population(agent, space.env, budget, job, label="population 0")
+    trained = train_pbt_population(agent, space.env, budget, job, label="population 0")
     assert capsys.readouterr().out == ("population 0: goes on from round 1 (300 env steps of "
                                        "each member), 0.pt\n")  # fmt: skip
     assert same_run(trained, made["whole"])
@@ -297,7 +297,7 @@ def test_a_member_that_copied_one_of_another_replay_size_goes_on_with_the_size_i
     assert sizes == [job.members[k if replay == "keep" else dict(copied).get(k, k)]["buffer_size"]
                      for k in range(4)]  # fmt: skip
     capsys.readouterr()
-    train_population(agent, space.env, budget, job, label="population 0")
+    train_pbt_population(agent, space.env, budget, job, label="population 0")
     assert capsys.readouterr().out.startswith("population 0: goes on from round 1 ")
 
 
@@ -308,7 +308,7 @@ def test_a_symlinked_checkpoint_is_set_aside_unfollowed(made, tmp_path, capsys):
     link.parent.mkdir(parents=True)
     link.symlink_to(outside)
     space, agent, budget, job = population(sweep)  # its path is no error
-    trained = train_population(agent, space.env, budget, job)
+    trained = train_pbt_population(agent, space.env, budget, job)
     assert capsys.readouterr().out == (
         f"warning: {link}: a symlink (to {outside}), not a PBT checkpoint; not followed; set "
         "aside as 0.pt.symlink, the population starts again from step 0\n")  # fmt: skip

@@ -85,8 +85,8 @@ def test_two_machines_share_a_sweep_and_survive_a_killed_worker(postgres, write_
     results = tmp_path / "results"
     env = {**run_env(), "SWEEPER_HEARTBEAT_S": "1", "SWEEPER_GRACE_S": "15"}
     driving = [SWEEPER, "run", str(path), "--storage", url, "--workers", "1",
-               "--population", "2", "--results", str(results)]  # fmt: skip
-    joining = [SWEEPER, "worker", name, "--storage", url, "--population", "2",
+               "--side-by-side", "2", "--results", str(results)]  # fmt: skip
+    joining = [SWEEPER, "worker", name, "--storage", url, "--side-by-side", "2",
                "--results", str(results)]  # fmt: skip
     with counting_connections(postgres) as peak, running(driving, env) as driver:
         wait_for_sweep(url, name, driver)
@@ -174,14 +174,14 @@ def test_a_worker_woken_after_its_trials_were_taken_drops_them_and_goes_on(
     space = SPACE.replace("{top: 2, seeds: 2}", "{top: 0}").replace("trials: 8", "trials: 12")
     path = write_space(space, name=name)
     results = tmp_path / "results"
-    joining = [SWEEPER, "worker", name, "--storage", url, "--population", "2",
+    joining = [SWEEPER, "worker", name, "--storage", url, "--side-by-side", "2",
                "--results", str(results)]  # fmt: skip
     joining = in_another_pid_namespace(joining)
     if joining is None:
         pytest.skip("cannot create a pid namespace here (unshare needs root)")
     env = {**run_env(), "SWEEPER_HEARTBEAT_S": "1", "SWEEPER_GRACE_S": "6"}
     driving = [SWEEPER, "run", str(path), "--storage", url, "--workers", "1",
-               "--population", "2", "--results", str(results)]  # fmt: skip
+               "--side-by-side", "2", "--results", str(results)]  # fmt: skip
     here = os.stat("/proc/self/ns/pid").st_ino
 
     def elsewhere(trial: optuna.trial.FrozenTrial) -> bool:

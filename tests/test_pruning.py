@@ -49,7 +49,7 @@ def run_search(space, results: Path, population: int) -> Path:
     create_studies([search, reruns])
     heartbeat = Heartbeat()
     try:
-        job = WorkerJob(search, reruns, population=population)
+        job = WorkerJob(search, reruns, side_by_side=population)
         work_phase(search, job, heartbeat, LiveStatus(folder, "test"), quota=None)
     finally:
         heartbeat.stop()
@@ -110,7 +110,7 @@ def test_a_worker_admits_trials_into_its_running_population(write_space, results
                     and t.datetime_complete > trial.datetime_start]  # fmt: skip
         assert 1 <= len(training) <= 2
     assert any(t.datetime_complete > later[0].datetime_start for t in first)
-    populations = {t.number: t.user_attrs["population"] for t in trials}
+    populations = {t.number: t.user_attrs["side_by_side"] for t in trials}
     assert max(populations.values()) == 3
 
 
@@ -120,7 +120,7 @@ def test_a_killed_worker_loses_none_of_its_late_admitted_trials(write_space, res
     )
     path = write_space(text, name="late")
     folder = results / "late"
-    process = start(path, results, "--population", "3")
+    process = start(path, results, "--side-by-side", "3")
 
     def late_trial():
         """A running trial admitted after another of its worker's running ones."""
@@ -148,7 +148,7 @@ def test_a_killed_worker_loses_none_of_its_late_admitted_trials(write_space, res
     retry = [t for t in finished if t.user_attrs.get("retry_of") == victim_trial.number]
     assert len(retry) == 1 and retry[0].params == victim_trial.params
     assert retry[0].user_attrs["seed"] == victim_trial.user_attrs["seed"]
-    assert retry[0].user_attrs["population"] == 1  # a retry trains alone
+    assert retry[0].user_attrs["side_by_side"] == 1  # a retry trains alone
 
 
 def test_a_pruned_sweep_counts_its_progress_in_env_steps(write_space):

@@ -30,7 +30,7 @@ from sweeper.run.driver import create_studies
 from sweeper.run.phases import Phase
 from sweeper.run.progress import LiveStatus
 from sweeper.run.worker import (
-    DEFAULT_POPULATION,
+    DEFAULT_SIDE_BY_SIDE,
     Heartbeat,
     WorkerJob,
     work_phase,
@@ -95,7 +95,7 @@ def test_smoke_sweep_leaderboard_reruns_the_top_configs(smoke):
     assert len(reruns) == space.reruns == 4
     assert all(t.state == TrialState.COMPLETE for t in reruns)
     # The two workers share the re-runs: neither trains more than its half at once.
-    assert max(t.user_attrs["population"] for t in reruns) == 2
+    assert max(t.user_attrs["side_by_side"] for t in reruns) == 2
     # Queued run by run, so each worker's half mixes the configurations.
     queued = [
         (t.user_attrs["rank"], t.user_attrs["run"]) for t in sorted(reruns, key=lambda t: t.number)
@@ -195,7 +195,7 @@ def test_killed_sweep_resumes_without_repeating_or_losing_trials(write_space, re
     # One trial at a time a worker: trials admitted together end on the same tick,
     # so a population of 3 could write all 6 results before the kill below.
     command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2",
-               "--population", "1"]  # fmt: skip
+               "--side-by-side", "1"]  # fmt: skip
     process = subprocess.Popen(
         command,
         env=run_env(),
@@ -292,7 +292,7 @@ def test_a_worker_claims_no_more_than_its_quota_until_it_is_used_up(
     monkeypatch.setattr(worker, "claim_batch", recorded)
     heartbeat = Heartbeat()
     live = LiveStatus(folder, "test")
-    job = WorkerJob(search, reruns, population=4)
+    job = WorkerJob(search, reruns, side_by_side=4)
     assert work_phase(search, job, heartbeat, live, quota=6) == 10
     heartbeat.stop()
     # Equal budgets: the population of 4 ends on one tick; then 2 (the quota's
@@ -358,10 +358,10 @@ def test_one_rule_sizes_every_worker_population(write_space):
     by sampler for agents that train populations, one for those that cannot."""
     dqn = load_space("random_dqn")
     tabular = load_space(str(write_space(TABULAR_SPACE)))
-    assert worker_job(dqn, Path("x"), None).population == DEFAULT_POPULATION["random"]
-    assert worker_job(dqn, Path("x"), None, population=5).population == 5
-    assert worker_job(tabular, Path("x"), None).population == 1
-    assert worker_job(tabular, Path("x"), None, population=8).population == 1
+    assert worker_job(dqn, Path("x"), None).side_by_side == DEFAULT_SIDE_BY_SIDE["random"]
+    assert worker_job(dqn, Path("x"), None, side_by_side=5).side_by_side == 5
+    assert worker_job(tabular, Path("x"), None).side_by_side == 1
+    assert worker_job(tabular, Path("x"), None, side_by_side=8).side_by_side == 1
 
 
 def test_a_worker_on_a_tabular_sweep_claims_one_trial_at_a_time(write_space, tmp_path):

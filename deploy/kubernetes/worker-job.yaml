@@ -5,7 +5,7 @@
 # again; on deletion each worker gets SIGTERM, stops at its agents' next episode
 # end and queues its trials again, within the grace period.
 # Sizing as for Slurm (docs/CLUSTER.md): for a search of N trials about
-# N / population workers (400 / 32 -> 13).
+# N / side-by-side workers (400 / 32 -> 13).
 apiVersion: batch/v1
 kind: Job
 metadata:

@@ -11,15 +11,16 @@
 # or from PGPASSWORD.
 #
 # Sizing (docs/CLUSTER.md): a worker is one process on one core, training up to
-# --population trials side by side (32 for random and grid sampling, 16 for TPE).
-# For a search of N trials, about N / population workers keep every worker busy
+# --side-by-side trials (32 for random and grid sampling, 16 for TPE).
+# For a search of N trials, about N / side-by-side workers keep every worker busy
 # (400 / 32 -> 13); more finish the search no sooner, since a trial trains at one
 # core's speed. Its agents take at most 4 GiB (the worker's memory cap), so ask
 # for 5 GiB a core. Put as many array tasks on a node as it has cores.
 #
 # Optional: SWEEPER (the command, e.g. an absolute path into a venv),
 # SWEEPER_RESULTS (where trial files go: a folder every node shares keeps them in
-# one place; default ./results), SWEEPER_POPULATION.
+# one place; default ./results), SWEEPER_SIDE_BY_SIDE (or its old name,
+# SWEEPER_POPULATION).
 #SBATCH --job-name=sweeper-worker
 #SBATCH --cpus-per-task=1
 #SBATCH --mem-per-cpu=5G
@@ -33,9 +34,9 @@ set -euo pipefail
 : "${SWEEP:?set SWEEP to the sweep's name (as sweeper create printed it)}"
 : "${SWEEPER_STORAGE:?set SWEEPER_STORAGE to the sweep's storage URL}"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
-population=()
-if [ -n "${SWEEPER_POPULATION:-}" ]; then
-  population=(--population "$SWEEPER_POPULATION")
+side_by_side=()
+if [ -n "${SWEEPER_SIDE_BY_SIDE:-${SWEEPER_POPULATION:-}}" ]; then
+  side_by_side=(--side-by-side "${SWEEPER_SIDE_BY_SIDE:-${SWEEPER_POPULATION:-}}")
 fi
 echo "array task ${SLURM_ARRAY_TASK_ID:-none} of job ${SLURM_ARRAY_JOB_ID:-${SLURM_JOB_ID:-none}} on $(hostname)"
-exec "${SWEEPER:-sweeper}" worker "$SWEEP" --results "${SWEEPER_RESULTS:-results}" "${population[@]}"
+exec "${SWEEPER:-sweeper}" worker "$SWEEP" --results "${SWEEPER_RESULTS:-results}" "${side_by_side[@]}"

@@ -59,13 +59,13 @@ def claim_batch(
     quota: int | None = None,
     memory_limit: int | None = None,
     *,
-    alone: bool = True,
+    holding_nothing: bool = True,
 ) -> list[Claim]:
     """Up to ``size`` trials to run together, or [] when nothing is claimable now.
 
     Queued trials come first; a retry is claimed on its own, so a trial that
     failed cannot take a population down with it: only by a worker that trains
-    nothing else (``alone``), and then nothing else with it. At most ``quota``
+    nothing else (``holding_nothing``), and then nothing else with it. At most ``quota``
     trials are claimed while the worker has a quota left (see ``WorkerJob``);
     ``memory_limit`` bounds the memory of the batch (``Phase.memory``). At least one
     trial is claimed while any is claimable. Stale trials of dead workers are
@@ -84,7 +84,7 @@ def claim_batch(
         used = {t.user_attrs["slot"] for t in counted if "slot" in t.user_attrs}
         free = [s for s in range(phase.planned_new) if s not in used]
         left = len(waiting) + max(0, phase.planned_new - taken)
-        if left == 0 or (waiting and not alone and "retry_of" in waiting[0].user_attrs):
+        if left == 0 or (waiting and not holding_nothing and "retry_of" in waiting[0].user_attrs):
             return []  # Optuna hands out the first queued trial first: the retry waits
         size = max(1, min(size, left, quota or left))
         while len(claims) < size:

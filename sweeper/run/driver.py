@@ -122,7 +122,7 @@ def run_sweep(
     *,
     storage_url: str | None = None,
     workers: int | None = None,
-    population: int | None = None,
+    side_by_side: int | None = None,
     interactive: bool | None = None,
 ) -> pd.DataFrame | None:
     """Run (or resume) a whole sweep; returns the leaderboard, if the space has one.
@@ -131,7 +131,7 @@ def run_sweep(
     terminal); otherwise progress comes as plain log lines."""
     folder, storage_url = prepare_sweep(space, results_root, storage_url)
     workers = workers or DEFAULT_WORKERS
-    job = worker_job(space, folder, storage_url, population)
+    job = worker_job(space, folder, storage_url, side_by_side)
     search, reruns = job.search, job.reruns
     with driver_lock(folder):
         _make_ready(job)
@@ -148,7 +148,7 @@ def run_sweep(
         remaining = remaining_work(search)
         log(
             f"sweep {space.name}: {space.trials} trials ({space.sampler} sampler, seed "
-            f"{space.seed}), {workers} worker(s) training up to {job.population} at once, "
+            f"{space.seed}), {workers} worker(s) training up to {job.side_by_side} at once, "
             f"storage {redact(storage_url)}, in {folder}"
         )
         log_file = display.worker_log

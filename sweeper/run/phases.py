@@ -23,7 +23,7 @@ from sweeper.results.study import (
     open_storage,
     study_name,
 )
-from sweeper.run.populations import PopulationSpec
+from sweeper.run.populations import PBTSpec
 from sweeper.run.trial import TrialSpec
 from sweeper.space import Space, seeding
 
@@ -74,10 +74,10 @@ class Phase:
         config (``memory_parts``), its defaults included; 0 for agents that declare
         none. A PBT population: all its members, twice (a round's checkpoint
         copies them)."""
-        members = spec.population.members if spec.population else (spec.values,)
+        members = spec.pbt.members if spec.pbt else (spec.values,)
         total = sum(sum(trial_memory(make_config(spec.agent, values), *self.dims).values())
                     for values in members)  # fmt: skip
-        return total * (2 if spec.population else 1)
+        return total * (2 if spec.pbt else 1)
 
     def open_study(self) -> optuna.Study:
         """The phase's study, opened once in this process and then reused.
@@ -121,9 +121,9 @@ class Phase:
             else seeding.rerun_eval_seed(space.seed, attrs["run"])
         )
         agent, values, budget = space.setup(params)
-        population = self.population(slot) if self.population_based else None
+        pbt = self.pbt_population(slot) if self.population_based else None
         return TrialSpec(
-            population=population,
+            pbt=pbt,
             checkpoints=self.checkpoints(agent, budget),
             agent=agent,
             values=values,
@@ -146,7 +146,7 @@ class Phase:
     def population_based(self) -> bool:
         return self.kind == SEARCH and self.space.pbt is not None
 
-    def population(self, slot: int) -> PopulationSpec:
+    def pbt_population(self, slot: int) -> PBTSpec:
         """The PBT population in search slot ``slot``: members ``slot x size`` to
         ``slot x size + size - 1`` of the sweep, each drawn, seeded and labelled as
         the random sampler's trial of that slot would be (so a random search of
@@ -157,7 +157,7 @@ class Phase:
         members = range(slot * size, (slot + 1) * size)
         params = [draw(space, seeding.sampler_seed(space.seed, m)) for m in members]
         plan = dataclasses.replace(space.pbt.plan, seed=seeding.population_seed(space.seed, slot))
-        return PopulationSpec(plan, tuple(space.setup(p)[1] for p in params),
+        return PBTSpec(plan, tuple(space.setup(p)[1] for p in params),
                               tuple(seeding.trial_seed(space.seed, m) for m in members),
                               tuple(params),
                               tuple(f"population {slot} member {k}" for k in range(size)),

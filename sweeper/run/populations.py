@@ -1,6 +1,6 @@
 """A PBT population trained as one trial of a sweep (``sampler: pbt``).
 
-The phase gives the trial its ``PopulationSpec`` (``sweeper.run.phases``):
+The phase gives the trial its ``PBTSpec`` (``sweeper.run.phases``):
 each member's starting config and seed, and the plan. The population trains
 with ``agents.pbt.train_pbt``; at every round its checkpoint is written
 atomically to ``populations/<slot>.pt``, so a trial that is interrupted
@@ -33,7 +33,7 @@ from sweeper.results import artifacts
 
 
 @dataclass(frozen=True)
-class PopulationSpec:
+class PBTSpec:
     """A PBT population: its plan and, for each member, the config values and
     searched values it starts from, its seed and label."""
 
@@ -63,7 +63,7 @@ class MemberReporter:
         return self.trial is not None and self.trial.should_stop()
 
 
-def train_population(agent: str, env: EnvSpec, budget: Budget, job: PopulationSpec,
+def train_pbt_population(agent: str, env: EnvSpec, budget: Budget, job: PBTSpec,
                      reporter: Reporter | None = None, label: str = "") -> PBTResult:  # fmt: skip
     """Train the population, from its last round's checkpoint if there is one it
     can go on from (``read_checkpoint``); every round's checkpoint is written with
@@ -100,7 +100,7 @@ UNREADABLE = (ValueError, KeyError, TypeError, AttributeError, IndexError, Runti
               OverflowError)  # fmt: skip
 
 
-def identity(agent: str, env: EnvSpec, budget: Budget, job: PopulationSpec) -> str:
+def identity(agent: str, env: EnvSpec, budget: Budget, job: PBTSpec) -> str:
     """Which population a round checkpoint belongs to, as a digest: the agent, env
     and budget, the plan (its seed is the slot's) and each member's starting
     config, seed and label (its slot). Another sweep's, slot's or plan's differs."""

@@ -73,7 +73,7 @@ class Supervisor:
     def start(self, job: WorkerJob) -> None:
         job = dataclasses.replace(job, driver=os.getpid())
         process = self.context.Process(target=worker_main, args=(job,), name="sweeper-worker")
-        with _main_left_alone():
+        with _main_untouched():
             process.start()
         self.processes[process.sentinel] = process
 
@@ -200,7 +200,7 @@ class Supervisor:
 
 
 @contextlib.contextmanager
-def _main_left_alone() -> Iterator[None]:
+def _main_untouched() -> Iterator[None]:
     """While a worker process starts. Each is a fresh process (multiprocessing's
     ``spawn``), which would first run the caller's ``__main__`` again, found by its
     ``__file__`` (or ``__spec__``, for ``python -m``): a script without

@@ -27,7 +27,7 @@ from agents.pbt import PBTResult
 from agents.population import Population
 from sweeper.results import artifacts
 from sweeper.results.trial_files import member_dir, write_lineage, write_trial
-from sweeper.run.populations import PopulationSpec, train_population
+from sweeper.run.populations import PBTSpec, train_pbt_population
 
 # Stop reasons that end a trial as PRUNED in the study: its score is not comparable.
 PRUNED_REASONS = ("pruned", "diverged")
@@ -46,7 +46,7 @@ class TrialSpec:
     eval_episodes: int = 100
     objective: str = "eval"  # "eval": greedy evaluation mean; "train_last100"
     checkpoints: Checkpoints | None = None  # greedy evaluations for the pruner (population agents)
-    population: PopulationSpec | None = None  # a whole PBT population, trained as one trial
+    pbt: PBTSpec | None = None  # a whole PBT population, trained as one trial
     meta: dict[str, Any] = field(default_factory=dict)  # trial number, label, params...
 
 
@@ -60,7 +60,7 @@ class TrialOutcome:
     train_last100: float
     eval_mean: float | None
     wall_time_s: float  # from its admission to its artifacts written
-    population: int = 1  # the most trials trained side by side with it (itself included)
+    side_by_side: int = 1  # the most agents trained side by side with it (itself included)
     # [env steps, mean greedy return] at each checkpoint it reached; a pruned
     # trial stopped at the last one
     checkpoints: list[list[float]] = field(default_factory=list)
@@ -70,6 +70,18 @@ class TrialOutcome:
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+    def study_attrs(self) -> dict[str, Any]:
+        """What the study keeps of it, as the trial's user attributes: every field
+        but the objective and pruned (its value and state), the checkpoints (the
+        pruner's intermediate values) and the members (in its files); a PBT
+        population's best member and where it ended."""
+        elsewhere = ("objective", "pruned", "checkpoints", "best_member", "members")
+        kept = {key: value for key, value in self.to_dict().items() if key not in elsewhere}
+        if self.best_member is not None:
+            kept["best_member"] = self.best_member
+            kept["best_member_params"] = self.members[self.best_member]["end"]
+        return kept
 
 
 OutcomeCallback = Callable[[Any, TrialOutcome], None]
@@ -116,12 +128,12 @@ class TrialPool:
     def __init__(self, on_done: OutcomeCallback | None = None) -> None:
         self.on_done = on_done
         self.populations: dict[str, Population] = {}
-        self.held: dict[tuple[str, int], _Held] = {}  # (agent, member) -> trial
-        self.alone: list[_Held] = []  # trials of agents without a population engine
+        self.members: dict[tuple[str, int], _Training] = {}  # (agent, member) -> its trial
+        self.whole: list[_Training] = []  # trials trained whole, one a step(): no engine, or PBT
         self.failures: list[tuple[Any, BaseException]] = []  # since the last step()
 
     def __len__(self) -> int:
-        return len(self.held) + len(self.alone)
+        return len(self.members) + len(self.whole)
 
     def admit(self, spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None,
               tag: Any = None) -> None:  # fmt: skip
@@ -130,12 +142,12 @@ class TrialPool:
 
     def _admit(self, spec: TrialSpec, out_dir: Path, reporter: Reporter | None, tag: Any) -> None:
         agent = get_agent(spec.agent)
-        held = _Held(spec, make_config(spec.agent, spec.values), out_dir, reporter, tag,
+        training = _Training(spec, make_config(spec.agent, spec.values), out_dir, reporter, tag,
                      time.perf_counter(), peak=1)  # fmt: skip
-        if agent.learner is None or spec.population is not None:
+        if agent.learner is None or spec.pbt is not None:
             # trained alone (a PBT population: as its own population), after the
             # trials admitted before it
-            self.alone.append(held)
+            self.whole.append(training)
             return
         population = self.populations.get(spec.agent)
         if population is None or population.env != spec.env:
@@ -145,11 +157,11 @@ class TrialPool:
                 agent.learner(spec.env), spec.env, functools.partial(self._finish, spec.agent),
                 on_error=functools.partial(self._broke, spec.agent))  # fmt: skip
             self.populations[spec.agent] = population
-        member = population.admit(held.config, spec.seed, spec.budget, reporter,
+        member = population.admit(training.config, spec.seed, spec.budget, reporter,
                                   spec.checkpoints)  # fmt: skip
-        self.held[(spec.agent, member)] = held
-        for other in self.held.values():
-            other.peak = max(other.peak, len(self.held))
+        self.members[(spec.agent, member)] = training
+        for other in self.members.values():
+            other.peak = max(other.peak, len(self.members))
 
     def step(self) -> None:
         """One tick of every population, or one whole trial of an agent without one
@@ -161,29 +173,30 @@ class TrialPool:
             raise TrialFailed(failures)
 
     def _step(self) -> None:
-        if self.alone:
-            held = self.alone.pop(0)
-            spec = held.spec
-            if spec.population is not None:
-                with self._blame(held.tag):
-                    trained = train_population(spec.agent, spec.env, spec.budget,
-                                               spec.population, held.reporter,
+        if self.whole:
+            training = self.whole.pop(0)
+            spec = training.spec
+            if spec.pbt is not None:
+                with self._blame(training.tag):
+                    trained = train_pbt_population(spec.agent, spec.env, spec.budget,
+                                               spec.pbt, training.reporter,
                                                spec.meta.get("label", ""))  # fmt: skip
                     if _stopped(trained):  # its checkpoint is its retry's to go on from
-                        outcome = _stopped_outcome(trained, held.start)
+                        outcome = _stopped_outcome(trained, training.start)
                     else:
-                        outcome = _write_population(spec, trained, held.out_dir, held.start)
-                        spec.population.checkpoint.unlink(missing_ok=True)  # its files say it
+                        outcome = _write_pbt_population(spec, trained, training.out_dir,
+                                                        training.start)  # fmt: skip
+                        spec.pbt.checkpoint.unlink(missing_ok=True)  # its files say it
                 if self.failures:
                     return
                 if self.on_done is not None:
-                    self.on_done(held.tag, outcome)
+                    self.on_done(training.tag, outcome)
                 return
-            with self._blame(held.tag):
-                result = get_agent(spec.agent).train(held.config, spec.env, spec.seed,
-                                                     spec.budget, held.reporter)  # fmt: skip
+            with self._blame(training.tag):
+                result = get_agent(spec.agent).train(training.config, spec.env, spec.seed,
+                                                     spec.budget, training.reporter)  # fmt: skip
             if not self.failures:
-                self._done(held, result)
+                self._done(training, result)
             return
         for population in self.populations.values():
             if population.running:
@@ -201,23 +214,23 @@ class TrialPool:
             self.failures.append((tag, error))
 
     def _finish(self, agent: str, member: int, result: RunResult) -> None:
-        self._done(self.held.pop((agent, member)), result)
+        self._done(self.members.pop((agent, member)), result)
 
     def _broke(self, agent: str, member: int, error: BaseException) -> None:
         """A member whose env raised has left its population: its trial failed."""
-        self.failures.append((self.held.pop((agent, member)).tag, error))
+        self.failures.append((self.members.pop((agent, member)).tag, error))
 
-    def _done(self, held: _Held, result: RunResult) -> None:
+    def _done(self, training: _Training, result: RunResult) -> None:
         failed = len(self.failures)
-        with self._blame(held.tag):
-            outcome = _evaluate_and_write(held.spec, held.config, result, held.out_dir,
-                                          held.start, held.peak)  # fmt: skip
+        with self._blame(training.tag):
+            outcome = _evaluate_and_write(training.spec, training.config, result, training.out_dir,
+                                          training.start, training.peak)  # fmt: skip
         if len(self.failures) == failed and self.on_done is not None:
-            self.on_done(held.tag, outcome)
+            self.on_done(training.tag, outcome)
 
 
 @dataclass
-class _Held:
+class _Training:
     spec: TrialSpec
     config: Any
     out_dir: Path
@@ -256,7 +269,7 @@ def run_trial(spec: TrialSpec, out_dir: Path, reporter: Reporter | None = None) 
 
 
 def _evaluate_and_write(
-    spec: TrialSpec, config: Any, result: RunResult, out_dir: Path, start: float, population: int
+    spec: TrialSpec, config: Any, result: RunResult, out_dir: Path, start: float, side_by_side: int
 ) -> TrialOutcome:
     check_result(result, spec)
     pruned = result.stop_reason in PRUNED_REASONS
@@ -276,7 +289,7 @@ def _evaluate_and_write(
         train_last100=result.last100_mean,
         eval_mean=eval_mean,
         wall_time_s=time.perf_counter() - start,
-        population=population,
+        side_by_side=side_by_side,
         checkpoints=[[steps, score] for steps, score in result.checkpoints],
     )
     _write(out_dir, spec, config, result, returns, outcome)
@@ -320,17 +333,17 @@ def _stopped_outcome(trained: PBTResult, start: float) -> TrialOutcome:
         steps=max(result.steps for result in trained.results),
         episodes=max(result.episodes for result in trained.results),
         train_last100=math.nan, eval_mean=None, wall_time_s=time.perf_counter() - start,
-        population=len(trained.results),
+        side_by_side=len(trained.results),
     )  # fmt: skip
 
 
-def _write_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
+def _write_pbt_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
                       start: float) -> TrialOutcome:  # fmt: skip
     """Evaluate every member of a PBT population as a trial is evaluated; write each
     member's files under ``members/<k>/``, the lineage, and the best member's
     files as the trial's own (so that replay, plots and reports of the trial show
     its best member). The trial's objective is the best member's."""
-    job = spec.population
+    job = spec.pbt
     assert job is not None
     evaluations = [evaluate(r.policy, spec.env, spec.eval_episodes, spec.eval_seed)
                    for r in trained.results]  # fmt: skip
@@ -349,7 +362,7 @@ def _write_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
             objective=objectives[k], pruned=result.stop_reason in PRUNED_REASONS,
             stop_reason=result.stop_reason, steps=result.steps, episodes=result.episodes,
             train_last100=result.last100_mean, eval_mean=means[k], wall_time_s=wall,
-            population=size))  # fmt: skip
+            side_by_side=size))  # fmt: skip
     summary = [{"member": k, "label": job.labels[k], "objective": outcomes[k].objective,
                 "eval_mean": means[k], "train_last100": outcomes[k].train_last100,
                 "start": job.params[k], "end": trained.params[k], "copies": copies[k]}

@@ -22,7 +22,6 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import optuna
 from optuna.exceptions import UpdateFinishedTrialError
@@ -60,10 +59,10 @@ from sweeper.space import Space
 # Trials one worker trains side by side (agents that support populations).
 # 32 is where throughput stops growing (docs/PERFORMANCE.md: the K=128 mix is
 # no faster); TPE learns from finished trials, so it gets smaller populations.
-DEFAULT_POPULATION = {"random": 32, "grid": 32, "tpe": 16, "pbt": 1}
+DEFAULT_SIDE_BY_SIDE = {"random": 32, "grid": 32, "tpe": 16, "pbt": 1}
 # Memory one worker's population may take (its agents' own account: replay rings,
 # networks, batches); a batch stops growing there.
-DEFAULT_POPULATION_MEMORY = 4 * 2**30
+DEFAULT_WORKER_MEMORY = 4 * 2**30
 POLL_S = 5.0  # how often a worker with nothing to claim looks again
 # Why a trial a worker holds can be finished already: a worker of another machine
 # found its heartbeat silent past GRACE_S (this machine slept, or lost the
@@ -82,7 +81,7 @@ class DiskError(Exception):
 
 @dataclass(frozen=True)
 class WorkerJob:
-    """What one worker does: the sweep's phases, up to ``population`` trials at once.
+    """What one worker does: the sweep's phases, up to ``side_by_side`` trials at once.
 
     ``quota`` and ``rerun_quota`` are this worker's even shares of the search
     and of the leaderboard re-runs (the driver splits them among its
@@ -94,30 +93,30 @@ class WorkerJob:
 
     search: Phase
     reruns: Phase
-    population: int = 1
+    side_by_side: int = 1
     quota: int | None = None
     rerun_quota: int | None = None
-    memory_limit: int = DEFAULT_POPULATION_MEMORY
+    memory_limit: int = DEFAULT_WORKER_MEMORY
     log_file: str | None = None  # where its output goes; None: the driver's stdout
     driver: int | None = None  # pid of the driver that started it; None: on its own
 
 
 def worker_job(
-    space: Space, folder: Path, storage_url: str | None, population: int | None = None
+    space: Space, folder: Path, storage_url: str | None, side_by_side: int | None = None
 ) -> WorkerJob:
     """What a worker of this sweep does, for ``sweeper run``'s workers and
-    ``sweeper worker``'s alike: both phases, up to ``population`` trials at once
-    (default: by sampler, ``DEFAULT_POPULATION``). Agents that train one run at a
+    ``sweeper worker``'s alike: both phases, up to ``side_by_side`` trials at once
+    (default: by sampler, ``DEFAULT_SIDE_BY_SIDE``). Agents that train one run at a
     time claim one at a time: a worker holding 32 tabular trials would train them
     one after another while no other worker could take any; so does a PBT sweep,
     whose every trial is a whole population. The driver adds its workers' quotas
     and log file (``dataclasses.replace``)."""
-    population = population or DEFAULT_POPULATION[space.sampler]
+    side_by_side = side_by_side or DEFAULT_SIDE_BY_SIDE[space.sampler]
     if space.sampler == "pbt" or not all(get_agent(agent).learner for agent in space.agents):
-        population = 1
+        side_by_side = 1
     return WorkerJob(Phase(SEARCH, space, folder, storage_url),
                      Phase(RERUNS, space, folder, storage_url),
-                     population=population)  # fmt: skip
+                     side_by_side=side_by_side)  # fmt: skip
 
 
 class StopFlag:
@@ -248,7 +247,7 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
     Continuous batching: the worker keeps its population full. Whenever trials
     leave it (finished, pruned, diverged), it claims more under the lock and
     admits them into the running population, which goes on training, until the
-    phase's plan is used up. It holds at most ``job.population`` trials and no
+    phase's plan is used up. It holds at most ``job.side_by_side`` trials and no
     more memory than ``job.memory_limit``. It claims no more than what is left
     of ``quota`` (its even share), and once that is used up, more only when its
     population is empty, so that workers starting together split the work
@@ -256,7 +255,7 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
     population of them while another goes idle.
     """
     study = phase.open_study()
-    capacity = job.population if quota is None else max(1, min(job.population, quota))
+    capacity = job.side_by_side if quota is None else max(1, min(job.side_by_side, quota))
     running = Running(study, phase, heartbeat, live)
     claimed = 0
     look_again = 0.0  # when to claim again after a claim that found nothing
@@ -268,14 +267,14 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
         # Past its share, a worker takes more only once its population is empty:
         # while it trains, what is free belongs to the shares of the others.
         past_share = quota is not None and share is None and len(running) > 0
-        room = 0 if running.alone or past_share else capacity - len(running)
+        room = 0 if running.holds_retry or past_share else capacity - len(running)
         if room > 0 and (running.left or time.monotonic() >= look_again):
             running.left = False
             memory_left = job.memory_limit - running.memory
             claims = []
             if memory_left > 0 or not len(running):
                 claims = claim_batch(study, phase, room, share, memory_left,
-                                     alone=not len(running))  # fmt: skip
+                                     holding_nothing=not len(running))  # fmt: skip
             if claims:
                 running.admit(claims)
                 claimed += len(claims)
@@ -337,7 +336,7 @@ class Running:
         self.pool = TrialPool(self.done)
         self.held: dict[int, HeldTrial] = {}  # by trial number
         self.left = False
-        self.alone = False  # it holds a retry, which trains alone
+        self.holds_retry = False  # a retry trains alone: nothing is claimed beside it
 
     def __len__(self) -> int:
         return len(self.held)
@@ -351,7 +350,7 @@ class Running:
         self.heartbeat.hold([trial for trial, _ in claims])
         for trial, spec in claims:
             self.held[trial.number] = HeldTrial(trial, spec, self.phase.memory(spec))
-            self.alone = self.alone or "retry_of" in trial.user_attrs
+            self.holds_retry = self.holds_retry or "retry_of" in trial.user_attrs
             self.live.track(self.phase.kind, trial.number, spec.meta["label"], spec.budget)
         self.live.write(force=True)
         self.guarded(lambda: self._admit(claims))
@@ -382,14 +381,8 @@ class Running:
         print(progress_line(self.study, self.phase, number, held.spec, outcome), flush=True)
 
     def _tell(self, trial: optuna.Trial, outcome: TrialOutcome) -> None:
-        for key in ("stop_reason", "steps", "episodes", "train_last100", "eval_mean",
-                    "wall_time_s", "population"):  # fmt: skip
-            value: Any = getattr(outcome, key)
+        for key, value in outcome.study_attrs().items():
             trial.set_user_attr(key, value)
-        if outcome.best_member is not None:  # a PBT population
-            trial.set_user_attr("best_member", outcome.best_member)
-            trial.set_user_attr("best_member_params",
-                                outcome.members[outcome.best_member]["end"])  # fmt: skip
         with self.phase.lock():  # where a worker elsewhere would settle it: not in between
             if self.study._storage.get_trial(trial._trial_id).state.is_finished():
                 raise UpdateFinishedTrialError(f"trial {trial.number} was settled meanwhile")
@@ -407,7 +400,7 @@ class Running:
         self.live.drop(held.trial.number)
         self.left = True
         if not self.held:
-            self.alone = False
+            self.holds_retry = False
 
     def guarded(self, work) -> None:
         """Run ``work``; if it raises, settle every trial held (see the class docstring)."""

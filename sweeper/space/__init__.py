@@ -58,6 +58,7 @@ from sweeper.space.schema import (
     MAX_EVAL_EPISODES,
     MAX_TRIALS,
     PBT_FIXED_KEYS,
+    AnySpaceDocument,
     ChoicesDocument,
     ComparisonDocument,
     EnvDocument,
@@ -67,7 +68,6 @@ from sweeper.space.schema import (
     SearchDocument,
     Trials,
 )
-from sweeper.space.schema import Space as SpaceSchema
 
 DEFAULT_TOP = 10  # best configurations re-run, unless the space says (a comparison: all)
 
@@ -91,7 +91,7 @@ def parse_space(data: Any, *, source: str, default_name: str, check_memory: bool
     population of its own, so ``workers`` of them (None: ``sweeper run``'s
     default, ``DEFAULT_WORKERS``) train up to as many populations at once."""
     try:
-        document = validate(SpaceSchema, data)
+        document = validate(AnySpaceDocument, data)
         common = _common(document, source, document.name or default_name)
         if isinstance(document, ComparisonDocument):
             return _comparison(document, common, check_memory)

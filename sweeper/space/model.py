@@ -106,7 +106,7 @@ class Pruner:
 class PBT:
     """Population-based training's settings (``sampler: pbt``): each trial of the
     search is a population of ``population`` members trained under ``plan``
-    (``agents.pbt``; its seed is set per population, ``Phase.population``)."""
+    (``agents.pbt``; its seed is set per population, ``Phase.pbt_population``)."""
 
     population: int
     plan: PBTPlan

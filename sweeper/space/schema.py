@@ -101,7 +101,7 @@ Seed = bounded(0, MAX_SEED)
 Trials = bounded(1, MAX_TRIALS)
 EvalEpisodes = bounded(1, MAX_EVAL_EPISODES)
 Workers = bounded(1, MAX_WORKERS)
-Population = bounded(1, MAX_TRIALS)  # trials one worker trains side by side
+SideBySide = bounded(1, MAX_TRIALS)  # trials one worker trains side by side
 
 
 class BudgetDocument(Document):
@@ -456,7 +456,8 @@ def _kind(data: Any) -> str:
     return ":comparison" if isinstance(data, dict) and "agents" in data else ":search"
 
 
-Space = Annotated[
+# A space file, of either kind (told apart by its "agents" key).
+AnySpaceDocument = Annotated[
     Annotated[SearchDocument, Tag(":search")] | Annotated[ComparisonDocument, Tag(":comparison")],
     Discriminator(_kind),
 ]
