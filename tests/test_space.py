@@ -91,6 +91,32 @@ def test_grid_enumerates_exactly_its_product(name, tmp_path):
     assert sorted(seen) == sorted(itertools.product(*space.grid().values()))
 
 
+def test_points_train_exactly_the_listed_configurations_in_order(write_space, tmp_path):
+    path = write_space(
+        "agent: dqn\nsampler: grid\nbudget: {max_steps: 100}\nfixed: {batch_size: 32}\n"
+        "points:\n  - {lr: 0.001, gamma: 0.99}\n  - {lr: 0.0001, gamma: 0.99}\n"
+        "  - {lr: 0.001, gamma: 0.9}\n"
+    )
+    space = load_space(str(path))
+    assert space.trials == 3
+    assert space.grid() == {"lr": [0.001, 0.0001], "gamma": [0.99, 0.9]}
+    phase = Phase(SEARCH, space, tmp_path)
+    study = optuna.create_study(direction="maximize")
+    seen = []
+    for slot in (2, 0, 1):  # a slot's point does not depend on the order slots are drawn
+        study.sampler = phase.sampler(slot)
+        seen.append((slot, space.suggest(study.ask())))
+    assert sorted(seen) == [(k, dict(p)) for k, p in enumerate(space.points)]
+    assert [p for _, p in sorted(seen)] == [
+        {"lr": 0.001, "gamma": 0.99},
+        {"lr": 0.0001, "gamma": 0.99},
+        {"lr": 0.001, "gamma": 0.9},
+    ]
+    recorded = parse_space(space.to_dict(), source="sweep.json", default_name="space")
+    assert "params" not in space.to_dict()
+    assert recorded.points == space.points and recorded.trials == 3
+
+
 def test_random_draws_depend_only_on_trial_number(tmp_path):
     space = load_space("random_dqn")
     phase = Phase(SEARCH, space, tmp_path)

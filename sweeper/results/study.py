@@ -10,7 +10,9 @@ from __future__ import annotations
 import functools
 import os
 import sys
+import warnings
 from pathlib import Path
+from typing import Any
 
 import optuna
 import sqlalchemy
@@ -322,6 +324,15 @@ def make_sampler(
     if name == "tpe":
         return optuna.samplers.TPESampler(seed=seed, constant_liar=True)
     raise ValueError(f"unknown sampler {name!r}")
+
+
+def point_sampler(point: dict[str, Any]) -> optuna.samplers.BaseSampler:
+    """A sampler that gives every parameter its value in ``point`` (``points:``):
+    Optuna's PartialFixedSampler, all fixed (its experimental notice is not the
+    user's concern)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.samplers.PartialFixedSampler(point, optuna.samplers.RandomSampler(seed=0))
 
 
 def make_pruner(pruner: Pruner) -> optuna.pruners.BasePruner:

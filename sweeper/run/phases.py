@@ -21,6 +21,7 @@ from sweeper.results.study import (
     make_pruner,
     make_sampler,
     open_storage,
+    point_sampler,
     study_name,
 )
 from sweeper.run.populations import PBTSpec
@@ -61,6 +62,8 @@ class Phase:
         if self.kind == RERUNS or self.space.sampler == "pbt":
             # re-runs are all queued; a population draws its members itself
             return quiet_sampler()
+        if self.space.points:  # slot k trains points[k], as listed
+            return point_sampler(self.space.points[slot])
         if self.space.sampler == "grid":
             return make_sampler("grid", self.space.seed, self.space.grid())
         return make_sampler(self.space.sampler, seeding.sampler_seed(self.space.seed, slot))

@@ -115,7 +115,9 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
     config_type = get_agent(document.agent).config_type
     env, dims = build_env(document.env, (document.agent,))
     fixed, config = _fixed(document.agent, document.fixed, "fixed")
-    params = tuple(_param(config_type, name, spec) for name, spec in document.params.items())
+    points = _points(document.agent, fixed, document.points or [])
+    searched = _point_choices(points) if points else document.params
+    params = tuple(_param(config_type, name, spec) for name, spec in searched.items())
     if check_memory:
         _check_memory("fixed", document.agent, config, dims)
     _check_configs(document.agent, fixed, params, dims, check_memory)
@@ -130,7 +132,7 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
         **common, agent=document.agent, env=env, trials=trials,
         pruner=_pruner(document.pruner, document.agent, budget, trials),
         budget=budget, fixed=fixed, params=params,
-        trials_per_experiment=document.trials_per_experiment, pbt=pbt,
+        trials_per_experiment=document.trials_per_experiment, pbt=pbt, points=points,
         leaderboard_top=(0 if pbt else DEFAULT_TOP) if top is None else top,
     )  # fmt: skip
 
@@ -382,10 +384,44 @@ def _check_memory(key: str, agent: str, config: Any, dims: tuple[int, int]) -> N
         raise ConfigError(key, problem)
 
 
+def _points(agent: str, fixed: dict[str, Any], points: list[dict[str, Any]]
+            ) -> tuple[dict[str, Any], ...]:  # fmt: skip
+    """``points:``, each typed as the agent's config declares its values and checked
+    whole by the agent (with the fixed values), none listed twice."""
+    typed = []
+    for i, point in enumerate(points):
+        try:
+            values = config_values(get_agent(agent).config_type, point)
+            make_config(agent, {**fixed, **values})
+        except ConfigError as error:
+            raise ConfigError(f"points[{i}].{error.key}", error.message) from None
+        for name, value in values.items():
+            if isinstance(value, tuple):
+                raise ConfigError(f"points[{i}].{name}", "list-valued parameters cannot be "
+                                  "searched")  # fmt: skip
+        if values in typed:
+            raise ConfigError(f"points[{i}]", f"the same configuration as "
+                              f"points[{typed.index(values)}]")  # fmt: skip
+        typed.append(values)
+    return tuple(typed)
+
+
+def _point_choices(points: tuple[dict[str, Any], ...]) -> dict[str, list[Any]]:
+    """Each hyperparameter the points set, with the values they give it (in the order
+    first given): what the study records as its distribution."""
+    return {name: list(dict.fromkeys(point[name] for point in points)) for name in points[0]}
+
+
 def _planned(document: SearchDocument, params: tuple[Param, ...]) -> int:
     """The search trials a space plans: as asked for, or a grid's size."""
     if document.sampler != "grid":
         return validate(Trials, document.planned, "trials")
+    if document.points is not None:
+        size = len(document.points)
+        if document.planned is not None and document.planned != size:
+            raise ConfigError("trials", f"points lists {size} configurations; omit trials "
+                              f"or set {size}")  # fmt: skip
+        return size
     ranged = [p.name for p in params if not p.choices]
     if ranged:
         raise ConfigError(f"params.{ranged[0]}", "the grid sampler needs a list of choices")

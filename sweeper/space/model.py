@@ -150,6 +150,8 @@ class Space:
     leaderboard_top: int = 10
     leaderboard_seeds: int = 5
     pbt: PBT | None = None  # population-based training (a search's sampler: pbt)
+    # a search's grid of these configurations alone (``points:``): slot k trains points[k]
+    points: tuple[dict[str, Any], ...] = ()
     description: str = ""
     source: str = ""
 
@@ -252,6 +254,9 @@ class SearchSpace(Space):
             out["trials_per_experiment"] = self.trials_per_experiment
         if self.pbt:
             out["pbt"] = self.pbt.to_dict()
+        if self.points:
+            out["points"] = [dict(point) for point in self.points]
+            del out["params"]
         return out
 
 

@@ -311,6 +311,9 @@ def _agent_name(name: str) -> str:
 AgentName = Annotated[Text, AfterValidator(_agent_name)]
 
 
+Points = Annotated[list[dict[Text, Any]], Field(min_length=1, max_length=MAX_TRIALS)]
+
+
 class SearchDocument(SpaceDocument):
     """A search over one agent's hyperparameters (``agent:``, ``params:``)."""
 
@@ -322,6 +325,8 @@ class SearchDocument(SpaceDocument):
     budget: BudgetDocument
     fixed: dict[Text, Any] = Field(default_factory=dict)
     params: dict[Text, Any] = Field(default_factory=dict)
+    # sampler: grid over these configurations alone, in this order (not a product)
+    points: Points | None = None
     pbt: PBTDocument | None = None
 
     @model_validator(mode="after")
@@ -382,6 +387,32 @@ class SearchDocument(SpaceDocument):
         if self.pbt.mutate is not None:
             return list(self.pbt.mutate)
         return [name for name in self.params if name not in PBT_FIXED_KEYS + PBT_CARRIED_KEYS]
+
+    @model_validator(mode="after")
+    def _points(self) -> SearchDocument:
+        """``points:`` is a grid of the configurations listed, each trained once in
+        the order given: every point sets the same hyperparameters, none twice."""
+        if self.points is None:
+            return self
+        if self.sampler != "grid":
+            raise ConfigError("points", f"a list of configurations for sampler: grid, but "
+                              f"the sampler is {self.sampler}")  # fmt: skip
+        if self.params:
+            raise ConfigError("params", "points lists the configurations; a grid takes "
+                              "params or points, not both")  # fmt: skip
+        names = list(self.points[0])
+        for i, point in enumerate(self.points):
+            if not point:
+                raise ConfigError(f"points[{i}]", "expected a mapping of hyperparameters "
+                                  "to values, got an empty one")  # fmt: skip
+            if sorted(point) != sorted(names):
+                raise ConfigError(f"points[{i}]", f"sets {', '.join(sorted(point))}; every "
+                                  f"point sets the same as points[0]: "
+                                  f"{', '.join(sorted(names))}")  # fmt: skip
+        for key in self.fixed.keys() & set(names):
+            raise ConfigError(f"points[0].{key}", "also set under fixed; a parameter is "
+                              "either fixed or searched")  # fmt: skip
+        return self
 
     @model_validator(mode="after")
     def _trials(self) -> SearchDocument:

@@ -1,0 +1,5 @@
+# expect: points: expected
+agent: dqn
+sampler: grid
+budget: {max_steps: 100}
+points: []
