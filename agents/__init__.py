@@ -25,7 +25,7 @@ from agents.base import (
     RunResult,
 )
 from agents.config import build_config
-from agents.schema import ConfigError
+from agents.validation import ConfigError
 
 # The default budget of a DQN run: long enough for Gülsøy's Configuration-3
 # to solve LunarLander-v3 (see README, "Budgets"); on the classic-control envs,

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from threadpoolctl import threadpool_limits
 
-from agents.schema import ConfigError, clip
+from agents.validation import ConfigError, clip
 
 DEFAULT_ENV_ID = "LunarLander-v3"
 

@@ -1,4 +1,4 @@
-"""Agent configs: frozen dataclasses, built from untyped mappings through ``agents.schema``.
+"""Agent configs: frozen dataclasses, built from untyped mappings through ``agents.validation``.
 
 YAML files and ``--set key=value`` flags both arrive here. A config dataclass
 declares plain annotations (``lr: float = 1e-4``); each given value is
@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict, Field, create_model
 
-from agents.schema import ConfigError, schema_type, show, validate
+from agents.validation import ConfigError, schema_type, show, validate
 
 
 def field_types(config_type: type) -> dict[str, Any]:

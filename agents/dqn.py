@@ -37,7 +37,7 @@ from agents.nets import StackedAdam, StackedMLP
 from agents.population import FinishCallback, train_together
 from agents.replay import ReplayRing, Ring, replay_bytes
 from agents.schedules import EpsilonSchedule
-from agents.schema import ConfigError, is_integer, is_number, show
+from agents.validation import ConfigError, is_integer, is_number, show
 
 # What the stacked learner keeps per network parameter (``_Group``): float32
 # weights, their gradient, Adam's two moments and the target network's copy.

@@ -31,8 +31,8 @@ import torch
 from agents.base import Budget, EnvSpec, EpisodeLog, Reporter, RunResult, format_bytes
 from agents.config import check_range
 from agents.schedules import EpsilonSchedule
-from agents.schema import ConfigError
 from agents.td import run_td
+from agents.validation import ConfigError
 
 # Ranges each continuous dimension is scaled from (and clipped to).
 LOW = np.array([-1.0, -0.1, -1.5, -1.5, -0.8, -1.5])

@@ -53,7 +53,7 @@ import numpy as np
 from agents.base import Budget, EnvSpec, Reporter, RunResult, derive_seed
 from agents.evaluation import evaluate
 from agents.population import MemberRecord, Population, StackedLearner
-from agents.schema import is_integer, is_number, show
+from agents.validation import is_integer, is_number, show
 
 ReplayRule = Literal["copy", "keep"]
 # Streams of a population's seeds, so that no two uses collide.

@@ -24,7 +24,7 @@ from importlib.metadata import EntryPoint, entry_points
 from types import ModuleType
 
 from agents.base import AGENT_CONTRACT, AgentSpec
-from agents.schema import clip
+from agents.validation import clip
 
 ENTRY_POINT_GROUP = "lunar_sweeper.agents"
 # package.module:NAME with Python identifiers only: never a file path.

@@ -30,8 +30,8 @@ import torch
 from agents.base import Budget, EnvSpec, EpisodeLog, Reporter, RunResult, format_bytes
 from agents.config import check_range
 from agents.schedules import EpsilonSchedule, check_knots
-from agents.schema import ConfigError
 from agents.td import run_td
+from agents.validation import ConfigError
 
 DIMENSIONS = ("x", "y", "vx", "vy", "angle", "omega")
 BYTES_PER_VALUE = 8  # float64 table

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from agents.schema import Bool, ConfigError, Positive, Text, bounded, show, show_typed, validate
+from agents.validation import Bool, ConfigError, Positive, Text, bounded, show, show_typed, validate
 from sweeper.reports.plots import PlotSet, plot_sweep
 from sweeper.reports.report import (
     SweepView,

@@ -24,7 +24,7 @@ from sqlalchemy.exc import SAWarning
 from agents import AGENTS, Budget, ConfigError, EnvSpec, get_agent, make_config, plugins
 from agents.base import EpisodeCapWarning, use_one_core
 from agents.config import config_to_dict
-from agents.schema import Positive, bounded, clip, show, validate
+from agents.validation import Positive, bounded, clip, show, validate
 from sweeper import api
 from sweeper.reports.export import FORMATS, compare, compare_title, render
 from sweeper.reports.page import PAGE, write_page

@@ -16,8 +16,8 @@ from agents.evaluation import evaluate
 from agents.heuristics import ValueHeuristicConfig, ValueHeuristicPolicy
 from agents.linear_sarsa import Features, LinearSarsaConfig, sarsa_update
 from agents.nets import StackedMLP
-from agents.schema import show
 from agents.tabular import Discretizer, TabularConfig, td_update
+from agents.validation import show
 from sweeper.cli import main
 from sweeper.reports.replay import replay
 from tests.test_sweep import trials_of

@@ -22,7 +22,7 @@ import numpy as np
 from agents import ConfigError, EnvSpec, get_agent, make_config
 from agents.base import AgentSpec, Policy
 from agents.rollout import act_one
-from agents.schema import bounded, validate
+from agents.validation import bounded, validate
 from sweeper.results import artifacts, trial_files
 from sweeper.results.artifacts import DamagedFile
 from sweeper.space import MAX_EVAL_EPISODES, build_env

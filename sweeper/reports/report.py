@@ -10,7 +10,7 @@ import pandas as pd
 from optuna.trial import FrozenTrial
 
 from agents.pbt import PBTPlan, finite_number, lineage_problem
-from agents.schema import show
+from agents.validation import show
 from sweeper.results import artifacts, layout, trial_files
 from sweeper.results.history import read_runs, runs_summary
 from sweeper.results.leaderboard import completed, leaderboard, search_table

@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.schema import show
+from agents.validation import show
 from sweeper.results import artifacts
 from sweeper.results.artifacts import DamagedFile
 from sweeper.results.layout import RUNS_JSON

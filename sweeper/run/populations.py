@@ -28,7 +28,7 @@ import numpy as np
 from agents import Reporter, get_agent, make_config
 from agents.base import Budget, EnvSpec
 from agents.pbt import PBTCheckpoint, PBTPlan, PBTResult, train_pbt
-from agents.schema import clip
+from agents.validation import clip
 from sweeper.results import artifacts
 
 

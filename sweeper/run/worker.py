@@ -29,7 +29,7 @@ from optuna.trial import TrialState
 
 from agents import get_agent
 from agents.base import Episode, use_one_core
-from agents.schema import clip
+from agents.validation import clip
 from sweeper.results import journal
 from sweeper.results.artifacts import is_disk_error
 from sweeper.results.layout import tensorboard_dir, trial_dir

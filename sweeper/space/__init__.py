@@ -43,7 +43,7 @@ from agents.base import (
 )
 from agents.config import config_values, field_types
 from agents.pbt import Mutable, PBTPlan
-from agents.schema import ConfigError, clip, describe, schema_type, show, show_typed, validate
+from agents.validation import ConfigError, clip, describe, schema_type, show, show_typed, validate
 from sweeper.space.files import (
     SPACES_DIR,
     SpaceError,

@@ -13,7 +13,7 @@ from typing import Any
 
 import yaml
 
-from agents.schema import clip, show, show_typed
+from agents.validation import clip, show, show_typed
 from sweeper.space.schema import ComparisonDocument, SearchDocument
 
 SPACES_DIR = Path(__file__).resolve().parents[2] / "search_spaces"

@@ -5,7 +5,7 @@ A space is a search (``agent:``, ``params:``) or a comparison of agents
 ``ComparisonDocument``, told apart by the ``agents`` key. What depends on the
 agent (which hyperparameters exist, their types, what the agent accepts) is
 checked after this, in ``sweeper.space``, through the same layer
-(``agents.schema``).
+(``agents.validation``).
 
 The bounds of counts live here and nowhere else; the command line uses the
 same types (``Workers``, ``EvalEpisodes``, ``Seed``...). An Optuna study holds
@@ -26,7 +26,7 @@ from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag,
 
 from agents import Budget, EnvSpec, get_agent
 from agents.pbt import PBTPlan, copiers
-from agents.schema import (
+from agents.validation import (
     Bool,
     ConfigError,
     Document,
