@@ -42,7 +42,7 @@ from sweeper.reports.report import (
     space_from_storage,
     status_line,
 )
-from sweeper.results import artifacts, trial_files
+from sweeper.results import artifacts, intervals, trial_files
 from sweeper.results.artifacts import ResultsError
 from sweeper.results.folder import ResultsUnwritable, SweepMismatch, check_writable
 from sweeper.results.layout import VIDEOS_DIR, sweep_dir, trial_dir
@@ -505,8 +505,9 @@ def cmd_report(args: argparse.Namespace) -> int:
         print(render_report(view, top=args.top))
     else:
         kind, frame = result_table(view, args.top)
+        meta = {"interval": intervals.DESCRIPTION} if kind == "leaderboard" else {}
         print(render(frame, args.format, title="", sweep=view.space.name, table=kind,
-                     status=status_line(view)))  # fmt: skip
+                     status=status_line(view), **meta))  # fmt: skip
     if args.html:
         page = write_page(view, plot_sweep(view))
         # csv, json and markdown keep stdout to their rows

@@ -15,6 +15,7 @@ import optuna
 import pandas as pd
 import pytest
 from optuna.trial import TrialState
+from scipy import stats
 
 from agents import EnvSpec, make_config
 from agents.dqn import policy_from_weights
@@ -121,7 +122,15 @@ def test_smoke_sweep_leaderboard_reruns_the_top_configs(smoke):
         "Runs",
         "Average",
         "Std",
+        "IQM",
+        "CI low",
+        "CI high",
         "Solved",
+        "Solved rate",
+        "Solved low",
+        "Solved high",
+        "P(1st better)",
+        "vs 1st",
     ]
     assert len(board) == space.leaderboard_top
     assert board["Rank"].tolist() == [1, 2]
@@ -132,6 +141,14 @@ def test_smoke_sweep_leaderboard_reruns_the_top_configs(smoke):
         assert row["Average"] == pytest.approx(np.mean(runs))
         assert row["Std"] == pytest.approx(np.std(runs, ddof=1))
         assert row["Solved"] == (row["Average"] >= 200)
+        assert row["IQM"] == pytest.approx(np.mean(runs))  # two runs: nothing trimmed
+        half = stats.t.ppf(0.975, 1) * np.std(runs, ddof=1) / np.sqrt(2)
+        assert (row["CI low"], row["CI high"]) == pytest.approx(
+            (np.mean(runs) - half, np.mean(runs) + half)
+        )
+        assert row["Solved rate"] == np.mean(np.array(runs) >= 200)
+    assert board["vs 1st"][0] == "leader" and np.isnan(board["P(1st better)"][0])
+    assert board["vs 1st"][1] in ("tied", "behind")
     # The top configurations are the best distinct parameter sets of the search.
     best = sorted(search.values(), key=lambda t: -t.value)
     assert board.loc[board["Conf."] == 1, "Search"].item() == pytest.approx(best[0].value)
@@ -142,6 +159,21 @@ def test_report_prints_the_leaderboard_table(smoke, capsys):
     out = capsys.readouterr().out
     assert "4/4 trials finished" in out and "Leaderboard: top 2" in out
     assert "Run 1" in out and "Average" in out and "Solved" in out
+    board = pd.read_csv(smoke / "leaderboard.csv")
+    table = out[out.index(" Rank ") :]
+    header = table.splitlines()[0].split()
+    assert header[header.index("Std") + 1 :][:4] == ["IQM", "95%", "CI", "Solved"]
+    for _, row in board.iterrows():
+        assert f"[{row['CI low']:.2f}, {row['CI high']:.2f}]" in table
+        assert f"{row['IQM']:.2f}" in table
+    mark = board["vs 1st"][1]  # the second row, against rank 1, in words and in the table
+    verdict = {"tied": "Rank 1 is not separated at 95% from rank 2: with these seeds, which",
+               "behind": "Rank 1 is separated from every other row at 95%."}[mark]  # fmt: skip
+    assert verdict in out and f" {mark}\n" in table
+    assert "CI: a 95% Student's t interval of the mean over the runs" in out
+    # Seeded bootstrap, sorted everything: the same results give the same bytes.
+    assert main(["report", "smoke", "--results", str(smoke.parent)]) == 0
+    assert capsys.readouterr().out == out
 
 
 def test_same_sweep_twice_gives_identical_scores(smoke, tmp_path):

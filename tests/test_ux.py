@@ -18,7 +18,7 @@ import pytest
 from sweeper.cli import main
 from sweeper.reports.page import PAGE
 from sweeper.reports.plots import SUMMARY_PLOTS, moving_average
-from sweeper.reports.report import load_sweep
+from sweeper.reports.report import load_sweep, readable
 from sweeper.results.standing import Standing
 from sweeper.results.study import SEARCH
 from sweeper.run.progress import (
@@ -116,11 +116,21 @@ def test_every_report_format_holds_the_same_rows(smoke, capsys):
     assert payload["table"] == "leaderboard" and payload["sweep"] == "smoke"
     from_json = pd.DataFrame(payload["rows"], columns=payload["columns"])
     pd.testing.assert_frame_equal(from_json, board, check_dtype=False)
+    assert payload["interval"] == "a 95% Student's t interval of the mean over the runs"
     from_markdown = parse_markdown(report(smoke, capsys, "--format", "markdown"))
-    assert list(from_markdown.columns) == list(board.columns)
+    # For a person: each interval in one cell, its ends two decimals apart from the csv's
+    shown = readable(board)
+    assert list(from_markdown.columns) == list(shown.columns)
+    assert "95% CI" in shown.columns and "CI low" not in shown.columns
     assert len(from_markdown) == len(board)
-    for column in board.columns:  # two decimals for scores, parameters as written
-        expected = board[column]
+    for i, row in board.iterrows():
+        assert from_markdown["95% CI"][i] == f"[{row['CI low']:.2f}, {row['CI high']:.2f}]"
+        hits = round(row["Solved rate"] * row["Runs"])
+        assert from_markdown["Solved runs"][i] == (
+            f"{hits}/{row['Runs']} [{row['Solved low']:.2f}, {row['Solved high']:.2f}]"
+        )
+    for column in shown.columns:  # two decimals for scores, parameters as written
+        expected = shown[column]
         if expected.dtype.kind == "f":
             got = from_markdown[column].replace("-", "nan").astype(float)
             np.testing.assert_allclose(got, expected, atol=0.005)
@@ -183,6 +193,11 @@ def test_the_html_page_opens_in_a_real_browser(smoke, capsys):
     assert leaderboard.count('<tr class="row') == len(board)
     for value in board["Average"]:
         assert f"{value:.2f}" in leaderboard
+    for _, row in board.iterrows():  # each interval in one cell, and the rows tied with rank 1
+        assert f"[{row['CI low']:.2f}, {row['CI high']:.2f}]" in leaderboard
+    assert leaderboard.count('<tr class="row tied') + leaderboard.count(
+        '<tr class="row solved tied') == (board["vs 1st"] == "tied").sum()
+    assert dom.count('<p class="verdict">') == 2
     assert dom.count('<tr class="trial">') == 4
     assert dom.count('href="plots/trials/') == 4
 

@@ -20,7 +20,7 @@ from optuna.trial import FrozenTrial
 
 from sweeper.reports.export import format_cell
 from sweeper.reports.plots import SUMMARY_PLOTS, PlotSet
-from sweeper.reports.report import SweepView, result_table, status_line
+from sweeper.reports.report import SweepView, readable, result_table, status_line, verdict
 from sweeper.results import artifacts, layout
 from sweeper.results.layout import PAGE
 from sweeper.results.leaderboard import params_text
@@ -32,6 +32,7 @@ h1 { font-size: 1.5em; } h2 { font-size: 1.2em; margin-top: 2em; }
 table { border-collapse: collapse; font-size: 0.85em; }
 th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
 th { background: #f2f2f2; } tr.solved td { background: #eaf7ea; }
+tr.tied td:last-child { font-weight: bold; } p.verdict { max-width: 60em; }
 td.text { text-align: left; } .status { color: #555; }
 figure { display: inline-block; margin: 0.5em; } img { max-width: 100%; border: 1px solid #ddd; }
 """
@@ -50,14 +51,20 @@ def _table(frame: pd.DataFrame, table_id: str) -> str:
     head = "".join(f"<th>{html.escape(str(c))}</th>" for c in frame.columns)
     rows = []
     for record in frame.to_dict(orient="records"):
-        solved = " solved" if record.get("Solved") is True else ""
+        # solved: the row's Average reaches the threshold; tied: not separated from rank 1
+        marks = " solved" if record.get("Solved") is True else ""
+        marks += " tied" if record.get("vs 1st") == "tied" else ""
         cells = []
         for column, value in record.items():
             kind = "text" if isinstance(value, str) else "num"
             cells.append(f'<td class="{kind}">{html.escape(format_cell(str(column), value))}</td>')
-        rows.append(f'<tr class="row{solved}">{"".join(cells)}</tr>')
+        rows.append(f'<tr class="row{marks}">{"".join(cells)}</tr>')
     return (f'<table id="{table_id}"><thead><tr>{head}</tr></thead>'
             f'<tbody>{"".join(rows)}</tbody></table>')  # fmt: skip
+
+
+def _verdict(board: pd.DataFrame) -> str:
+    return "".join(f'<p class="verdict">{html.escape(line)}</p>' for line in verdict(board))
 
 
 def _image(path: Path) -> str:
@@ -112,7 +119,8 @@ def render_page(view: SweepView, plots: PlotSet) -> str:
 <p class="status">{html.escape(status_line(view))}</p>
 <p class="status">{source}</p>
 <h2>{html.escape(heading)}</h2>
-{_table(frame, kind)}
+{_table(readable(frame), kind)}
+{_verdict(frame) if kind == "leaderboard" else ""}
 <h2>Plots</h2>
 {figures or "<p>No plots yet.</p>"}
 <h2>All search trials</h2>

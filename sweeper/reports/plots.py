@@ -4,8 +4,11 @@
                         moving average and the solved line; the TD loss below
                         (Gülsøy's figures 3-20)
     reruns/<n>.png      the same for one leaderboard re-run
-    leaderboard.png     each configuration's run scores, their mean and std
+    leaderboard.png     each configuration's run scores, their mean with its 95%
+                        interval and their IQM; orange where not separated from rank 1
     top_curves.png      the moving averages of the best trials, overlaid
+    rerun_curves.png    each leaderboard configuration's re-runs: the IQM over seeds
+                        of their moving averages, with a 95% bootstrap band
     param_effects.png   the objective against each hyperparameter's values
     history.png         Optuna's optimisation history
     importances.png     Optuna's parameter importances (fANOVA)
@@ -42,7 +45,7 @@ import optuna
 from optuna.trial import TrialState
 
 from sweeper.reports.report import SweepView, finished_populations
-from sweeper.results import artifacts, layout, trial_files
+from sweeper.results import artifacts, intervals, layout, trial_files
 from sweeper.results.leaderboard import completed, leaderboard, params_text
 from sweeper.results.standing import stopped
 from sweeper.results.study import RERUNS, SEARCH
@@ -160,15 +163,20 @@ def plot_leaderboard(view: SweepView, path: Path) -> str | None:
         ax.scatter(i + rng.uniform(-0.12, 0.12, len(values)), values, color="tab:blue",
                    alpha=0.6, s=18, label="run" if i == 0 else None)  # fmt: skip
         if len(values):
-            spread = row["Std"] if math.isfinite(row["Std"]) else 0.0
-            ax.errorbar(i, row["Average"], yerr=spread, fmt="D", color="black", capsize=4,
-                        label="mean ± std" if i == 0 else None)  # fmt: skip
+            low, high = row["CI low"], row["CI high"]
+            span = [[row["Average"] - low], [high - row["Average"]]] if math.isfinite(low) else 0
+            tied = row["vs 1st"] == "tied"
+            label = f"mean, {intervals.CONFIDENCE:.0%} CI" if i == 0 else None
+            ax.errorbar(i, row["Average"], yerr=span, fmt="D", capsize=4,
+                        color="tab:orange" if tied else "black", label=label)  # fmt: skip
+            ax.scatter(i + 0.22, row["IQM"], marker="_", s=120, color="tab:red",
+                       label="IQM" if i == 0 else None)  # fmt: skip
     _solved_line(ax, view.space.solved_threshold)
     ax.set_xticks(range(len(board)), [f"conf {c}" for c in board["Conf."]], rotation=45,
                   ha="right")  # fmt: skip
     ax.set_ylabel(f"{view.space.objective} score")
-    ax.set_title(f"{view.space.name}: top {len(board)} configurations, "
-                 f"{len(runs)} seeds each", fontsize=10)  # fmt: skip
+    ax.set_title(f"{view.space.name}: top {len(board)} configurations, {len(runs)} seeds each"
+                 "\norange: not separated from rank 1 (Welch's t, 95%)", fontsize=10)  # fmt: skip
     ax.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, path)
@@ -197,6 +205,47 @@ def plot_top_curves(view: SweepView, path: Path) -> str | None:
     ax.set_ylabel(f"mean return of the last {WINDOW} episodes")
     ax.set_title(f"{view.space.name}: the {len(curves)} best trials", fontsize=10)
     ax.legend(fontsize=7, ncol=2 if len(curves) > 8 else 1)
+    fig.tight_layout()
+    save_figure(fig, path)
+    return None
+
+
+def plot_rerun_curves(view: SweepView, path: Path) -> str | None:
+    """Each leaderboard configuration's learning curve over its seeds: the IQM of the
+    runs' moving averages at each episode, with its 95% bootstrap band, up to the
+    episode every run reached (runs of one step budget end at different episodes)."""
+    if not view.space.leaderboard_top:
+        return "this space has no leaderboard phase"
+    by_rank: dict[int, list[np.ndarray]] = {}
+    for run in sorted(completed(view.reruns), key=lambda t: t.number):
+        found = trial_files.read_curves(layout.trial_dir(view.folder, RERUNS, run.number),
+                                        ("scores",))  # fmt: skip
+        rank = run.user_attrs.get("rank")
+        if rank is not None and "scores" in found and len(found["scores"]):
+            by_rank.setdefault(rank, []).append(found["scores"])
+    if not by_rank:
+        return "no leaderboard re-run has its scores here"
+    board = leaderboard(view.search, view.reruns, view.space)
+    fig, ax = plt.subplots(figsize=(9, 5.5))
+    colors = plt.cm.viridis(np.linspace(0, 0.9, len(board)))
+    for color, (_, row) in zip(colors, board.iterrows(), strict=True):
+        runs = by_rank.get(row["Conf."], [])
+        if not runs:
+            continue
+        length = min(len(r) for r in runs)
+        curves = np.stack([moving_average(r)[:length] for r in runs])
+        middle, low, high = intervals.curve_band(curves)
+        episodes = np.arange(1, length + 1)
+        ax.plot(episodes, middle, color=color, linewidth=1.4,
+                label=f"rank {row['Rank']} (conf {row['Conf.']}), {len(runs)} seeds")  # fmt: skip
+        if len(runs) > 1:
+            ax.fill_between(episodes, low, high, color=color, alpha=0.2, linewidth=0)
+    _solved_line(ax, view.space.solved_threshold)
+    ax.set_xlabel("episode (up to the shortest run's last)")
+    ax.set_ylabel(f"IQM over seeds of the last-{WINDOW} mean return")
+    ax.set_title(f"{view.space.name}: the leaderboard's re-runs, IQM with its "
+                 f"{intervals.CONFIDENCE:.0%} bootstrap band", fontsize=10)  # fmt: skip
+    ax.legend(fontsize=7, ncol=2 if len(board) > 8 else 1)
     fig.tight_layout()
     save_figure(fig, path)
     return None
@@ -422,6 +471,7 @@ def _plottable(value, levels: list | None):
 SUMMARY_PLOTS: dict[str, Callable[[SweepView, Path], str | None]] = {
     "leaderboard.png": plot_leaderboard,
     "top_curves.png": plot_top_curves,
+    "rerun_curves.png": plot_rerun_curves,
     "param_effects.png": plot_param_effects,
     "history.png": plot_history,
     "importances.png": plot_importances,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -11,7 +12,7 @@ from optuna.trial import FrozenTrial
 
 from agents.pbt import PBTPlan, finite_number, lineage_problem
 from agents.validation import show
-from sweeper.results import artifacts, layout, trial_files
+from sweeper.results import artifacts, intervals, layout, trial_files
 from sweeper.results.history import read_runs, runs_summary
 from sweeper.results.leaderboard import completed, leaderboard, search_table
 from sweeper.results.standing import Standing, standing
@@ -103,7 +104,7 @@ def space_from_storage(name: str, storage_url: str) -> Space:
     return parse_space(study.user_attrs["space"], source=source, default_name=name)
 
 
-SCORE_PREFIXES = ("Search", "Average", "Std", "Score", "Seconds", "Run ")
+SCORE_PREFIXES = ("Search", "Average", "Std", "Score", "Seconds", "Run ", "IQM", "CI ", "P(")
 
 
 def is_score_column(name: object) -> bool:
@@ -124,6 +125,58 @@ def format_table(frame: pd.DataFrame) -> str:
         else:
             formatters[column] = lambda v: "-" if pd.isna(v) else f"{v:g}"
     return frame.to_string(index=False, formatters=formatters, na_rep="-")
+
+
+def readable(frame: pd.DataFrame) -> pd.DataFrame:
+    """A leaderboard as a person reads it (the terminal table, Markdown, the page):
+    the mean's interval in one cell, ``[low, high]``, and the solved runs with
+    their rate's interval, ``4/5 [0.38, 0.96]``. Other frames are left as they are."""
+    if "CI low" not in frame.columns:
+        return frame
+    out = frame.copy()
+    out.insert(
+        out.columns.get_loc("CI low"),
+        f"{intervals.CONFIDENCE:.0%} CI",
+        [_pair(lo, hi) for lo, hi in zip(out["CI low"], out["CI high"], strict=True)],
+    )
+    if "Solved rate" in out.columns and out["Solved rate"].notna().any():
+        out.insert(out.columns.get_loc("Solved") + 1, "Solved runs", [
+            "-" if pd.isna(rate) else f"{round(rate * n)}/{n} {_pair(lo, hi)}"
+            for rate, n, lo, hi in zip(out["Solved rate"], out["Runs"], out["Solved low"],
+                                       out["Solved high"], strict=True)
+        ])  # fmt: skip
+    joined = ["CI low", "CI high", "Solved rate", "Solved low", "Solved high"]
+    return out.drop(columns=[c for c in joined if c in out.columns])
+
+
+def _pair(low: float, high: float) -> str:
+    return "-" if pd.isna(low) else f"[{low:.2f}, {high:.2f}]"
+
+
+def verdict(board: pd.DataFrame) -> list[str]:
+    """In words: what the intervals are, and whether rank 1 is separated."""
+    level = f"{intervals.CONFIDENCE:.0%}"
+    lines = [
+        f"CI: {intervals.DESCRIPTION}; IQM: the mean of the middle half; "
+        "P(1st better): the chance a run of rank 1 beats a run of the row; "
+        f"tied: rank 1's lead is inside the {level} interval of the difference (Welch's t)."
+    ]
+    others = board.iloc[1:]
+    tied = others.loc[others["vs 1st"] == "tied", "Rank"].tolist()
+    unknown = others.loc[others["vs 1st"] == "-", "Rank"].tolist()
+    if len(board) < 2:
+        lines.append("One configuration: nothing to separate it from.")
+    elif tied:
+        ranks = ", ".join(str(r) for r in tied)
+        plural = "s" * (len(tied) > 1)
+        lines.append(f"Rank 1 is not separated at {level} from rank{plural} {ranks}: with "
+                     "these seeds, which of them is best cannot be told.")  # fmt: skip
+    elif unknown:
+        lines.append(f"Rank 1 is separated from every row with two runs or more at {level}; "
+                     "rows with fewer cannot be told.")  # fmt: skip
+    else:
+        lines.append(f"Rank 1 is separated from every other row at {level}.")
+    return lines
 
 
 def status_line(view: SweepView) -> str:
@@ -181,7 +234,8 @@ def render_report(view: SweepView, top: int | None = None) -> str:
             f"\nLeaderboard: top {len(board)} configurations, each re-trained with "
             f"{space.leaderboard_seeds} fresh seeds (objective: {space.objective}; {solved})"
         )
-        lines.append(format_table(board))
+        lines.append(format_table(readable(board)))
+        lines.extend(textwrap.fill(line, 100) for line in verdict(board))
         csv = view.folder / layout.LEADERBOARD_CSV
         if csv.exists():
             lines.append(f"\nsaved as {csv}")

@@ -18,6 +18,7 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial, TrialState
 
+from sweeper.results import intervals
 from sweeper.space import Space, seeding
 
 
@@ -132,6 +133,17 @@ def leaderboard(
     frame["Solved"] = frame["Average"] >= threshold if threshold is not None else False
     frame = frame.sort_values(["Average", "Conf."], ascending=[False, True], na_position="last")
     frame.insert(0, "Rank", range(1, len(frame) + 1))
+    runs_of = [row[~np.isnan(row)] for row in frame[runs].to_numpy(dtype=float)]
+    frame["IQM"] = [intervals.iqm(r) for r in runs_of]
+    frame["CI low"], frame["CI high"] = zip(*(intervals.interval(r) for r in runs_of),
+                                            strict=True)  # fmt: skip
+    solved = [intervals.solved_rate(r, threshold) for r in runs_of]
+    frame["Solved rate"], frame["Solved low"], frame["Solved high"] = zip(*solved, strict=True)
+    leader = runs_of[0]
+    frame["P(1st better)"] = [math.nan] + [
+        intervals.probability_of_improvement(leader, r) for r in runs_of[1:]
+    ]
+    frame["vs 1st"] = ["leader"] + [_versus(leader, r) for r in runs_of[1:]]
     columns = [
         "Rank",
         "Conf.",
@@ -142,9 +154,23 @@ def leaderboard(
         "Runs",
         "Average",
         "Std",
-        "Solved",
+        *INTERVAL_COLUMNS,
     ]
     return frame[columns].reset_index(drop=True)
+
+
+# What each leaderboard row says of its runs beyond Average and Std
+# (sweeper.results.intervals): the IQM, the mean's 95% interval, the solved
+# rate with its interval, and how the row stands against rank 1.
+INTERVAL_COLUMNS = ("IQM", "CI low", "CI high", "Solved", "Solved rate", "Solved low",
+                    "Solved high", "P(1st better)", "vs 1st")  # fmt: skip
+
+
+def _versus(leader: np.ndarray, runs: np.ndarray) -> str:
+    """``behind``: rank 1 is separated from this row at 95%; ``tied``: it is not;
+    ``-``: either has fewer than two runs, too few to tell."""
+    apart = intervals.separated(leader, runs)
+    return "-" if apart is None else "behind" if apart else "tied"
 
 
 def _row_start(
