@@ -475,10 +475,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
               f"({space.trials * pbt.population} in all), {rounds} rounds, one every "
               f"{pbt.plan.interval:,} env steps")  # fmt: skip
     if space.leaderboard_top:
-        print(
-            f"leaderboard re-runs: {space.reruns} (top {space.leaderboard_top} x "
-            f"{space.leaderboard_seeds} seeds)"
-        )
+        print(f"leaderboard re-runs: {space.reruns_text()}")
     return 0
 
 
@@ -580,7 +577,7 @@ def cmd_create(args: argparse.Namespace) -> int:
     view = sweep.view
     done = sum(1 for t in view.search if finished_in_plan(t))
     print(f"sweep {space.name} in {redact(args.storage)}: {space.trials} search trials "
-          f"planned ({done} finished), then {space.reruns} leaderboard re-runs; record in "
+          f"planned ({done} finished), then leaderboard re-runs: {space.reruns_text()}; record in "
           f"{sweep.folder}")  # fmt: skip
     print(f"start workers on any machine that reaches the storage: sweeper worker "
           f"{space.name} --storage URL (or ${STORAGE_VARIABLE}), or a Slurm array of "

@@ -520,7 +520,7 @@ def test_workers_that_keep_dying_at_start_stop_the_driver(write_space, results):
         assert time.monotonic() - began < 180, "the driver keeps replacing dead workers"
 
     with pytest.raises(SweepStopped, match="workers keep dying before they train") as stopped:
-        Supervisor(job, 2, lines.append, tick).run(quota=4, rerun_quota=0)
+        Supervisor(job, 2, lines.append, tick).run(quota=4, rerun_workers=2)
     assert stopped.value.code == 1 and str(log_file) in str(stopped.value)
     deaths = [line for line in lines if " died (exit code 1)" in line]
     assert MAX_BARREN_DEATHS <= len(deaths) <= MAX_BARREN_DEATHS + 1  # + one stopped then

@@ -38,6 +38,7 @@ def expected_message(path: Path) -> str:
         ("tpe_dqn", 100),
         ("pbt_dqn", 2),
         ("smoke", 4),
+        ("smoke_race", 4),
         ("pool_dqn", 8),
     ],
 )

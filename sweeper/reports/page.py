@@ -63,8 +63,9 @@ def _table(frame: pd.DataFrame, table_id: str) -> str:
             f'<tbody>{"".join(rows)}</tbody></table>')  # fmt: skip
 
 
-def _verdict(board: pd.DataFrame) -> str:
-    return "".join(f'<p class="verdict">{html.escape(line)}</p>' for line in verdict(board))
+def _verdict(board: pd.DataFrame, view: SweepView) -> str:
+    return "".join(f'<p class="verdict">{html.escape(line)}</p>'
+                   for line in verdict(board, view))  # fmt: skip
 
 
 def _image(path: Path) -> str:
@@ -120,7 +121,7 @@ def render_page(view: SweepView, plots: PlotSet) -> str:
 <p class="status">{source}</p>
 <h2>{html.escape(heading)}</h2>
 {_table(readable(frame), kind)}
-{_verdict(frame) if kind == "leaderboard" else ""}
+{_verdict(frame, view) if kind == "leaderboard" else ""}
 <h2>Plots</h2>
 {figures or "<p>No plots yet.</p>"}
 <h2>All search trials</h2>

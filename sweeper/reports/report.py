@@ -12,7 +12,7 @@ from optuna.trial import FrozenTrial
 
 from agents.pbt import PBTPlan, finite_number, lineage_problem
 from agents.validation import show
-from sweeper.results import artifacts, intervals, layout, trial_files
+from sweeper.results import artifacts, intervals, layout, racing, trial_files
 from sweeper.results.history import read_runs, runs_summary
 from sweeper.results.leaderboard import completed, leaderboard, search_table
 from sweeper.results.standing import Standing, standing
@@ -104,7 +104,18 @@ def space_from_storage(name: str, storage_url: str) -> Space:
     return parse_space(study.user_attrs["space"], source=source, default_name=name)
 
 
-SCORE_PREFIXES = ("Search", "Average", "Std", "Score", "Seconds", "Run ", "IQM", "CI ", "P(")
+SCORE_PREFIXES = (
+    "Search",
+    "Average",
+    "Std",
+    "Score",
+    "Seconds",
+    "Run ",
+    "IQM",
+    "CI ",
+    "P(",
+    "Confirm",
+)
 
 
 def is_score_column(name: object) -> bool:
@@ -145,17 +156,39 @@ def readable(frame: pd.DataFrame) -> pd.DataFrame:
             for rate, n, lo, hi in zip(out["Solved rate"], out["Runs"], out["Solved low"],
                                        out["Solved high"], strict=True)
         ])  # fmt: skip
-    joined = ["CI low", "CI high", "Solved rate", "Solved low", "Solved high"]
+    if "Confirm CI low" in out.columns:
+        spans = zip(out["Confirm CI low"], out["Confirm CI high"], strict=True)
+        out.insert(out.columns.get_loc("Confirm runs") + 1,
+                   f"Confirm {intervals.CONFIDENCE:.0%} CI",
+                   [_pair(lo, hi) for lo, hi in spans])  # fmt: skip
+    joined = ["CI low", "CI high", "Solved rate", "Solved low", "Solved high", "Confirm CI low",
+              "Confirm CI high"]  # fmt: skip
+    runs = [c for c in out.columns if str(c).startswith("Run ")]
+    if len(runs) > MAX_RUN_COLUMNS:  # a race's: the csv and json keep every run
+        joined += runs
     return out.drop(columns=[c for c in joined if c in out.columns])
+
+
+# Beyond this many seeds (a race's max_seeds), a person's table leaves out the runs.
+MAX_RUN_COLUMNS = 6
 
 
 def _pair(low: float, high: float) -> str:
     return "-" if pd.isna(low) else f"[{low:.2f}, {high:.2f}]"
 
 
-def verdict(board: pd.DataFrame) -> list[str]:
-    """In words: what the intervals are, and whether rank 1 is separated."""
-    level = f"{intervals.CONFIDENCE:.0%}"
+def raced(space: Space) -> str:
+    race = space.leaderboard_race
+    return "" if race is None else (f", then raced in rounds of {race.round} up to "
+                                    f"{race.max_seeds}")  # fmt: skip
+
+
+def verdict(board: pd.DataFrame, view: SweepView) -> list[str]:
+    """In words: what the intervals are, whether rank 1 is separated, how a race
+    ended and what the confirmation runs say."""
+    space = view.space
+    race = space.leaderboard_race
+    level = f"{race.confidence if race else intervals.CONFIDENCE:.0%}"
     lines = [
         f"CI: {intervals.DESCRIPTION}; IQM: the mean of the middle half; "
         "P(1st better): the chance a run of rank 1 beats a run of the row; "
@@ -176,7 +209,28 @@ def verdict(board: pd.DataFrame) -> list[str]:
                      "rows with fewer cannot be told.")  # fmt: skip
     else:
         lines.append(f"Rank 1 is separated from every other row at {level}.")
+    if race is not None:
+        now = racing.standing(view.reruns, space)
+        lines.append(f"Race: {racing.stop_reason(now, space)}. Runs: the seeds each "
+                     "configuration got; Race: where it ended.")  # fmt: skip
+    if space.leaderboard_confirm:
+        lines.append(_confirmation(board, space.leaderboard_confirm))
     return lines
+
+
+def _confirmation(board: pd.DataFrame, seeds: int) -> str:
+    """The winner's unbiased score beside the one that chose it."""
+    first = board.iloc[0]
+    said = (f"Average is the ranking's mean, selected as the best of {len(board)}, so "
+            f"biased upward; Confirm is the mean of {seeds} further fresh seeds for rank 1 "
+            "and whatever was tied with it, seeds that chose nothing.")  # fmt: skip
+    if first["Confirm runs"] == 0:
+        return said
+    low, high = first["Confirm CI low"], first["Confirm CI high"]
+    span = "" if pd.isna(low) else f" [{low:.2f}, {high:.2f}]"
+    gap = first["Confirm"] - first["Average"]
+    return (f"{said} Rank 1: selected {first['Average']:.2f}, confirmed "
+            f"{first['Confirm']:.2f}{span} ({gap:+.2f}).")  # fmt: skip
 
 
 def status_line(view: SweepView) -> str:
@@ -199,8 +253,9 @@ def status_line(view: SweepView) -> str:
 
 
 def reruns_done(view: SweepView) -> bool:
-    """Whether the leaderboard re-runs were queued and have all finished."""
-    return rerun_standing(view).complete
+    """Whether the leaderboard re-runs were queued and have all finished, and no
+    round of a race or of its confirmation is still to come."""
+    return rerun_standing(view).complete and not racing.standing(view.reruns, view.space).due
 
 
 def rerun_standing(view: SweepView) -> Standing:
@@ -226,16 +281,17 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     if clock:
         lines.append(clock)
     reruns = rerun_standing(view)
-    if reruns.complete:
+    if reruns_done(view):
         board = result_table(view, top)[1]
         threshold = space.solved_threshold
         solved = "no solved return" if threshold is None else f"Solved = Average >= {threshold:g}"
         lines.append(
             f"\nLeaderboard: top {len(board)} configurations, each re-trained with "
-            f"{space.leaderboard_seeds} fresh seeds (objective: {space.objective}; {solved})"
+            f"{space.leaderboard_seeds} fresh seeds{raced(space)} (objective: {space.objective}; "
+            f"{solved})"
         )
         lines.append(format_table(readable(board)))
-        lines.extend(textwrap.fill(line, 100) for line in verdict(board))
+        lines.extend(textwrap.fill(line, 100) for line in verdict(board, view))
         csv = view.folder / layout.LEADERBOARD_CSV
         if csv.exists():
             lines.append(f"\nsaved as {csv}")

@@ -18,7 +18,7 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial, TrialState
 
-from sweeper.results import intervals
+from sweeper.results import intervals, racing
 from sweeper.space import Space, seeding
 
 
@@ -56,37 +56,47 @@ def distinct_configs(trials: list[FrozenTrial]) -> list[Candidate]:
     return sorted(candidates, key=lambda c: (-c.best.value, slot(c.best)))
 
 
-def queue_reruns(rerun_study: optuna.Study, search_study: optuna.Study, space: Space) -> int:
-    """Queue the re-runs of the top configurations, once. Call under the sweep lock.
+def queue_leaderboard_round(rerun_study: optuna.Study, search_study: optuna.Study,
+                            space: Space) -> int:  # fmt: skip
+    """Queue what the leaderboard needs next, once. Call under the sweep lock.
 
-    They are queued run by run (every configuration's first run, then every
-    second run...), so the workers that claim them in turn each get a mix of
-    configurations: queued configuration by configuration, one worker took the
-    five runs of the slowest ones and trained on alone while the other idled
-    (mountaincar_dqn, a gradient step every 4 env steps against every 10).
-    Each re-run's seed depends on the slot of its configuration's best search
-    trial and its run only (``seeding.rerun_seed``), so neither the order nor a
-    retried or resumed search trial changes a result. Returns how many were
-    queued (0 if they already were)."""
-    if rerun_study.get_trials(deepcopy=False):
+    The first round: every top configuration's first ``seeds`` re-runs. Then,
+    once every queued re-run has finished, whatever ``racing.standing`` says is
+    due: a racing round, or the confirmation runs. The first round is queued run
+    by run (every configuration's first run, then every second run...), so the
+    workers that claim them in turn each get a mix of configurations: queued
+    configuration by configuration, one worker took the five runs of the
+    slowest ones and trained on alone while the other idled (mountaincar_dqn,
+    a gradient step every 4 env steps against every 10). Each re-run's seed
+    depends on the slot of its configuration's best search trial and its run
+    only (``seeding.rerun_seed``), so neither the order nor a retried or resumed
+    trial changes a result. Returns how many were queued (0: none due now)."""
+    trials = rerun_study.get_trials(deepcopy=False)
+    if trials:
+        due = racing.standing(trials, space).due
+    else:
+        top = min(space.leaderboard_top, len(distinct_configs(search_study.get_trials())))
+        due = tuple(racing.Due(conf, run, 1) for run in range(1, space.leaderboard_seeds + 1)
+                    for conf in range(1, top + 1))  # fmt: skip
+    if not due:
         return 0
     candidates = distinct_configs(search_study.get_trials(deepcopy=False))
-    queued = 0
-    for run in range(1, space.leaderboard_seeds + 1):
-        for rank, candidate in enumerate(candidates[: space.leaderboard_top], start=1):
-            seed = seeding.rerun_seed(space.seed, slot(candidate.best), run)
-            rerun_study.enqueue_trial(
-                candidate.params,
-                user_attrs={
-                    "seed": seed,
-                    "rank": rank,
-                    "run": run,
-                    "source_trial": candidate.best.number,
-                    "label": f"conf {rank} run {run}",
-                },
-            )
-            queued += 1
-    return queued
+    for item in due:
+        candidate = candidates[item.conf - 1]
+        kind = "confirm" if item.confirm else "run"
+        rerun_study.enqueue_trial(
+            candidate.params,
+            user_attrs={
+                "seed": seeding.rerun_seed(space.seed, slot(candidate.best), item.run),
+                "rank": item.conf,
+                "run": item.run,
+                "round": item.round,
+                **({"confirm": True} if item.confirm else {}),
+                "source_trial": candidate.best.number,
+                "label": f"conf {item.conf} {kind} {item.run}",
+            },
+        )
+    return len(due)
 
 
 def params_text(params: dict[str, Any]) -> str:
@@ -102,11 +112,16 @@ def param_names(space: Space) -> list[str]:
 def leaderboard(
     search_trials: list[FrozenTrial], rerun_trials: list[FrozenTrial], space: Space
 ) -> pd.DataFrame:
-    """One row per configuration: rank, parameters, Run 1..Run S, Average, Std, Solved.
+    """One row per configuration: rank, parameters, Run 1..Run S, Average, Std, the
+    intervals (``INTERVAL_COLUMNS``), and for a race (``RACE_COLUMNS``) or a
+    confirmed leaderboard (``CONFIRM_COLUMNS``) their columns.
 
     ``Std`` is the sample standard deviation (ddof 1) of the runs that finished.
     A run that diverged or is still missing counts as NaN and is left out of
-    the average; ``Runs`` says how many went in.
+    the average; ``Runs`` says how many went in. Run 1..Run S are the ranking's
+    runs (S: ``space.ranking_seeds``); a confirmation run is in ``Confirm`` alone.
+    Rows go by Average; in a race, the configurations still racing at its end
+    come first, then those dropped, the later first.
     """
     by_number = {t.number: t for t in search_trials}
     rows: dict[int, dict[str, Any]] = {}
@@ -116,9 +131,10 @@ def leaderboard(
         rank = trial.user_attrs["rank"]
         source = by_number.get(trial.user_attrs["source_trial"])
         row = rows.setdefault(rank, _row_start(rank, trial, source, space))
-        if trial.state == TrialState.COMPLETE and trial.value is not None:
+        finished = trial.state == TrialState.COMPLETE and trial.value is not None
+        if finished and not racing.is_confirmation(trial):
             row[f"Run {trial.user_attrs['run']}"] = trial.value
-    runs = [f"Run {i}" for i in range(1, space.leaderboard_seeds + 1)]
+    runs = [f"Run {i}" for i in range(1, space.ranking_seeds + 1)]
     frame = pd.DataFrame(list(rows.values()))
     if frame.empty:
         return pd.DataFrame(columns=["Rank", "Conf.", *param_names(space), *runs, "Average"])
@@ -131,7 +147,15 @@ def leaderboard(
     frame["Std"] = values.std(axis=1, ddof=1)
     threshold = space.solved_threshold
     frame["Solved"] = frame["Average"] >= threshold if threshold is not None else False
-    frame = frame.sort_values(["Average", "Conf."], ascending=[False, True], na_position="last")
+    race = space.leaderboard_race
+    now = racing.standing(rerun_trials, space)
+    if race is not None:  # the race's order first: its last racers, then the later dropped
+        frame["stage"] = [now.rounds + 1 - now.dropped_in.get(c, now.rounds + 1)
+                          for c in frame["Conf."]]  # fmt: skip
+        order, ascending = ["stage", "Average", "Conf."], [True, False, True]
+    else:
+        order, ascending = ["Average", "Conf."], [False, True]
+    frame = frame.sort_values(order, ascending=ascending, na_position="last")
     frame.insert(0, "Rank", range(1, len(frame) + 1))
     runs_of = [row[~np.isnan(row)] for row in frame[runs].to_numpy(dtype=float)]
     frame["IQM"] = [intervals.iqm(r) for r in runs_of]
@@ -143,7 +167,20 @@ def leaderboard(
     frame["P(1st better)"] = [math.nan] + [
         intervals.probability_of_improvement(leader, r) for r in runs_of[1:]
     ]
-    frame["vs 1st"] = ["leader"] + [_versus(leader, r) for r in runs_of[1:]]
+    confidence = race.confidence if race is not None else intervals.CONFIDENCE
+    frame["vs 1st"] = ["leader"] + [_versus(leader, r, confidence) for r in runs_of[1:]]
+    extra: list[str] = []
+    if race is not None:
+        frame["Race"] = [racing.status(c, now) for c in frame["Conf."]]
+        extra += RACE_COLUMNS
+    if space.leaderboard_confirm:
+        confirmed = racing.confirmation_scores(rerun_trials)
+        got = [confirmed.get(c, np.array([])) for c in frame["Conf."]]
+        frame["Confirm"] = [float(g.mean()) if g.size else math.nan for g in got]
+        frame["Confirm runs"] = [int(g.size) for g in got]
+        frame["Confirm CI low"], frame["Confirm CI high"] = zip(
+            *(intervals.interval(g) for g in got), strict=True)  # fmt: skip
+        extra += CONFIRM_COLUMNS
     columns = [
         "Rank",
         "Conf.",
@@ -155,6 +192,7 @@ def leaderboard(
         "Average",
         "Std",
         *INTERVAL_COLUMNS,
+        *extra,
     ]
     return frame[columns].reset_index(drop=True)
 
@@ -166,10 +204,17 @@ INTERVAL_COLUMNS = ("IQM", "CI low", "CI high", "Solved", "Solved rate", "Solved
                     "Solved high", "P(1st better)", "vs 1st")  # fmt: skip
 
 
-def _versus(leader: np.ndarray, runs: np.ndarray) -> str:
-    """``behind``: rank 1 is separated from this row at 95%; ``tied``: it is not;
-    ``-``: either has fewer than two runs, too few to tell."""
-    apart = intervals.separated(leader, runs)
+# A race's rows: where each configuration ended (racing.status).
+RACE_COLUMNS = ("Race",)
+# A confirmed leaderboard's: the mean of the confirmation runs (fresh seeds, after
+# the ranking chose), how many, and its interval.
+CONFIRM_COLUMNS = ("Confirm", "Confirm runs", "Confirm CI low", "Confirm CI high")
+
+
+def _versus(leader: np.ndarray, runs: np.ndarray, confidence: float) -> str:
+    """``behind``: rank 1 is separated from this row at ``confidence``; ``tied``: it
+    is not; ``-``: either has fewer than two runs, too few to tell."""
+    apart = intervals.separated(leader, runs, confidence)
     return "-" if apart is None else "behind" if apart else "tied"
 
 

@@ -19,7 +19,7 @@ import optuna
 import pandas as pd
 from optuna.trial import TrialState
 
-from sweeper.results import artifacts, journal
+from sweeper.results import artifacts, journal, racing
 from sweeper.results.folder import prepare_sweep, repair_storage, warn
 from sweeper.results.history import RunLog
 from sweeper.results.layout import LEADERBOARD_CSV, sweep_dir
@@ -179,7 +179,7 @@ def _run_phases(space: Space, search: Phase, reruns: Phase, job: WorkerJob, work
         or remaining_work(reruns)
         # trials still running elsewhere may fail and come back: wait and help
         or any(unfinished(p.open_study(), p) for p in (search, reruns))
-        or (space.leaderboard_top and not reruns.open_study().get_trials())
+        or (space.leaderboard_top and leaderboard_due(search, reruns))
     ):
         count = max(1, min(workers, remaining or workers))
 
@@ -191,7 +191,7 @@ def _run_phases(space: Space, search: Phase, reruns: Phase, job: WorkerJob, work
             with display:
                 Supervisor(job, count, log, tick, lambda: finished_trials(search, reruns)).run(
                     quota=even_quota(remaining, count),
-                    rerun_quota=even_quota(space.reruns, count),
+                    rerun_workers=count,
                 )
         except SweepStopped as stopped:
             log(stopped_message(search, reruns, str(stopped)))
@@ -202,6 +202,13 @@ def _run_phases(space: Space, search: Phase, reruns: Phase, job: WorkerJob, work
                         space)  # fmt: skip
     write_leaderboard(search.sweep_dir, board)
     return board
+
+
+def leaderboard_due(search: Phase, reruns: Phase) -> bool:
+    """Whether the leaderboard has a round to queue: its first, once the search is
+    done, or the next of a race or its confirmation (``racing.standing``)."""
+    trials = reruns.open_study().get_trials(deepcopy=False)
+    return not trials or bool(racing.standing(trials, search.space).due)
 
 
 def finished_trials(*phases: Phase) -> int:

@@ -91,13 +91,13 @@ class Supervisor:
             if process.pid and process.is_alive():
                 os.kill(process.pid, sig)
 
-    def run(self, quota: int, rerun_quota: int) -> int:
+    def run(self, quota: int, rerun_workers: int) -> int:
         """Run until every worker has finished; returns how many had to be replaced."""
         previous = signal.signal(signal.SIGINT, self.on_interrupt)
         try:
             self.finished_at_death = self.finished()
             for _ in range(self.workers):
-                self.start(dataclasses.replace(self.job, quota=quota, rerun_quota=rerun_quota))
+                self.start(dataclasses.replace(self.job, quota=quota, rerun_workers=rerun_workers))
             while self.processes:
                 ready = multiprocessing.connection.wait(list(self.processes), timeout=1.0)
                 for sentinel in ready:
@@ -139,7 +139,7 @@ class Supervisor:
             self.count_barren(settled, code)
         if not self.interrupts and not self.disk_error and not self.gave_up:
             self.replaced += 1
-            self.start(dataclasses.replace(self.job, quota=None, rerun_quota=None))
+            self.start(dataclasses.replace(self.job, quota=None, rerun_workers=None))
 
     def disk_is_full(self) -> bool:
         """Whether the results folder really cannot take files now: a worker's exit
@@ -162,7 +162,7 @@ class Supervisor:
         self.log(f"{why}; its {settled} running trial(s) are queued for a retry")
         self.count_barren(settled, code)
         self.replaced += 1
-        self.start(dataclasses.replace(self.job, quota=None, rerun_quota=None))
+        self.start(dataclasses.replace(self.job, quota=None, rerun_workers=None))
 
     def settle(self, worker: str, why: str, kind: str) -> int | None:
         """Settle a finished worker's RUNNING trials; None if the storage cannot be

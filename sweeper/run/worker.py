@@ -33,7 +33,7 @@ from agents.validation import clip
 from sweeper.results import journal
 from sweeper.results.artifacts import is_disk_error
 from sweeper.results.layout import tensorboard_dir, trial_dir
-from sweeper.results.leaderboard import queue_reruns
+from sweeper.results.leaderboard import queue_leaderboard_round
 from sweeper.results.standing import standing
 from sweeper.results.study import RERUNS, SEARCH
 from sweeper.results.tensorboard import TrialBoard
@@ -41,6 +41,7 @@ from sweeper.run.claims import (
     HEARTBEAT_S,
     Claim,
     claim_batch,
+    even_quota,
     quota_left,
     settle,
     worker_id,
@@ -83,19 +84,19 @@ class DiskError(Exception):
 class WorkerJob:
     """What one worker does: the sweep's phases, up to ``side_by_side`` trials at once.
 
-    ``quota`` and ``rerun_quota`` are this worker's even shares of the search
-    and of the leaderboard re-runs (the driver splits them among its
-    workers), so that with equal budgets all end at about the same time; once
-    one is used up, the worker still takes whatever is left whenever its
-    population is empty (``work_phase``). None (a worker
-    joining on its own): no quota.
+    ``quota`` is this worker's even share of the search, and ``rerun_workers``
+    how many share each round of leaderboard re-runs evenly (the driver splits
+    the work among its workers), so that with equal budgets all end at about
+    the same time; once a share is used up, the worker still takes whatever is
+    left whenever its population is empty (``work_phase``). None (a worker
+    joining on its own): no share.
     """
 
     search: Phase
     reruns: Phase
     side_by_side: int = 1
     quota: int | None = None
-    rerun_quota: int | None = None
+    rerun_workers: int | None = None
     memory_limit: int = DEFAULT_WORKER_MEMORY
     log_file: str | None = None  # where its output goes; None: the driver's stdout
     driver: int | None = None  # pid of the driver that started it; None: on its own
@@ -227,8 +228,12 @@ def work_sweep(job: WorkerJob) -> int:
     live = LiveStatus(job.search.sweep_dir, worker_id())
     try:
         work_phase(job.search, job, heartbeat, live, job.quota)
-        if job.search.space.leaderboard_top and queue_leaderboard(job.search, job.reruns):
-            work_phase(job.reruns, job, heartbeat, live, job.rerun_quota)
+        if job.search.space.leaderboard_top:
+            # round after round (a race, a confirmation), until none is due
+            while waiting := queue_leaderboard(job.search, job.reruns):
+                sharers = job.rerun_workers
+                quota = None if sharers is None else even_quota(waiting, sharers)
+                work_phase(job.reruns, job, heartbeat, live, quota)
     except Interrupted:
         return EXIT_INTERRUPTED
     except DiskError as error:
@@ -296,13 +301,15 @@ def unfinished(study: optuna.Study, phase: Phase) -> bool:
     )
 
 
-def queue_leaderboard(search: Phase, reruns: Phase) -> bool:
-    """Queue the leaderboard re-runs, now that the search is complete (once:
-    whoever gets here first). False if there is nothing to re-run."""
+def queue_leaderboard(search: Phase, reruns: Phase) -> int:
+    """Queue the leaderboard's next round, now that the search (or the round before)
+    is complete (once: whoever gets here first), and return how many re-runs wait
+    to be claimed or still run: 0 once the leaderboard has nothing left to do."""
     search_study, rerun_study = search.open_study(), reruns.open_study()
     with search.lock():
-        queue_reruns(rerun_study, search_study, search.space)
-    return bool(rerun_study.get_trials(deepcopy=False))
+        queue_leaderboard_round(rerun_study, search_study, search.space)
+    return sum(1 for t in rerun_study.get_trials(deepcopy=False)
+               if t.state in (TrialState.WAITING, TrialState.RUNNING))  # fmt: skip
 
 
 @dataclass

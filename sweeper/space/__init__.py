@@ -52,7 +52,16 @@ from sweeper.space.files import (
     read_document,
     resolve_space_path,
 )
-from sweeper.space.model import PBT, Arm, ComparisonSpace, Param, Pruner, SearchSpace, Space
+from sweeper.space.model import (
+    PBT,
+    Arm,
+    ComparisonSpace,
+    Param,
+    Pruner,
+    Race,
+    SearchSpace,
+    Space,
+)
 from sweeper.space.schema import (
     DEFAULT_WORKERS,
     MAX_EVAL_EPISODES,
@@ -63,6 +72,7 @@ from sweeper.space.schema import (
     ComparisonDocument,
     EnvDocument,
     IntRangeDocument,
+    LeaderboardDocument,
     PrunerDocument,
     RangeDocument,
     SearchDocument,
@@ -106,8 +116,17 @@ def _common(document: Any, source: str, name: str) -> dict[str, Any]:
         name=name, source_file=source, sampler=document.sampler, seed=document.seed,
         objective=document.objective, eval_episodes=document.eval_episodes,
         leaderboard_seeds=document.leaderboard.seeds,
+        leaderboard_confirm=document.leaderboard.confirm,
+        leaderboard_race=_race(document.leaderboard),
         description=document.description, source=document.source,
     )  # fmt: skip
+
+
+def _race(board: LeaderboardDocument) -> Race | None:
+    race = board.race
+    if race is None:
+        return None
+    return Race(race.max_seeds, race.confidence, race.round or board.seeds)
 
 
 def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool,

@@ -124,6 +124,20 @@ class PBT:
 
 
 @dataclass(frozen=True)
+class Race:
+    """Racing re-runs (``leaderboard.race``, ``sweeper.results.racing``): after the
+    first seeds, rounds of ``round`` more seeds go only to the configurations not
+    yet separated from the leader at ``confidence``, up to ``max_seeds`` each."""
+
+    max_seeds: int
+    confidence: float = 0.95
+    round: int = 5
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"max_seeds": self.max_seeds, "confidence": self.confidence, "round": self.round}
+
+
+@dataclass(frozen=True)
 class Arm:
     """One agent of a comparison, at its own settings and budget."""
 
@@ -149,6 +163,9 @@ class Space:
     pruner: Pruner = Pruner()
     leaderboard_top: int = 10
     leaderboard_seeds: int = 5
+    # fresh seeds for the leader and whatever is tied with it, after the ranking
+    leaderboard_confirm: int = 0
+    leaderboard_race: Race | None = None
     pbt: PBT | None = None  # population-based training (a search's sampler: pbt)
     # a search's grid of these configurations alone (``points:``): slot k trains points[k]
     points: tuple[dict[str, Any], ...] = ()
@@ -186,7 +203,35 @@ class Space:
 
     @property
     def reruns(self) -> int:
+        """The re-runs of the first round: every top configuration's first seeds."""
         return self.leaderboard_top * self.leaderboard_seeds
+
+    @property
+    def ranking_seeds(self) -> int:
+        """The most seeds a configuration gets for its ranking: ``max_seeds`` of a
+        race, else ``seeds``. Confirmation runs are numbered after them."""
+        race = self.leaderboard_race
+        return race.max_seeds if race else self.leaderboard_seeds
+
+    @property
+    def max_reruns(self) -> int:
+        """The most re-runs the leaderboard can take: a race run to ``max_seeds`` for
+        every configuration, and every one of them confirmed."""
+        return self.leaderboard_top * (self.ranking_seeds + self.leaderboard_confirm)
+
+    def reruns_text(self) -> str:
+        """The leaderboard's re-runs, in words: ``sweeper plan`` and ``sweeper create``."""
+        text = f"{self.reruns} (top {self.leaderboard_top} x {self.leaderboard_seeds} seeds)"
+        race = self.leaderboard_race
+        if race is not None:
+            text += (f", then rounds of {race.round} more for those not separated from the "
+                     f"leader at {race.confidence:.0%}, up to {race.max_seeds} each")  # fmt: skip
+        if self.leaderboard_confirm:
+            text += (f", then {self.leaderboard_confirm} confirmation seeds for the leader and "
+                     "whatever is tied with it")  # fmt: skip
+        if race is not None or self.leaderboard_confirm:
+            text += f": at most {self.max_reruns}"
+        return text
 
     @property
     def solved_threshold(self) -> float | None:
@@ -206,7 +251,12 @@ class Space:
                 "pruner": self.pruner.to_dict()}  # fmt: skip
 
     def _leaderboard(self) -> dict[str, Any]:
-        return {"leaderboard": {"top": self.leaderboard_top, "seeds": self.leaderboard_seeds}}
+        board: dict[str, Any] = {"top": self.leaderboard_top, "seeds": self.leaderboard_seeds}
+        if self.leaderboard_confirm:  # only when set: sweeps recorded before stay equal
+            board["confirm"] = self.leaderboard_confirm
+        if self.leaderboard_race:
+            board["race"] = self.leaderboard_race.to_dict()
+        return {"leaderboard": board}
 
 
 @dataclass(frozen=True, kw_only=True)

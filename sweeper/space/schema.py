@@ -142,11 +142,42 @@ def _env_shorthand(value: Any) -> Any:
     return {"id": value} if isinstance(value, str) else value
 
 
+def _confidence(value: float) -> float:
+    if not 0.5 <= value < 1:
+        raise ConfigError("", f"expected a confidence in [0.5, 1), got {show(value)}")
+    return value
+
+
+class RaceDocument(Document):
+    """Racing re-runs: rounds of ``round`` more seeds (default: ``leaderboard.seeds``)
+    for the configurations not yet separated from the leader at ``confidence``."""
+
+    max_seeds: bounded(2, MAX_LEADERBOARD_SEEDS)
+    confidence: Annotated[Number, AfterValidator(_confidence)] = 0.95
+    round: bounded(1, MAX_LEADERBOARD_SEEDS) | None = None
+
+
 class LeaderboardDocument(Document):
-    """How many of the best configurations are re-run, over how many seeds."""
+    """How many of the best configurations are re-run, over how many seeds; how many
+    fresh seeds confirm the winner; and whether the seeds race."""
 
     top: bounded(0, MAX_LEADERBOARD_TOP) | None = None  # default: 10, or every agent compared
     seeds: bounded(1, MAX_LEADERBOARD_SEEDS) = 5
+    confirm: bounded(0, MAX_LEADERBOARD_SEEDS) = 0
+    race: RaceDocument | None = None
+
+    @model_validator(mode="after")
+    def _race_goes_past_the_first_seeds(self) -> LeaderboardDocument:
+        if self.race is not None and self.race.max_seeds <= self.seeds:
+            raise ConfigError("race.max_seeds",
+                              f"expected more than leaderboard.seeds ({self.seeds}), "
+                              f"got {self.race.max_seeds}")  # fmt: skip
+        ranking = self.seeds if self.race is None else self.race.max_seeds
+        if ranking + self.confirm > MAX_LEADERBOARD_SEEDS:
+            raise ConfigError("confirm", f"the ranking's seeds ({ranking}) and "
+                              f"confirm together must be at most {MAX_LEADERBOARD_SEEDS}, got "
+                              f"{ranking + self.confirm}")  # fmt: skip
+        return self
 
 
 class ChoicesDocument(Document):
