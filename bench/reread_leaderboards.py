@@ -11,7 +11,7 @@ in the text since the table before it, else the section's first
 ``SPACE=NAME``; a second table of one sweep is NAME#2. A row whose documented
 average or std is more than 0.01 from its runs' is flagged (the documents
 average unrounded runs, so 0.01 is rounding). ``--compare`` sets one row
-against another, from any two tables.
+against another, from any two tables (alone, it prints only that).
 
     .venv/bin/python bench/reread_leaderboards.py [--doc docs/REPRODUCTION.md]
         [--only asha_dqn,random_dqn] [--compare tpe_dqn:1 random_dqn_100:1]
@@ -138,6 +138,11 @@ def show(table: dict) -> None:
 def compare(found: list[dict], first: str, second: str) -> None:
     """One row against another, across tables: NAME:RANK NAME:RANK."""
     by_key = {f"{t['name']}:{row['rank']}": row["runs"] for t in found for row in t["rows"]}
+    missing = [key for key in (first, second) if key not in by_key]
+    if missing:
+        raise SystemExit(
+            f"reread_leaderboards: no row {', '.join(missing)}; rows: {', '.join(by_key)}"
+        )
     a, b = by_key[first], by_key[second]
     low, high = difference_interval(a, b)
     split = separated(a, b)
@@ -157,7 +162,11 @@ def main() -> int:
     # Welch's t against a row whose runs all agree (CartPole's 500s) warns, and is still right.
     warnings.filterwarnings("ignore", "Precision loss", RuntimeWarning)
     found = tables(args.doc.read_text())
-    wanted = set(args.only.split(",")) if args.only else None
+    # --compare alone prints the comparisons alone.
+    wanted = set(args.only.split(",")) if args.only else set() if args.compare else None
+    unknown = (wanted or set()) - {table["name"] for table in found}
+    if unknown:
+        raise SystemExit(f"reread_leaderboards: no table {', '.join(sorted(unknown))}")
     for table in found:
         if wanted is None or table["name"] in wanted:
             show(table)

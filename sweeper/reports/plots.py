@@ -45,7 +45,7 @@ import optuna
 from optuna.trial import TrialState
 
 from sweeper.reports.report import SweepView, finished_populations
-from sweeper.results import artifacts, intervals, layout, trial_files
+from sweeper.results import artifacts, intervals, layout, racing, trial_files
 from sweeper.results.leaderboard import completed, leaderboard, params_text
 from sweeper.results.standing import stopped
 from sweeper.results.study import RERUNS, SEARCH
@@ -221,7 +221,8 @@ def plot_rerun_curves(view: SweepView, path: Path) -> str | None:
         found = trial_files.read_curves(layout.trial_dir(view.folder, RERUNS, run.number),
                                         ("scores",))  # fmt: skip
         rank = run.user_attrs.get("rank")
-        if rank is not None and "scores" in found and len(found["scores"]):
+        ranking = rank is not None and not racing.is_confirmation(run)  # as the board's Runs
+        if ranking and "scores" in found and len(found["scores"]):
             by_rank.setdefault(rank, []).append(found["scores"])
     if not by_rank:
         return "no leaderboard re-run has its scores here"
