@@ -37,19 +37,26 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from sweeper.results import intervals, racing
 
 LEVEL = intervals.CONFIDENCE
+LABELS: dict[int, str] = {}  # conf -> "lr / gamma / batch / hidden", as the pool has them
 
 
 def read_pool(args: argparse.Namespace) -> dict[int, np.ndarray]:
     """Each configuration's runs (by its Conf. number), from the pool's leaderboard."""
     if args.pool:
         board = pd.read_csv(args.pool)
-    else:
-        from sweeper import api
+    else:  # the runs finished so far: a pool still being built can be looked at
+        from sweeper.reports.report import load_sweep
+        from sweeper.results.layout import sweep_dir
+        from sweeper.results.leaderboard import leaderboard
 
-        board = api.open_sweep("pool_dqn", args.results).leaderboard()
+        view = load_sweep(sweep_dir(Path(args.results), "pool_dqn"))
+        board = leaderboard(view.search, view.reruns, view.space)
     runs = [c for c in board.columns if str(c).startswith("Run ")]
     pool = {int(row["Conf."]): intervals.finite(row[runs].to_numpy(dtype=float))
             for _, row in board.iterrows()}  # fmt: skip
+    names = [c for c in ("lr", "gamma", "batch_size", "hidden_size") if c in board.columns]
+    LABELS.update({int(row["Conf."]): " / ".join(f"{row[n]:g}" for n in names)
+                   for _, row in board.iterrows()})  # fmt: skip
     short = {c: len(r) for c, r in pool.items() if len(r) < len(runs)}
     if short:
         print(f"note: configurations with missing runs (conf: runs): {short}")
@@ -60,7 +67,8 @@ def describe(pool: dict[int, np.ndarray]) -> pd.DataFrame:
     rows = []
     for conf, runs in pool.items():
         low, high = intervals.interval(runs)
-        rows.append({"conf": conf, "runs": len(runs), "mean": runs.mean(), "std": runs.std(ddof=1),
+        rows.append({"conf": conf, "lr / gamma / batch / hidden": LABELS.get(conf, ""),
+                     "runs": len(runs), "mean": runs.mean(), "std": runs.std(ddof=1),
                      "IQM": intervals.iqm(runs), "95% CI": f"[{low:.1f}, {high:.1f}]",
                      "min": runs.min(), "max": runs.max()})  # fmt: skip
     return pd.DataFrame(rows).sort_values("mean", ascending=False)

@@ -161,6 +161,13 @@ def test_compare_puts_two_sweeps_side_by_side(smoke, tmp_path, capsys):
     np.testing.assert_allclose(frame["Score smoke"], frame["Score smoke_again"])
     assert (frame["Score smoke_again - smoke"] == 0).all()
     assert sorted(frame["Score smoke"]) == sorted(board["Average"])
+    # The same runs on both sides: a difference interval around 0, even odds.
+    assert ((frame["CI low"] < 0) & (frame["CI high"] > 0)).all()
+    assert (frame["P(smoke_again better)"] == 0.5).all()
+    assert main(["report", "smoke", "--compare", "smoke_again", "--results", str(results)]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "winners: smoke_again's first" in out and "not separated" in out
+    assert "P(smoke_again's run beats smoke's) = 0.50" in out
 
 
 def chromium() -> str | None:
