@@ -202,8 +202,10 @@ def test_the_html_page_opens_in_a_real_browser(smoke, capsys):
         assert f"{value:.2f}" in leaderboard
     for _, row in board.iterrows():  # each interval in one cell, and the rows tied with rank 1
         assert f"[{row['CI low']:.2f}, {row['CI high']:.2f}]" in leaderboard
-    assert leaderboard.count('<tr class="row tied') + leaderboard.count(
-        '<tr class="row solved tied') == (board["vs 1st"] == "tied").sum()
+    assert (
+        leaderboard.count('<tr class="row tied') + leaderboard.count('<tr class="row solved tied')
+        == (board["vs 1st"] == "tied").sum()
+    )
     assert dom.count('<p class="verdict">') == 2
     assert dom.count('<tr class="trial">') == 4
     assert dom.count('href="plots/trials/') == 4
