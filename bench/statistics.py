@@ -10,8 +10,9 @@ its runs, without replacement, this measures (docs/STATISTICS.md):
   (Student's t, the percentile bootstrap, which is what rliable's stratified
   bootstrap is on one task, and BCa), and of the IQM's percentile interval
   against the 20-seed IQM (rliable's headline);
-- the winner's curse: how far the first row's mean of k seeds lies above its
-  20-seed mean, and where confirmation on k fresh seeds puts it;
+- the winner's curse: how far the first row's mean of k seeds lies above the
+  mean of its other seeds (which chose nothing), and where confirmation on k
+  of those puts it;
 - picking the best: how often fixed k seeds and a race (``racing.decide``, the
   product's own decision) pick the pool's best configuration, or one the pool
   itself cannot tell from it, and the re-runs each spends.
@@ -76,26 +77,37 @@ def describe(pool: dict[int, np.ndarray]) -> pd.DataFrame:
 
 def coverage(pool: dict[int, np.ndarray], seeds: int, draws: int,
              rng: np.random.Generator) -> pd.DataFrame:  # fmt: skip
-    """The share of ``draws`` k-seed subsamples whose interval holds the pool's value."""
+    """The share of ``draws`` k-seed subsamples whose interval holds the pool's value:
+    the whole pool's (``coverage``, which holds the k seeds too, so it errs high) and
+    the held-out seeds' (``held out``, itself noisy, so it errs low)."""
     methods = [("mean", m) for m in intervals.METHODS] + [("iqm", "percentile")]
+    measure = {"mean": np.mean, "iqm": intervals.iqm}
     rows = []
     for conf, runs in pool.items():
-        truth = {"mean": runs.mean(), "iqm": intervals.iqm(runs)}
-        hits = dict.fromkeys(methods, 0)
+        hits = {key: [0, 0] for key in methods}
         widths = {key: [] for key in methods}
         for _ in range(draws):
-            sample = rng.choice(runs, size=seeds, replace=False)
+            order = rng.permutation(runs)
+            sample, held = order[:seeds], order[seeds:]
             for statistic, method in methods:
                 low, high = intervals.interval(sample, method=method, statistic=statistic)
-                hits[(statistic, method)] += low <= truth[statistic] <= high
+                whole, rest = measure[statistic](runs), measure[statistic](held)
+                hits[(statistic, method)][0] += low <= whole <= high
+                hits[(statistic, method)][1] += low <= rest <= high
                 widths[(statistic, method)].append(high - low)
         for key in methods:
             rows.append({"conf": conf, "statistic": key[0], "method": key[1],
-                         "coverage": hits[key] / draws, "width": np.mean(widths[key])})  # fmt: skip
+                         "coverage": hits[key][0] / draws, "held out": hits[key][1] / draws,
+                         "width": np.mean(widths[key])})  # fmt: skip
     frame = pd.DataFrame(rows)
     return (
         frame.groupby(["statistic", "method"], sort=False)
-        .agg(coverage=("coverage", "mean"), worst=("coverage", "min"), width=("width", "mean"))
+        .agg(
+            coverage=("coverage", "mean"),
+            worst=("coverage", "min"),
+            held_out=("held out", "mean"),
+            width=("width", "mean"),
+        )
         .reset_index()
     )
 
@@ -185,12 +197,12 @@ def main() -> int:
     print(describe(pool).to_string(index=False, float_format=lambda v: f"{v:.2f}"))
     ties = pool_ties(pool)
     print(f"the pool's best and those its own seeds cannot tell from it: {sorted(ties)}\n")
-    for seeds in (5, 10):
-        print(f"coverage of the 20-seed value by {LEVEL:.0%} intervals from {seeds} seeds "
+    for seeds in (k for k in (5, 10) if k < size):
+        print(f"coverage of the {size}-seed value by {LEVEL:.0%} intervals from {seeds} seeds "
               f"({args.draws} draws per configuration, without replacement):")  # fmt: skip
         table = coverage(pool, seeds, args.draws, rng)
         print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}") + "\n")
-    for seeds in (3, 5, 8):
+    for seeds in (k for k in (3, 5, 8) if 2 * k <= size):
         print(f"the winner's curse, {seeds} seeds per configuration ({args.draws * 5} draws):")
         for key, value in winners_curse(pool, seeds, args.draws * 5, rng).items():
             print(f"  {key}: {value:.3f}")
