@@ -319,6 +319,26 @@ class Checkpoints:
         return {"steps": list(self.steps), "episodes": self.episodes, "seed": self.seed}
 
 
+@dataclass(frozen=True)
+class Schedule:
+    """A run's hyperparameters changing as it trains, as a PBT member's did
+    (``agents.pbt.replay_schedule``): at each ``(steps, seed, changes)``, in env
+    steps ascending, its running episode is cut as a time limit would cut it, its
+    env reset with ``seed``, and its config changed by ``changes`` (possibly
+    none), as a PBT round does. The population engine applies it; its learner
+    must offer ``inherit``."""
+
+    rounds: tuple[tuple[int, int, dict[str, Any]], ...]
+
+    def __post_init__(self) -> None:
+        steps = [s for s, _, _ in self.rounds]
+        if any(s <= 0 for s in steps) or steps != sorted(set(steps)):
+            raise ValueError(f"schedule steps must be positive and ascending, got {steps}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rounds": [[s, seed, dict(c)] for s, seed, c in self.rounds]}
+
+
 class Reporter(Protocol):
     """How a run tells the outside world its progress, and learns it should stop.
 

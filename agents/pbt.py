@@ -26,7 +26,14 @@ A population of members trains side by side (``agents.population``). Every
    generator) is handed to ``on_round``, which the sweeper writes atomically.
 
 Every member's *lineage* is data: at step 0 and at every round, its score, the
-hyperparameters it trains with from there on and whom it copied.
+hyperparameters it trains with from there on and whom it copied. Followed
+back through its copies, a member's lineage is its *schedule*: the
+hyperparameters its learning state trained with in each round's interval,
+from the member whose start it goes back to (``member_schedule``). A schedule
+can be *replayed* from scratch on a fresh seed (``replay_schedule``, which the
+population engine applies), with no population around it, so a PBT answer can
+be re-trained on fresh seeds like a fixed configuration (Jaderberg et al. also
+report such replays of a found schedule).
 
 Where this differs from the paper: members are stepped in lockstep, so every
 member is "ready" at once (its asynchronous readiness does not arise);
@@ -50,7 +57,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from agents.base import Budget, EnvSpec, Reporter, RunResult, derive_seed
+from agents.base import Budget, EnvSpec, Reporter, RunResult, Schedule, derive_seed
 from agents.evaluation import evaluate
 from agents.population import MemberRecord, Population, StackedLearner
 from agents.validation import is_integer, is_number, show
@@ -153,6 +160,48 @@ class PBTPlan:
 def restart_seed(member_seed: int, round_: int) -> int:
     """The seed a member's env is reset with at round ``round_``."""
     return derive_seed(member_seed, round_, RESETS)
+
+
+def member_schedule(lineage: Sequence[Mapping[str, Any]], members: int,
+                    member: int) -> tuple[int, list[dict[str, Any]]]:  # fmt: skip
+    """What ``member``'s learning state trained with, followed back through its
+    copies: the member whose start it goes back to, and the hyperparameters in
+    each round's interval (round 0 from step 0, round r from ``r x interval``).
+    At a round where it copied another, its state before is that member's."""
+    rounds = len(lineage) // members
+    params: list[dict[str, Any]] = [{}] * rounds
+    who = member
+    for round_ in range(rounds - 1, -1, -1):
+        entry = lineage[round_ * members + who]
+        params[round_] = dict(entry["params"])
+        if entry["copied"] is not None:
+            who = entry["copied"]
+    return who, params
+
+
+def schedule_changes(params: Sequence[Mapping[str, Any]]) -> list[tuple[int, dict[str, Any]]]:
+    """(round, what changed) for each round of a schedule whose values differ from
+    the round before (``member_schedule``'s params)."""
+    changes = []
+    for round_ in range(1, len(params)):
+        moved = {k: v for k, v in params[round_].items() if params[round_ - 1].get(k) != v}
+        if moved:
+            changes.append((round_, moved))
+    return changes
+
+
+def replay_schedule(changes: Sequence[tuple[int, Mapping[str, Any]]], interval: int,
+                    budget: Budget, seed: int) -> Schedule:  # fmt: skip
+    """A schedule's replay on ``seed``: at every round below the budget, its episode
+    cut and its env reset as ``train_pbt`` resets a member of that seed, and
+    ``changes`` (``schedule_changes``) applied at theirs."""
+    assert budget.max_steps is not None  # a PBT budget: max_steps alone
+    by_round = {int(round_): dict(moved) for round_, moved in changes}
+    last = (budget.max_steps - 1) // interval
+    if any(not 1 <= r <= last for r in by_round):
+        raise ValueError(f"a schedule's rounds must be in 1..{last}, got {sorted(by_round)}")
+    return Schedule(tuple((r * interval, restart_seed(seed, r), by_round.get(r, {}))
+                          for r in range(1, last + 1)))  # fmt: skip
 
 
 def copiers(members: int, quantile: float) -> int:

@@ -59,7 +59,16 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from agents.base import Budget, Checkpoints, EnvSpec, EpisodeLog, Policy, Reporter, RunResult
+from agents.base import (
+    Budget,
+    Checkpoints,
+    EnvSpec,
+    EpisodeLog,
+    Policy,
+    Reporter,
+    RunResult,
+    Schedule,  # fmt: skip
+)
 from agents.evaluation import evaluate
 
 
@@ -115,6 +124,8 @@ class _Member:
     steps: int = 0
     episode_return: float = 0.0
     evaluations: list[tuple[int, float]] = field(default_factory=list)  # at checkpoints
+    schedule: list[tuple[int, int, dict[str, Any]]] = field(default_factory=list)  # still due
+    next_change: int = -1  # the env step of the schedule's next round; -1: none
 
     def due_checkpoint(self) -> bool:
         return self.checkpoints is not None and self.steps in self.checkpoints.steps
@@ -175,13 +186,19 @@ class Population:
         return {k: m.steps for k, m in self.members.items()}
 
     def admit(self, config: Any, seed: int, budget: Budget, reporter: Reporter | None = None,
-              checkpoints: Checkpoints | None = None, state: Any = None) -> int:  # fmt: skip
+              checkpoints: Checkpoints | None = None, state: Any = None,
+              schedule: Schedule | None = None) -> int:  # fmt: skip
         """A new member, training from this tick on; its id.
 
         At each of its ``checkpoints`` its greedy policy is evaluated and the
         reporter told (``Reporter.checkpoint``), which may stop it ("pruned").
+        At each round of its ``schedule`` its episode is cut, its env reset and
+        its config changed (the learner's ``inherit`` of itself).
         ``state`` (from ``export_member``) makes it continue that member's
         learning instead of starting afresh; its env still starts from ``seed``."""
+        if schedule is not None and schedule.rounds and not hasattr(self.learner, "inherit"):
+            raise ValueError("a schedule needs a learner whose members' configs can change "
+                             "(inherit)")  # fmt: skip
         # ids are the rows of obs: a member whose env fails before its row is added takes none
         env = self.env.make()
         first = np.asarray(env.reset(seed=int(seed))[0], dtype=np.float32)
@@ -194,8 +211,11 @@ class Population:
             self.learner.admit(member, config, int(seed))
         else:
             self.learner.import_member(member, state)
-        self.members[member] = _Member(env, budget, EpisodeLog(reporter), time.perf_counter(),
-                                       checkpoints)  # fmt: skip
+        record = _Member(env, budget, EpisodeLog(reporter), time.perf_counter(), checkpoints)
+        if schedule is not None and schedule.rounds:
+            record.schedule = list(schedule.rounds)
+            record.next_change = record.schedule[0][0]
+        self.members[member] = record
         return member
 
     def export_member(self, member: int) -> Any:
@@ -306,6 +326,8 @@ class Population:
             reason = self._stop_reason(k, member, episode_ended)
             if reason is not None:
                 finished.append((k, reason))
+            elif member.steps == member.next_change:
+                self._change(k, member)
         if finished:
             self._finish(finished)
 
@@ -327,6 +349,16 @@ class Population:
         if reason is None and member.due_checkpoint() and self._checkpoint(k, member):
             return "pruned"
         return reason
+
+    def _change(self, k: int, member: _Member) -> None:
+        """A member's schedule's round: its episode cut, its env reset, its config
+        changed, as ``agents.pbt.train_pbt`` does at a round (``restart_episode``,
+        then ``inherit``)."""
+        _, seed, changes = member.schedule.pop(0)
+        member.next_change = member.schedule[0][0] if member.schedule else -1
+        self.restart_episode(k, seed)
+        if changes:
+            self.learner.inherit(k, k, dict(changes), "keep")  # type: ignore[attr-defined]
 
     def _checkpoint(self, k: int, member: _Member) -> bool:
         """Evaluate a member at a checkpoint; whether its reporter stops it."""

@@ -26,5 +26,10 @@ pbt:
   population: 32
   interval: 50000
   mutate: [lr, batch_size]
+# The leaderboard replays the 5 best members' schedules (their hyperparameters
+# round by round, followed back through their copies) from scratch on 5 fresh
+# seeds each, with no population around them, so a PBT answer stands beside a
+# fixed configuration's of random_dqn on the same footing.
 leaderboard:
-  top: 0
+  top: 5
+  seeds: 5

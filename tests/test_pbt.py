@@ -8,12 +8,22 @@ import os
 import signal
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 
 from agents import Budget, EnvSpec, make_config
 from agents.dqn import DQNLearner
-from agents.pbt import Mutable, PBTCheckpoint, PBTPlan, pairs, train_pbt
+from agents.pbt import (
+    Mutable,
+    PBTCheckpoint,
+    PBTPlan,
+    member_schedule,
+    pairs,
+    replay_schedule,  # fmt: skip
+    schedule_changes,
+    train_pbt,
+)
 from agents.population import Population
 from sweeper import api
 from tests.test_faults import busy_worker, start, wait_for
@@ -178,6 +188,53 @@ def test_the_same_seed_gives_the_same_lineage_and_scores():
     assert [r.steps for r in first.results] == [1600] * 4
 
 
+def test_a_member_that_never_copied_replays_bit_for_bit_alone_from_its_schedule():
+    """The replay cuts episodes and resets envs at the rounds exactly as the population
+    did: a member whose state is its own all along, replayed on its own seed with
+    no population around it, trains the same run."""
+    first = run()
+    budget = Budget(max_steps=1600)
+    configs, seeds = population()
+    never = [k for k in range(4) if member_schedule(first.lineage, 4, k) == (
+        k, [first.lineage[0 * 4 + k]["params"]] * 4)]  # fmt: skip
+    assert never  # three copies in three rounds: at least one member kept its own state
+    for k in never:
+        engine = Population(DQNLearner(ENV), ENV)
+        engine.admit(configs[k], seeds[k], budget, schedule=replay_schedule([], 400, budget,
+                                                                            seeds[k]))  # fmt: skip
+        replayed = engine.run()[0]
+        assert np.array_equal(replayed.scores, first.results[k].scores)
+        assert same_weights(replayed.weights, first.results[k].weights)
+
+
+def test_a_replayed_schedule_trains_with_each_rounds_hyperparameters_from_its_step_on():
+    first = run()
+    budget = Budget(max_steps=1600)
+    configs, _ = population()
+    copied = {e["member"] for e in first.lineage if e["copied"] is not None}
+    for k in copied:
+        who, params = member_schedule(first.lineage, 4, k)
+        assert params[-1] == first.lineage[3 * 4 + k]["params"]  # where it ended
+        changes = schedule_changes(params)
+        assert changes and all(r in (1, 2, 3) for r, _ in changes)
+        learner = DQNLearner(ENV)
+        engine = Population(learner, ENV)
+        engine.admit(configs[who], 99, budget,
+                     schedule=replay_schedule(changes, 400, budget, 99))  # fmt: skip
+        while engine.running:
+            engine.step()
+            steps = engine.steps.get(0)
+            if steps is None:
+                break
+            now = {name: getattr(learner.configs[0], name) for name in params[0]}
+            assert now == params[min(steps // 400, 3)], (k, steps)
+
+
+def test_a_schedule_outside_the_budgets_rounds_is_refused():
+    with pytest.raises(ValueError, match=r"rounds must be in 1\.\.3"):
+        replay_schedule([(4, {"lr": 1e-3})], 400, Budget(max_steps=1600), 0)
+
+
 class Kill(Exception):
     pass
 
@@ -234,6 +291,7 @@ pbt:
   population: 4
   interval: 500
   eval_episodes: 2
+leaderboard: {top: 0}
 """
 
 
@@ -292,7 +350,8 @@ def test_a_pbt_sweep_writes_every_member_and_reports_the_best_members_schedule(
 ):
     from sweeper.cli import main
 
-    path = write_space(PBT_SPACE.replace("max_steps: 8000", "max_steps: 1500"), name="pbt")
+    space = PBT_SPACE.replace("max_steps: 8000", "max_steps: 1500")
+    path = write_space(space.replace("top: 0", "top: 2, seeds: 2"), name="pbt")
     assert main(["run", str(path), "--results", str(results), "--workers", "1"]) == 0
     lineage, scores, result = member_files(results / "pbt")
     best = result["best_member"]
@@ -312,6 +371,29 @@ def test_a_pbt_sweep_writes_every_member_and_reports_the_best_members_schedule(
         assert {name: config[name] for name in last} == last and "gamma" in last
     assert main(["replay", "pbt", "--trial", "0", "--member", "2", "--episodes", "1",
                  "--results", str(results)]) == 0  # fmt: skip
+    # the leaderboard replays the two best members' schedules, each on two fresh seeds
+    assert "PBT members' schedules, each replayed from scratch with 2 fresh seeds" in out
+    board = pd.read_csv(results / "pbt" / "leaderboard.csv")
+    best_two = sorted(result["members"], key=lambda m: (-m["objective"], m["member"]))[:2]
+    assert list(board["Search trial"]) == [m["label"] for m in best_two]
+    assert list(board["Search"]) == [m["objective"] for m in best_two]
+    assert list(board["Runs"]) == [2, 2]
+    for m, row in zip(best_two, board.itertuples(), strict=True):
+        assert (row.lr, row.batch_size) == (m["end"]["lr"], m["end"]["batch_size"])
+    replays = [json.loads(f.read_text()) for f in (results / "pbt").glob("reruns/*/config.json")]
+    assert len(replays) == 4
+    member_seeds = {json.loads((trial / "members" / str(k) / "config.json").read_text())["seed"]
+                    for k in range(4)}  # fmt: skip
+    for replay in replays:
+        m = next(m for m in best_two if m["label"] == replay["replays"])
+        who, params = member_schedule(lineage, 4, m["member"])
+        start = result["members"][who]["start"]  # every searched value of whom it goes back to
+        assert {name: replay["config"][name] for name in start} == start
+        assert {name: start[name] for name in params[0]} == params[0]
+        rounds = replay["schedule"]["rounds"]
+        assert [r[0] for r in rounds] == [500, 1000]
+        assert [r[2] for r in rounds] == [dict(schedule_changes(params)).get(r, {}) for r in (1, 2)]
+        assert replay["seed"] not in member_seeds
 
 
 @pytest.mark.parametrize("damage", [b"not a checkpoint", b"PK\x03\x04truncated"])
@@ -333,3 +415,23 @@ def test_a_damaged_checkpoint_is_set_aside_and_the_population_starts_again(
     assert "the population starts again from step 0" in out
     assert (checkpoint.parent / "0.pt.damaged").read_bytes() == damage  # kept, not lost
     assert member_files(results / "hurt")[0] == member_files(results / "clean")[0]
+
+
+@pytest.mark.parametrize("changes, reason", [
+    ({"hidden_size": 32}, "changes its network or replay memory at env step 400: hidden_size"),
+    ({"buffer_size": 500}, "changes its network or replay memory at env step 400: buffer_size"),
+    ({"lr": -1.0}, "lr"),
+])  # fmt: skip
+def test_a_replay_whose_schedule_the_agent_cannot_take_fails_its_own_trial(tmp_path, changes,
+                                                                           reason):  # fmt: skip
+    """A schedule read from a damaged study fails its trial at admission, in one
+    line, and leaves no files, rather than stop the engine mid-tick."""
+    from agents.base import Schedule
+    from sweeper.run.trial import TrialFailed, TrialSpec, run_trial
+
+    spec = TrialSpec("dqn", {"learning_starts": 100, "buffer_size": 2000, "hidden_size": 16},
+                     ENV, Budget(max_steps=1600), seed=1, eval_seed=2, eval_episodes=1,
+                     schedule=Schedule(((400, 5, changes),)))  # fmt: skip
+    with pytest.raises(TrialFailed, match=reason):
+        run_trial(spec, tmp_path / "trial")
+    assert not (tmp_path / "trial").exists()

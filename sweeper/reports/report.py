@@ -281,12 +281,16 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     if clock:
         lines.append(clock)
     reruns = rerun_standing(view)
+    if space.pbt is not None:
+        lines.extend(population_report(view, top))
     if reruns_done(view):
         board = result_table(view, top)[1]
         threshold = space.solved_threshold
         solved = "no solved return" if threshold is None else f"Solved = Average >= {threshold:g}"
+        what = ("PBT members' schedules, each replayed from scratch" if space.pbt
+                else "configurations, each re-trained")  # fmt: skip
         lines.append(
-            f"\nLeaderboard: top {len(board)} configurations, each re-trained with "
+            f"\nLeaderboard: top {len(board)} {what} with "
             f"{space.leaderboard_seeds} fresh seeds{raced(space)} (objective: {space.objective}; "
             f"{solved})"
         )
@@ -296,7 +300,9 @@ def render_report(view: SweepView, top: int | None = None) -> str:
         if csv.exists():
             lines.append(f"\nsaved as {csv}")
     elif space.pbt is not None:
-        lines.extend(population_report(view, top))
+        if reruns.planned:
+            lines.append(f"\nLeaderboard replays in progress: {reruns.finished}/"
+                         f"{reruns.planned} done.")  # fmt: skip
     else:
         if space.leaderboard_top == 0:
             lines.append("\nThis space has no leaderboard phase (leaderboard.top: 0).")
@@ -328,7 +334,7 @@ def population_report(view: SweepView, top: int) -> list[str]:
     lines = [f"\nPopulation-based training: {space.trials} population(s) of {pbt.population} "
              f"members, a round every {pbt.plan.interval:,} env steps (the bottom "
              f"{pbt.plan.quantile:.0%} copy the top {pbt.plan.quantile:.0%}, then explore "
-             f"{', '.join(pbt.mutate)}); no leaderboard re-runs."]  # fmt: skip
+             f"{', '.join(pbt.mutate)}); {replays(space)}."]  # fmt: skip
     for trial, files, error in finished_populations(view):
         if files is None:
             lines.append(f"\n{trial.user_attrs.get('label')} (#{trial.number}): its files "
@@ -349,6 +355,16 @@ def population_report(view: SweepView, top: int) -> list[str]:
         lines.append(f"best member {best}'s schedule (hyperparameters from each round on):")
         lines.append(format_table(schedule(lineage, best)))
     return lines
+
+
+def replays(space: Space) -> str:
+    """What a PBT sweep's leaderboard does, in words."""
+    if not space.leaderboard_top:
+        return "no leaderboard (leaderboard.top: 0)"
+    return (
+        f"its leaderboard replays the schedules of the best {space.leaderboard_top} "
+        f"members from scratch, on {space.leaderboard_seeds} fresh seeds each"
+    )
 
 
 def finished_populations(view: SweepView):

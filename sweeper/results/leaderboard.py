@@ -5,10 +5,17 @@ configurations (ranked by their best search score) are re-trained with
 ``seeds`` new seeds each, as Gülsøy did for its Table I. The re-runs are
 trials of a second study, queued once, so any worker on any machine can take
 them, each exactly once, and an interrupted leaderboard phase resumes.
+
+A PBT sweep's candidates are its members: each member's schedule (its
+hyperparameters round by round, followed back through its copies) is replayed
+from scratch on the fresh seeds, with no population around it
+(``agents.pbt.replay_schedule``), so that its row stands beside a fixed
+configuration's on the same footing.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -24,9 +31,13 @@ from sweeper.space import Space, seeding
 
 @dataclass(frozen=True)
 class Candidate:
-    params: dict[str, Any]
+    params: dict[str, Any]  # a PBT member's: where it ended
     best: FrozenTrial  # the search trial with the highest score for these params
     trials: int  # search trials that drew these params
+    score: float  # its search score (a PBT member's own)
+    owner: int  # the slot its re-runs' seeds derive from (a PBT member's own slot)
+    label: str
+    schedule: dict[str, Any] | None = None  # a PBT member's: start, changes, interval
 
 
 def slot(trial: FrozenTrial) -> int:
@@ -49,11 +60,39 @@ def distinct_configs(trials: list[FrozenTrial]) -> list[Candidate]:
     groups: dict[tuple, list[FrozenTrial]] = {}
     for trial in sorted(completed(trials), key=slot):
         groups.setdefault(tuple(sorted(trial.params.items())), []).append(trial)
-    candidates = [
-        Candidate(dict(key), max(group, key=lambda t: t.value), len(group))
-        for key, group in groups.items()
-    ]
-    return sorted(candidates, key=lambda c: (-c.best.value, slot(c.best)))
+    candidates = []
+    for key, group in groups.items():
+        best = max(group, key=lambda t: t.value)
+        label = best.user_attrs.get("label", f"trial {best.number}")
+        candidates.append(Candidate(dict(key), best, len(group), best.value, slot(best), label))
+    return sorted(candidates, key=lambda c: (-c.score, c.owner))
+
+
+def candidates(trials: list[FrozenTrial], space: Space) -> list[Candidate]:
+    """What a leaderboard re-runs, best first: the distinct configurations of a
+    search, or a PBT sweep's members with their schedules (``pbt_members``)."""
+    return pbt_members(trials, space) if space.pbt is not None else distinct_configs(trials)
+
+
+def pbt_members(trials: list[FrozenTrial], space: Space) -> list[Candidate]:
+    """Every member of the finished PBT populations, best score first (ties to the
+    lower slot): its row's params are where it ended (with the start's values
+    that PBT never changes, such as the network's size), its re-runs replay its
+    schedule. Members whose schedules are the same are one candidate."""
+    assert space.pbt is not None
+    size, interval = space.pbt.population, space.pbt.plan.interval
+    found: dict[str, Candidate] = {}
+    for trial in sorted(completed(trials), key=slot):
+        for member in trial.user_attrs.get("schedules", []):
+            schedule = {"start": member["start"], "changes": member["changes"],
+                        "interval": interval}  # fmt: skip
+            owner = slot(trial) * size + member["member"]
+            here = Candidate({**member["start"], **member["end"]}, trial, 1,
+                             member["objective"], owner, member["label"], schedule)  # fmt: skip
+            key = json.dumps(schedule, sort_keys=True)
+            if key not in found or (-here.score, owner) < (-found[key].score, found[key].owner):
+                found[key] = here
+    return sorted(found.values(), key=lambda c: (-c.score, c.owner))
 
 
 def queue_leaderboard_round(rerun_study: optuna.Study, search_study: optuna.Study,
@@ -75,24 +114,27 @@ def queue_leaderboard_round(rerun_study: optuna.Study, search_study: optuna.Stud
     if trials:
         due = racing.standing(trials, space).due
     else:
-        top = min(space.leaderboard_top, len(distinct_configs(search_study.get_trials())))
+        top = min(space.leaderboard_top, len(candidates(search_study.get_trials(), space)))
         due = tuple(racing.Due(conf, run, 1) for run in range(1, space.leaderboard_seeds + 1)
                     for conf in range(1, top + 1))  # fmt: skip
     if not due:
         return 0
-    candidates = distinct_configs(search_study.get_trials(deepcopy=False))
+    ranked = candidates(search_study.get_trials(deepcopy=False), space)
     for item in due:
-        candidate = candidates[item.conf - 1]
+        candidate = ranked[item.conf - 1]
         kind = "confirm" if item.confirm else "run"
         rerun_study.enqueue_trial(
             candidate.params,
             user_attrs={
-                "seed": seeding.rerun_seed(space.seed, slot(candidate.best), item.run),
+                "seed": seeding.rerun_seed(space.seed, candidate.owner, item.run),
                 "rank": item.conf,
                 "run": item.run,
                 "round": item.round,
                 **({"confirm": True} if item.confirm else {}),
                 "source_trial": candidate.best.number,
+                "search_label": candidate.label,
+                "search_score": candidate.score,
+                **({"schedule": candidate.schedule} if candidate.schedule else {}),
                 "label": f"conf {item.conf} {kind} {item.run}",
             },
         )
@@ -221,14 +263,18 @@ def _versus(leader: np.ndarray, runs: np.ndarray, confidence: float) -> str:
 def _row_start(
     rank: int, trial: FrozenTrial, source: FrozenTrial | None, space: Space
 ) -> dict[str, Any]:
+    """A row's first cells: what it re-runs, and its search score (as the re-runs
+    were queued with them; a sweep queued before they were, from its source)."""
+    attrs = trial.user_attrs
     row: dict[str, Any] = {"Conf.": rank}
-    row["Search trial"] = (
-        source.user_attrs.get("label", f"trial {source.number}")
-        if source
-        else f"trial {trial.user_attrs['source_trial']}"
-    )
+    if "search_label" in attrs:
+        row["Search trial"], row["Search"] = attrs["search_label"], attrs["search_score"]
+    elif source is not None:
+        row["Search trial"] = source.user_attrs.get("label", f"trial {source.number}")
+        row["Search"] = source.value
+    else:
+        row["Search trial"], row["Search"] = f"trial {attrs['source_trial']}", np.nan
     row.update({name: trial.params.get(name) for name in param_names(space)})
-    row["Search"] = source.value if source is not None else np.nan
     return row
 
 

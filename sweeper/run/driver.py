@@ -148,7 +148,7 @@ def run_sweep(
         remaining = remaining_work(search)
         log(
             f"sweep {space.name}: {space.trials} trials ({space.sampler} sampler, seed "
-            f"{space.seed}), {workers} worker(s) training up to {job.side_by_side} at once, "
+            f"{space.seed}), {workers} worker(s) training {at_once(job)}, "
             f"storage {redact(storage_url)}, in {folder}"
         )
         log_file = display.worker_log
@@ -202,6 +202,13 @@ def _run_phases(space: Space, search: Phase, reruns: Phase, job: WorkerJob, work
                         space)  # fmt: skip
     write_leaderboard(search.sweep_dir, board)
     return board
+
+
+def at_once(job: WorkerJob) -> str:
+    """How many trials each worker trains side by side, in words."""
+    if job.search.population_based:
+        return f"one population at a time (its leaderboard: up to {job.side_by_side} at once)"
+    return f"up to {job.side_by_side} at once"
 
 
 def leaderboard_due(search: Phase, reruns: Phase) -> bool:

@@ -13,6 +13,7 @@ import optuna
 
 from agents import Budget, get_agent, make_config
 from agents.base import Checkpoints, trial_memory
+from agents.pbt import replay_schedule
 from sweeper.results.layout import population_checkpoint
 from sweeper.results.locks import sweep_lock
 from sweeper.results.study import (
@@ -123,10 +124,14 @@ class Phase:
             if self.kind == SEARCH
             else seeding.rerun_eval_seed(space.seed, attrs["run"])
         )
-        agent, values, budget = space.setup(params)
+        plan = attrs.get("schedule")  # a PBT member's, replayed: from its start
+        agent, values, budget = space.setup(plan["start"] if plan else params)
         pbt = self.pbt_population(slot) if self.population_based else None
+        schedule = (replay_schedule(plan["changes"], plan["interval"], budget, seed)
+                    if plan else None)  # fmt: skip
         return TrialSpec(
             pbt=pbt,
+            schedule=schedule,
             checkpoints=self.checkpoints(agent, budget),
             agent=agent,
             values=values,
@@ -142,6 +147,7 @@ class Phase:
                 "label": label,
                 "params": params,
                 "phase": self.kind,
+                **({"replays": attrs["search_label"]} if plan else {}),
             },
         )
 

@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 
 from agents import Budget, EnvSpec, Reporter, RunResult, get_agent, make_config
-from agents.base import Checkpoints
+from agents.base import Checkpoints, Schedule
 from agents.config import config_to_dict
 from agents.evaluation import evaluate
-from agents.pbt import PBTResult
+from agents.pbt import PBTResult, member_schedule, schedule_changes
 from agents.population import Population
 from sweeper.results import artifacts
 from sweeper.results.trial_files import member_dir, write_lineage, write_trial
@@ -47,6 +47,7 @@ class TrialSpec:
     objective: str = "eval"  # "eval": greedy evaluation mean; "train_last100"
     checkpoints: Checkpoints | None = None  # greedy evaluations for the pruner (population agents)
     pbt: PBTSpec | None = None  # a whole PBT population, trained as one trial
+    schedule: Schedule | None = None  # a PBT member's schedule, replayed (a re-run)
     meta: dict[str, Any] = field(default_factory=dict)  # trial number, label, params...
 
 
@@ -64,9 +65,11 @@ class TrialOutcome:
     # [env steps, mean greedy return] at each checkpoint it reached; a pruned
     # trial stopped at the last one
     checkpoints: list[list[float]] = field(default_factory=list)
-    # a PBT population: which member is best, and each member's summary
+    # a PBT population: which member is best, each member's summary, and each
+    # member's schedule (``schedules``), which its leaderboard replays
     best_member: int | None = None
     members: list[dict[str, Any]] = field(default_factory=list)
+    schedules: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -75,12 +78,14 @@ class TrialOutcome:
         """What the study keeps of it, as the trial's user attributes: every field
         but the objective and pruned (its value and state), the checkpoints (the
         pruner's intermediate values) and the members (in its files); a PBT
-        population's best member and where it ended."""
-        elsewhere = ("objective", "pruned", "checkpoints", "best_member", "members")
+        population's best member, where it ended and every member's schedule (in
+        the study, so that a leaderboard queued on any machine can replay them)."""
+        elsewhere = ("objective", "pruned", "checkpoints", "best_member", "members", "schedules")
         kept = {key: value for key, value in self.to_dict().items() if key not in elsewhere}
         if self.best_member is not None:
             kept["best_member"] = self.best_member
             kept["best_member_params"] = self.members[self.best_member]["end"]
+            kept["schedules"] = self.schedules
         return kept
 
 
@@ -144,6 +149,8 @@ class TrialPool:
         agent = get_agent(spec.agent)
         training = _Training(spec, make_config(spec.agent, spec.values), out_dir, reporter, tag,
                      time.perf_counter(), peak=1)  # fmt: skip
+        if spec.schedule is not None:
+            check_schedule(spec, training.config)
         if agent.learner is None or spec.pbt is not None:
             # trained alone (a PBT population: as its own population), after the
             # trials admitted before it
@@ -158,7 +165,7 @@ class TrialPool:
                 on_error=functools.partial(self._broke, spec.agent))  # fmt: skip
             self.populations[spec.agent] = population
         member = population.admit(training.config, spec.seed, spec.budget, reporter,
-                                  spec.checkpoints)  # fmt: skip
+                                  spec.checkpoints, schedule=spec.schedule)  # fmt: skip
         self.members[(spec.agent, member)] = training
         for other in self.members.values():
             other.peak = max(other.peak, len(self.members))
@@ -229,6 +236,28 @@ class TrialPool:
             self.on_done(training.tag, outcome)
 
 
+def check_schedule(spec: TrialSpec, config: Any) -> None:
+    """ValueError unless every config a trial's schedule changes to is one its agent
+    takes, with the network and replay memory it starts with (a schedule from a
+    damaged study would otherwise stop the worker's whole engine mid-tick)."""
+    assert spec.schedule is not None
+    if get_agent(spec.agent).learner is None:
+        raise ValueError(f"a schedule needs an agent that trains in the population engine; "
+                         f"{spec.agent} does not")  # fmt: skip
+    values, shape = dict(spec.values), _network(config)
+    for steps, _, changes in spec.schedule.rounds:
+        values.update(changes)
+        changed = make_config(spec.agent, values)
+        if "buffer_size" in changes or _network(changed) != shape:
+            raise ValueError(f"its schedule changes its network or replay memory at env step "
+                             f"{steps}: {', '.join(sorted(changes))}")  # fmt: skip
+
+
+def _network(config: Any) -> Any:
+    sizes = getattr(config, "network_sizes", None)
+    return sizes(1, 1) if sizes is not None else None
+
+
 @dataclass
 class _Training:
     spec: TrialSpec
@@ -258,7 +287,7 @@ def run_trials(
     pool = TrialPool(done)
     for k, (spec, out_dir) in enumerate(zip(specs, out_dirs, strict=True)):
         pool.admit(spec, out_dir, reporters[k] if reporters else None, tag=k)
-    while len(pool):
+    while len(pool) or pool.failures:  # a failed admission is raised by the next step
         pool.step()
     return [outcomes[k] for k in range(len(specs))]
 
@@ -367,7 +396,8 @@ def _write_pbt_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
                 "eval_mean": means[k], "train_last100": outcomes[k].train_last100,
                 "start": job.params[k], "end": trained.params[k], "copies": copies[k]}
                for k in range(size)]  # fmt: skip
-    head = dataclasses.replace(outcomes[best], best_member=best, members=summary)
+    head = dataclasses.replace(outcomes[best], best_member=best, members=summary,
+                               schedules=schedules(job, trained, objectives))  # fmt: skip
 
     def member_record(k: int) -> dict[str, Any]:
         return {
@@ -396,6 +426,19 @@ def _write_pbt_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
     return head
 
 
+def schedules(job: PBTSpec, trained: PBTResult, objectives: Sequence[float]) -> list[dict]:
+    """Each member's schedule (``agents.pbt.member_schedule``) as plain data: its
+    score, its label, the searched values of the member it goes back to (all of
+    them: the network's size too), and what changed at which round."""
+    size, out = len(job.members), []
+    for k in range(size):
+        who, params = member_schedule(trained.lineage, size, k)
+        out.append({"member": k, "label": job.labels[k], "objective": objectives[k],
+                    "start": dict(job.params[who]), "end": dict(trained.params[k]),
+                    "changes": [[r, moved] for r, moved in schedule_changes(params)]})  # fmt: skip
+    return out
+
+
 def _record(spec: TrialSpec, config: Any) -> dict[str, Any]:
     """What a trial's ``config.json`` says: what it trained, with what, how long."""
     return {
@@ -408,6 +451,7 @@ def _record(spec: TrialSpec, config: Any) -> dict[str, Any]:
         "env": spec.env.to_dict(),
         "budget": spec.budget.to_dict(),
         **({"checkpoints": spec.checkpoints.to_dict()} if spec.checkpoints else {}),
+        **({"schedule": spec.schedule.to_dict()} if spec.schedule else {}),
         **spec.meta,
     }
 

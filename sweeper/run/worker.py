@@ -60,7 +60,9 @@ from sweeper.space import Space
 # Trials one worker trains side by side (agents that support populations).
 # 32 is where throughput stops growing (docs/PERFORMANCE.md: the K=128 mix is
 # no faster); TPE learns from finished trials, so it gets smaller populations.
-DEFAULT_SIDE_BY_SIDE = {"random": 32, "grid": 32, "tpe": 16, "pbt": 1}
+# A PBT search trial is a whole population, claimed one at a time whatever this
+# says (``WorkerJob.capacity``); its leaderboard's replays train side by side.
+DEFAULT_SIDE_BY_SIDE = {"random": 32, "grid": 32, "tpe": 16, "pbt": 32}
 # Memory one worker's population may take (its agents' own account: replay rings,
 # networks, batches); a batch stops growing there.
 DEFAULT_WORKER_MEMORY = 4 * 2**30
@@ -101,6 +103,11 @@ class WorkerJob:
     log_file: str | None = None  # where its output goes; None: the driver's stdout
     driver: int | None = None  # pid of the driver that started it; None: on its own
 
+    def capacity(self, phase: Phase) -> int:
+        """The most trials it holds in ``phase``: a PBT search's trial is a whole
+        population (its own engine), taken one at a time."""
+        return 1 if phase.population_based else self.side_by_side
+
 
 def worker_job(
     space: Space, folder: Path, storage_url: str | None, side_by_side: int | None = None
@@ -109,11 +116,11 @@ def worker_job(
     ``sweeper worker``'s alike: both phases, up to ``side_by_side`` trials at once
     (default: by sampler, ``DEFAULT_SIDE_BY_SIDE``). Agents that train one run at a
     time claim one at a time: a worker holding 32 tabular trials would train them
-    one after another while no other worker could take any; so does a PBT sweep,
-    whose every trial is a whole population. The driver adds its workers' quotas
+    one after another while no other worker could take any; so does a PBT
+    sweep's search (``WorkerJob.capacity``). The driver adds its workers' quotas
     and log file (``dataclasses.replace``)."""
     side_by_side = side_by_side or DEFAULT_SIDE_BY_SIDE[space.sampler]
-    if space.sampler == "pbt" or not all(get_agent(agent).learner for agent in space.agents):
+    if not all(get_agent(agent).learner for agent in space.agents):
         side_by_side = 1
     return WorkerJob(Phase(SEARCH, space, folder, storage_url),
                      Phase(RERUNS, space, folder, storage_url),
@@ -260,7 +267,8 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
     population of them while another goes idle.
     """
     study = phase.open_study()
-    capacity = job.side_by_side if quota is None else max(1, min(job.side_by_side, quota))
+    most = job.capacity(phase)
+    capacity = most if quota is None else max(1, min(most, quota))
     running = Running(study, phase, heartbeat, live)
     claimed = 0
     look_again = 0.0  # when to claim again after a claim that found nothing

@@ -152,7 +152,7 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
         pruner=_pruner(document.pruner, document.agent, budget, trials),
         budget=budget, fixed=fixed, params=params,
         trials_per_experiment=document.trials_per_experiment, pbt=pbt, points=points,
-        leaderboard_top=(0 if pbt else DEFAULT_TOP) if top is None else top,
+        leaderboard_top=DEFAULT_TOP if top is None else top,
     )  # fmt: skip
 
 

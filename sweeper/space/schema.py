@@ -376,12 +376,6 @@ class SearchDocument(SpaceDocument):
         if self.pruner.name != "none":
             raise ConfigError("pruner", "a pbt sweep replaces its weak members instead of "
                               "pruning them; expected none")  # fmt: skip
-        if self.leaderboard.top not in (None, 0):
-            raise ConfigError(
-                "leaderboard.top",
-                "a pbt member's hyperparameters change as it "
-                "trains, so there is no configuration to re-run; expected 0",
-            )
         budget = self.budget
         if budget.max_steps is None or budget.max_episodes is not None or (
                 budget.stop_above is not None or budget.stop_below is not None):  # fmt: skip
