@@ -11,7 +11,11 @@ simulation follows Diallo & Chupik's four steps (their figure 2):
 2. expand the node reached "by every action it can take": step the model once
    from it with each action;
 3. assign its Q values from the heuristic: Q(s, a) = r + gamma * V(s'_a), with
-   V(s'_a) the heuristic's value of the state each action leads to;
+   V(s'_a) the heuristic's value of the state each action leads to
+   (``node_q: model_step``); or, as the paper's words read literally
+   (``node_q: heuristic``), Q(s, a) = V_h(s, a), the heuristic's own action
+   values at the node, with no model step per action: a child is stepped into
+   only when a later simulation selects its action, and then expanded in turn;
 4. back the node's value, max_a Q(s, a), up the path to the root,
 
        Q(s, a) <- mean of  r + gamma * V(s')                      (eq. 7)
@@ -52,6 +56,7 @@ from agents.config import check_range
 from agents.heuristics import ValueHeuristicConfig, ValueHeuristicPolicy
 from agents.lander_state import LanderSnapshot, restore, snapshot
 from agents.rollout import play
+from agents.validation import ConfigError
 
 
 @dataclass(frozen=True)
@@ -78,6 +83,10 @@ class MCTSConfig:
     """Steps of the heuristic rollout when leaf is heuristic_rollout."""
     expand: Literal["all", "one"] = "all"
     """Expand a node by every action at once (Diallo & Chupik) or one per simulation (UCT)."""
+    node_q: Literal["model_step", "heuristic"] = "model_step"
+    """Step 3: an expanded node's Q values from a model step per action and the
+    heuristic's value of where it leads, or the heuristic's action values at the
+    node itself (the paper's words, literally; ``expand: all`` only)."""
 
     def __post_init__(self) -> None:
         check_range("c", self.c, 0.0)
@@ -85,6 +94,9 @@ class MCTSConfig:
         for key in ("max_depth", "simulations", "rollout_steps"):
             check_range(key, getattr(self, key), 1)
         check_range("time_ms", self.time_ms, 0.0, low_open=True)
+        if self.node_q == "heuristic" and self.expand != "all":
+            raise ConfigError("node_q", "heuristic assigns a node's Q values for every action "
+                              "at once; it needs expand: all")  # fmt: skip
 
 
 @dataclass
@@ -134,6 +146,15 @@ class MCTSPolicy:
             if node.terminal or depth >= c.max_depth:
                 value = 0.0 if node.terminal else self.leaf_value(node)
                 break
+            if c.node_q == "heuristic":
+                if not node.action_values:  # step 3, literally: Q(s, a) = V_h(s, a)
+                    value = self.assign_heuristic(node)
+                    break
+                action = self.select(node)
+                path.append((node, action))
+                node = node.children.get(action) or self.expand(node, action)
+                depth += 1
+                continue
             untried = [a for a in range(self.n_actions) if a not in node.children]
             if untried and c.expand == "all":
                 value = self.expand_all(node)
@@ -159,6 +180,15 @@ class MCTSPolicy:
             self.record(node, action, child.reward + self.config.gamma * leaf)
         return max(node.action_values.values())
 
+    def assign_heuristic(self, node: Node) -> float:
+        """Step 3 as the paper words it: every action's Q at ``node`` is the
+        heuristic's value of that action there (times ``leaf_scale``), one visit
+        each, with no model step; the node's value."""
+        values = self.config.leaf_scale * heuristic_values(self.heuristic, node.obs)
+        for action in range(self.n_actions):
+            self.record(node, action, float(values[action]))
+        return max(node.action_values.values())
+
     @staticmethod
     def record(node: Node, action: int, value: float) -> None:
         """One more backed-up return of ``action`` at ``node``, into its mean."""
@@ -169,9 +199,10 @@ class MCTSPolicy:
         node.action_values[action] = mean + (value - mean) / count
 
     def select(self, node: Node) -> int:
+        """UCB (eq. 6) over the node's valued actions."""
         log_visits = math.log(max(node.visits, 1))
         return max(
-            node.children,
+            node.action_values,
             key=lambda a: (
                 node.action_values[a]
                 + self.config.c * math.sqrt(log_visits / node.action_visits[a])

@@ -142,3 +142,34 @@ def test_uct_expansion_grows_one_action_per_simulation():
     for grown in range(1, 5):
         policy.simulate(root)
         assert len(root.children) == grown
+
+
+def test_step_3_read_literally_assigns_the_heuristics_action_values_with_no_model_step():
+    """``node_q: heuristic``: an expanded node's Q(s, a) is V_h(s, a) at the node
+    itself; a child is stepped into only when a later simulation selects it."""
+    from agents.mcts import Node, heuristic_values
+
+    env = EnvSpec()
+    real = env.make()
+    obs, _ = real.reset(seed=4)
+    policy = MCTSPolicy(MCTSConfig(simulations=1, node_q="heuristic", leaf_scale=2.0), env)
+    steps = []
+    model_step = policy.model.step
+    policy.model.step = lambda action: steps.append(action) or model_step(action)
+    root = Node(snapshot(real), obs)
+    policy.simulate(root)
+    at_root = 2.0 * heuristic_values(policy.heuristic, obs)
+    assert steps == [] and not root.children
+    assert [root.action_values[a] for a in range(4)] == pytest.approx(list(at_root))
+    assert root.visits == 4 and all(root.action_visits[a] == 1 for a in range(4))
+    chosen = policy.select(root)
+    policy.simulate(root)
+    assert steps == [chosen] and list(root.children) == [chosen]  # one model step
+    child = root.children[chosen]
+    at_child = 2.0 * heuristic_values(policy.heuristic, child.obs)
+    assert [child.action_values[a] for a in range(4)] == pytest.approx(list(at_child))
+    backed = child.reward + policy.config.gamma * at_child.max()
+    assert root.action_values[chosen] == pytest.approx((at_root[chosen] + backed) / 2)
+    assert root.action_visits[chosen] == 2
+    policy.model.step = model_step
+    assert 0 <= policy.act_env(real, obs) < 4  # a whole decision plays
