@@ -466,6 +466,19 @@ class RunResult:
             return math.nan
         return float(np.mean(self.scores[-PROGRESS_WINDOW:]))
 
+    @property
+    def best100_mean(self) -> float:
+        """The best mean of ``PROGRESS_WINDOW`` consecutive training episodes (the
+        peak of the moving average a training-curve plot draws); with fewer
+        episodes, the mean of them all."""
+        scores = np.asarray(self.scores, dtype=np.float64)
+        if scores.size == 0:
+            return math.nan
+        if scores.size <= PROGRESS_WINDOW:
+            return float(scores.mean())
+        sums = np.convolve(scores, np.ones(PROGRESS_WINDOW), mode="valid")
+        return float(sums.max() / PROGRESS_WINDOW)
+
 
 class EpisodeLog:
     """What every agent records as an episode ends: its return (and, for learners,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -272,3 +273,34 @@ def test_v2s_wind_carries_over_between_episodes_where_v3_draws_it_afresh():
     problems = {name: spec.env_problem("LunarLanderCarriedWind-v3", instance)
                 for name, spec in AGENTS.items()}  # fmt: skip
     assert problems["heuristic_value"] is None and problems["mcts"] is None
+
+
+@pytest.mark.parametrize("objective", ["eval", "train_last100", "train_best100"])
+def test_each_objective_scores_the_trial_by_its_own_measure(tmp_path, objective):
+    """``train_best100`` is the peak of the 100-episode moving average of the
+    training returns; result.json gives it beside the last 100 and the greedy mean."""
+    import pandas as pd
+
+    from sweeper.run.trial import TrialSpec, run_trial
+
+    spec = TrialSpec("random", {}, EnvSpec(), Budget(max_episodes=130), seed=5, eval_seed=6,
+                     eval_episodes=3, objective=objective)  # fmt: skip
+    outcome = run_trial(spec, tmp_path / "trial")
+    scores = np.load(tmp_path / "trial" / "scores.npy")
+    peak = pd.Series(scores).rolling(100).mean().max()
+    assert outcome.train_best100 == pytest.approx(peak)
+    assert outcome.train_last100 == pytest.approx(scores[-100:].mean())
+    assert peak >= outcome.train_last100 and len(scores) == 130
+    measure = {"eval": outcome.eval_mean, "train_last100": outcome.train_last100,
+               "train_best100": outcome.train_best100}  # fmt: skip
+    assert outcome.objective == measure[objective]
+    result = json.loads((tmp_path / "trial" / "result.json").read_text())
+    assert result["train_best100"] == pytest.approx(peak)
+
+
+def test_best100_of_fewer_episodes_than_the_window_is_their_mean():
+    from agents.base import RunResult
+
+    run = RunResult(np.array([1.0, 2.0, 6.0]), None, 3, "max_episodes", 0.0, policy=None)
+    assert run.best100_mean == 3.0
+    assert math.isnan(RunResult(np.zeros(0), None, 0, "x", 0.0, policy=None).best100_mean)

@@ -44,7 +44,7 @@ class TrialSpec:
     seed: int
     eval_seed: int
     eval_episodes: int = 100
-    objective: str = "eval"  # "eval": greedy evaluation mean; "train_last100"
+    objective: str = "eval"  # "eval": greedy evaluation mean; "train_last100", "train_best100"
     checkpoints: Checkpoints | None = None  # greedy evaluations for the pruner (population agents)
     pbt: PBTSpec | None = None  # a whole PBT population, trained as one trial
     schedule: Schedule | None = None  # a PBT member's schedule, replayed (a re-run)
@@ -65,6 +65,8 @@ class TrialOutcome:
     # [env steps, mean greedy return] at each checkpoint it reached; a pruned
     # trial stopped at the last one
     checkpoints: list[list[float]] = field(default_factory=list)
+    # the best 100-episode moving average of its training returns (train_last100: the last)
+    train_best100: float = math.nan
     # a PBT population: which member is best, each member's summary, and each
     # member's schedule (``schedules``), which its leaderboard replays
     best_member: int | None = None
@@ -316,6 +318,7 @@ def _evaluate_and_write(
         steps=result.steps,
         episodes=result.episodes,
         train_last100=result.last100_mean,
+        train_best100=result.best100_mean,
         eval_mean=eval_mean,
         wall_time_s=time.perf_counter() - start,
         side_by_side=side_by_side,
@@ -340,7 +343,11 @@ def check_result(result: Any, spec: TrialSpec) -> None:
 
 
 def _objective(name: str, result: RunResult, eval_mean: float | None) -> float:
-    value = eval_mean if name == "eval" else result.last100_mean
+    value = {
+        "eval": eval_mean,
+        "train_last100": result.last100_mean,
+        "train_best100": result.best100_mean,
+    }[name]
     if value is None or not math.isfinite(value):
         raise ValueError(f"objective {name!r} is not a finite number ({value})")
     return value
@@ -390,7 +397,8 @@ def _write_pbt_population(spec: TrialSpec, trained: PBTResult, out_dir: Path,
         outcomes.append(TrialOutcome(
             objective=objectives[k], pruned=result.stop_reason in PRUNED_REASONS,
             stop_reason=result.stop_reason, steps=result.steps, episodes=result.episodes,
-            train_last100=result.last100_mean, eval_mean=means[k], wall_time_s=wall,
+            train_last100=result.last100_mean, train_best100=result.best100_mean,
+            eval_mean=means[k], wall_time_s=wall,
             side_by_side=size))  # fmt: skip
     summary = [{"member": k, "label": job.labels[k], "objective": outcomes[k].objective,
                 "eval_mean": means[k], "train_last100": outcomes[k].train_last100,

@@ -76,7 +76,7 @@ PRUNER_SETTINGS: dict[str, dict[str, int | None]] = {
 }  # fmt: skip
 PRUNERS = tuple(PRUNER_SETTINGS)
 DEFAULT_CHECKPOINT_EPISODES = 10
-OBJECTIVES = ("eval", "train_last100")
+OBJECTIVES = ("eval", "train_last100", "train_best100")
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 # A sweep's name is a folder (at most 255 bytes on most file systems) and a
 # study (with ":reruns" after it for the re-runs).

@@ -1,4 +1,4 @@
-# expect: objective: expected one of eval, train_last100, got 'best'
+# expect: objective: expected one of eval, train_last100, train_best100, got 'best'
 agent: dqn
 sampler: random
 trials: 2
