@@ -54,6 +54,10 @@ class DQNConfig:
 
     lr: float = 1e-4
     """Adam learning rate (Gülsøy's default 1e-4)."""
+    optimizer_lr: float | None = None
+    """The learning rate Adam actually uses; None: ``lr``. Set, it reproduces code
+    whose optimizer reads a constant while its ``lr`` is searched and recorded
+    (Diallo & Chupik's likely template: 5e-4 whatever their grid's lr)."""
     gamma: float = 0.99
     """Discount factor."""
     batch_size: int = 64
@@ -91,6 +95,8 @@ class DQNConfig:
 
     def __post_init__(self) -> None:
         check_range("lr", self.lr, 0.0, low_open=True)
+        if self.optimizer_lr is not None:
+            check_range("optimizer_lr", self.optimizer_lr, 0.0, low_open=True)
         check_range("gamma", self.gamma, 0.0, 1.0)
         for key in (
             "batch_size",
@@ -114,6 +120,11 @@ class DQNConfig:
                 "buffer_size",
                 f"must hold at least one batch ({self.batch_size}), got {self.buffer_size}",
             )
+
+    @property
+    def adam_lr(self) -> float:
+        """The learning rate the optimizer steps with (``optimizer_lr``, else ``lr``)."""
+        return self.lr if self.optimizer_lr is None else self.optimizer_lr
 
     def network_sizes(self, obs_dim: int, n_actions: int) -> tuple[int, ...]:
         hidden = self.hidden_sizes or (self.hidden_size,) * self.layers
@@ -249,7 +260,7 @@ class _Group:
         ``DQNLearner.inherit``)."""
         self.members = np.append(self.members, member)
         params = torch.cat([self.optimizer.params, state.params])
-        self.optimizer = self.optimizer.append(params, torch.zeros_like(params), config.lr,
+        self.optimizer = self.optimizer.append(params, torch.zeros_like(params), config.adam_lr,
                                                state.exp_avg, state.exp_avg_sq,
                                                state.adam_steps)  # fmt: skip
         self.target = torch.cat([self.target, state.target])

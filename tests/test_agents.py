@@ -304,3 +304,22 @@ def test_best100_of_fewer_episodes_than_the_window_is_their_mean():
     run = RunResult(np.array([1.0, 2.0, 6.0]), None, 3, "max_episodes", 0.0, policy=None)
     assert run.best100_mean == 3.0
     assert math.isnan(RunResult(np.zeros(0), None, 0, "x", 0.0, policy=None).best100_mean)
+
+
+def test_optimizer_lr_is_the_rate_adam_steps_with_whatever_lr_says():
+    """Diallo & Chupik's hypothesised template: lr searched and recorded, the
+    optimizer stepping with a constant. lr 1e-7 with optimizer_lr 5e-4 trains bit
+    for bit as lr 5e-4; without it, lr 1e-7 is another run."""
+    base = {"learning_starts": 64, "buffer_size": 500, "hidden_size": 16, "batch_size": 16}
+    dqn = get_agent("dqn")
+
+    def run(**values):
+        return dqn.train(make_config("dqn", {**base, **values}), EnvSpec(), 3,
+                         Budget(max_steps=600))  # fmt: skip
+
+    template, plain, tiny_lr = run(lr=1e-7, optimizer_lr=5e-4), run(lr=5e-4), run(lr=1e-7)
+    assert np.array_equal(template.scores, plain.scores)
+    assert all(np.array_equal(template.weights[k], plain.weights[k]) for k in plain.weights)
+    assert not all(np.array_equal(tiny_lr.weights[k], plain.weights[k]) for k in plain.weights)
+    with pytest.raises(ConfigError, match="optimizer_lr"):
+        make_config("dqn", {"optimizer_lr": 0})
