@@ -64,7 +64,13 @@ ROWS: list[tuple[str, str, list[str]]] = [
     ("dqn", "Gülsøy: Configuration-3 averages 238.46 over 5 seeds",
      ["dqn", "--set", "lr=5e-4", "--set", "gamma=0.99", "--set", "batch_size=128",
       "--set", "hidden_size=128"]),
-    ("ddqn", "Diallo & Chupik: best DDQN 261 without wind (1e5, 256, 0.999, 1e-4, tau 0.001)",
+    # Table III's point is batch 64; the text also says "the same hyperparameters
+    # configuration as the DQN" (batch 256): both readings (docs/REPRODUCTION.md)
+    ("ddqn", "Diallo & Chupik: best DDQN 261 without wind (Table III: 1e5, 64, 0.999, 1e-4)",
+     ["ddqn", "--set", "buffer_size=100000", "--set", "batch_size=64", "--set", "gamma=0.999",
+      "--set", "lr=1e-4", "--set", "tau=0.001", "--set", "target_update_interval=4",
+      "--set", "hidden_size=64", "--episodes", "2000"]),
+    ("ddqn_batch256", "Diallo & Chupik: DDQN 261 read at the DQN's point (1e5, 256, 0.999, 1e-4)",
      ["ddqn", "--set", "buffer_size=100000", "--set", "batch_size=256", "--set", "gamma=0.999",
       "--set", "lr=1e-4", "--set", "tau=0.001", "--set", "target_update_interval=4",
       "--set", "hidden_size=64", "--episodes", "2000"]),

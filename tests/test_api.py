@@ -38,6 +38,12 @@ def test_a_sweep_from_a_dict_gives_its_leaderboard_and_curves(tmp_path):
     assert list(board["Average"]) == sorted(board["Average"], reverse=True)
     trials = sweep.trials()
     assert len(trials) == 3 and {"lr", "Score", "#"} <= set(trials.columns)
+    for _, row in trials.iterrows():  # the training curve's moving average, last and best
+        scores = np.load(sweep.folder / "trials" / str(row["#"]) / "scores.npy")
+        window = np.convolve(scores, np.ones(100), "valid") / 100 if len(scores) > 100 else [
+            scores.mean()]  # fmt: skip
+        assert row["Train last 100"] == pytest.approx(scores[-100:].mean())
+        assert row["Train best 100"] == pytest.approx(max(window))
 
     curves = sweep.curves(0)
     assert set(curves) == {"scores", "losses", "eval"}

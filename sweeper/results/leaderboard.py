@@ -279,7 +279,9 @@ def _row_start(
 
 
 def search_table(search_trials: list[FrozenTrial], space: Space, top: int) -> pd.DataFrame:
-    """The best single-seed search trials, for before the re-runs exist."""
+    """The best single-seed search trials, for before the re-runs exist: each one's
+    score (its objective) beside the last and the best 100-episode moving average
+    of its training returns."""
     rows = []
     for trial in sorted(completed(search_trials), key=lambda t: (-t.value, t.number))[:top]:
         row: dict[str, Any] = {
@@ -290,6 +292,10 @@ def search_table(search_trials: list[FrozenTrial], space: Space, top: int) -> pd
         params = trial.params or trial.user_attrs.get("best_member_params", {})
         row.update({name: params.get(name) for name in param_names(space)})
         row["Score"] = trial.value
+        # the training curve's 100-episode moving average at its end and at its best
+        # (train_best100: recorded since issue 34), beside the objective
+        row["Train last 100"] = trial.user_attrs.get("train_last100")
+        row["Train best 100"] = trial.user_attrs.get("train_best100")
         row["Steps"] = trial.user_attrs.get("steps")
         row["Seconds"] = trial.user_attrs.get("wall_time_s")
         rows.append(row)
