@@ -161,7 +161,7 @@ def pick_race(orders: dict[int, np.ndarray], first: int, step: int, max_seeds: i
 def picking(pool: dict[int, np.ndarray], draws: int, rng: np.random.Generator,
             max_seeds: int) -> pd.DataFrame:  # fmt: skip
     best, ties = max(pool, key=lambda c: pool[c].mean()), pool_ties(pool)
-    strategies = {f"fixed {k}": (lambda o, k=k: pick_fixed(o, k)) for k in (3, 5, 8, 10)}
+    strategies = {f"fixed {k}": (lambda o, k=k: pick_fixed(o, k)) for k in (3, 5, 6, 8, 10)}
     for confidence in (0.95, 0.8):
         strategies[f"race 5+5..{max_seeds} at {confidence:.0%}"] = (
             lambda o, c=confidence: pick_race(o, 5, 5, max_seeds, c))  # fmt: skip
@@ -169,7 +169,7 @@ def picking(pool: dict[int, np.ndarray], draws: int, rng: np.random.Generator,
     rows = []
     for name, pick in strategies.items():
         found, tied, spent = 0, 0, []
-        draw_rng = np.random.default_rng(rng.integers(2**32))  # each strategy: the same draws
+        draw_rng = np.random.default_rng(rng.integers(2**32))  # each strategy: its own draws
         for _ in range(draws):
             orders = {c: draw_rng.permutation(runs) for c, runs in pool.items()}
             chosen, runs = pick(orders)

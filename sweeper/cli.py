@@ -502,7 +502,8 @@ def cmd_report(args: argparse.Namespace) -> int:
         print(render_report(view, top=args.top))
     else:
         kind, frame = result_table(view, args.top)
-        meta = {"interval": intervals.DESCRIPTION} if kind == "leaderboard" else {}
+        meta = ({"interval": intervals.DESCRIPTION, "interval_coverage": intervals.COVERAGE}
+                if kind == "leaderboard" else {})  # fmt: skip
         print(render(frame, args.format, title="", sweep=view.space.name, table=kind,
                      status=status_line(view), **meta))  # fmt: skip
     if args.html:

@@ -117,6 +117,7 @@ def test_every_report_format_holds_the_same_rows(smoke, capsys):
     from_json = pd.DataFrame(payload["rows"], columns=payload["columns"])
     pd.testing.assert_frame_equal(from_json, board, check_dtype=False)
     assert payload["interval"] == "a 95% Student's t interval of the mean over the runs"
+    assert "88% to 94%" in payload["interval_coverage"]
     from_markdown = parse_markdown(report(smoke, capsys, "--format", "markdown"))
     # For a person: each interval in one cell, its ends two decimals apart from the csv's
     shown = readable(board)
