@@ -190,7 +190,7 @@ def verdict(board: pd.DataFrame, view: SweepView) -> list[str]:
     race = space.leaderboard_race
     level = f"{race.confidence if race else intervals.CONFIDENCE:.0%}"
     lines = [
-        f"CI: {intervals.DESCRIPTION}, not quite 95% ({intervals.COVERAGE}); "
+        f"CI: {intervals.DESCRIPTION} (measured: {intervals.COVERAGE}); "
         "IQM: the mean of the middle half; "
         "P(1st better): the chance a run of rank 1 beats a run of the row; "
         f"tied: rank 1's lead is inside the {level} interval of the difference (Welch's t)."

@@ -51,7 +51,7 @@ DESCRIPTION = f"a {CONFIDENCE:.0%} {METHOD_NAMES[METHOD]} interval of the mean o
 # coverage of the 20-seed mean against the whole pool (errs high) and against the
 # held-out seeds (errs low), for 5-seed intervals on pool_dqn.
 COVERAGE = ("at 5 seeds it held the true mean in 88% to 94% of draws from a pool of "
-            "20-seed runs (docs/STATISTICS.md)")  # fmt: skip
+            "20-seed runs, docs/STATISTICS.md")  # fmt: skip
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 0
 
