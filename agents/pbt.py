@@ -195,13 +195,18 @@ def replay_schedule(changes: Sequence[tuple[int, Mapping[str, Any]]], interval: 
     """A schedule's replay on ``seed``: at every round below the budget, its episode
     cut and its env reset as ``train_pbt`` resets a member of that seed, and
     ``changes`` (``schedule_changes``) applied at theirs."""
-    assert budget.max_steps is not None  # a PBT budget: max_steps alone
     by_round = {int(round_): dict(moved) for round_, moved in changes}
-    last = (budget.max_steps - 1) // interval
+    last = last_round(budget, interval)
     if any(not 1 <= r <= last for r in by_round):
         raise ValueError(f"a schedule's rounds must be in 1..{last}, got {sorted(by_round)}")
     return Schedule(tuple((r * interval, restart_seed(seed, r), by_round.get(r, {}))
                           for r in range(1, last + 1)))  # fmt: skip
+
+
+def last_round(budget: Budget, interval: int) -> int:
+    """The last round of a ``max_steps`` budget: its last boundary below the budget."""
+    assert budget.max_steps is not None  # a PBT budget: max_steps alone
+    return (budget.max_steps - 1) // interval
 
 
 def copiers(members: int, quantile: float) -> int:
@@ -283,8 +288,7 @@ class PBTCheckpoint:
         takes. (Each member's state is the learner's to read: ``member_from_plain``,
         for the config it trains with, ``member_configs``.)"""
         size, start = len(configs), [_start(config, plan) for config in configs]
-        assert budget.max_steps is not None  # train_pbt needs it
-        last = (budget.max_steps - 1) // plan.interval  # the last boundary below the budget
+        last = last_round(budget, plan.interval)
         if not is_integer(self.round) or not 1 <= self.round <= last:
             raise ValueError(f"round: expected an integer in 1..{last}, got {self.round!r}")
         steps = self.round * plan.interval
@@ -535,7 +539,7 @@ def train_pbt(
     names = plan.recorded
     reporters = list(reporters or [None] * len(configs))
     population = Population(learner, env, keep_diverged=True)
-    shapes = [_shape(config) for config in configs]
+    shapes = [network_shape(config) for config in configs]
     if resume is None:
         for config, seed, reporter in zip(configs, seeds, reporters, strict=True):
             population.admit(config, seed, budget, reporter)
@@ -580,7 +584,7 @@ def train_pbt(
     return PBTResult([population.results[k] for k in range(len(configs))], params, lineage)
 
 
-def _shape(config: Any) -> Any:
+def network_shape(config: Any) -> Any:
     """What a member's weights fit: the network its config builds."""
     sizes = getattr(config, "network_sizes", None)
     return sizes(0, 0) if sizes is not None else None

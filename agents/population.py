@@ -67,7 +67,7 @@ from agents.base import (
     Policy,
     Reporter,
     RunResult,
-    Schedule,  # fmt: skip
+    Schedule,
 )
 from agents.evaluation import evaluate
 

@@ -23,7 +23,7 @@ from agents import Budget, EnvSpec, Reporter, RunResult, get_agent, make_config
 from agents.base import Checkpoints, Schedule
 from agents.config import config_to_dict
 from agents.evaluation import evaluate
-from agents.pbt import PBTResult, member_schedule, schedule_changes
+from agents.pbt import PBTResult, member_schedule, network_shape, schedule_changes
 from agents.population import Population
 from sweeper.results import artifacts
 from sweeper.results.trial_files import member_dir, write_lineage, write_trial
@@ -246,18 +246,13 @@ def check_schedule(spec: TrialSpec, config: Any) -> None:
     if get_agent(spec.agent).learner is None:
         raise ValueError(f"a schedule needs an agent that trains in the population engine; "
                          f"{spec.agent} does not")  # fmt: skip
-    values, shape = dict(spec.values), _network(config)
+    values, shape = dict(spec.values), network_shape(config)
     for steps, _, changes in spec.schedule.rounds:
         values.update(changes)
         changed = make_config(spec.agent, values)
-        if "buffer_size" in changes or _network(changed) != shape:
+        if "buffer_size" in changes or network_shape(changed) != shape:
             raise ValueError(f"its schedule changes its network or replay memory at env step "
                              f"{steps}: {', '.join(sorted(changes))}")  # fmt: skip
-
-
-def _network(config: Any) -> Any:
-    sizes = getattr(config, "network_sizes", None)
-    return sizes(1, 1) if sizes is not None else None
 
 
 @dataclass
