@@ -35,8 +35,11 @@ report: $(STAMP)
 smoke: $(STAMP)
 	$(BIN)/sweeper run smoke $(ARGS)
 
+# One test process per core (pytest-xdist), each file's tests in one process, in
+# order (their module fixtures, a PostgreSQL server or a Slurm cluster, start once);
+# ARGS="-n 0" runs them in this process, as a debugger wants.
 test: $(STAMP) test-deps
-	$(BIN)/python -m pytest $(ARGS)
+	$(BIN)/python -m pytest -n auto --dist loadfile $(ARGS)
 
 # The PostgreSQL tests start a real server, the HTML page is checked in a real
 # browser, and the cluster test runs a real single-node Slurm: Debian's

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sweeper.reports.plots import plt, save_figure
+from sweeper.reports.plots import pyplot, save_figure
+
+plt = pyplot()  # what the scripts draw with
 
 
 def finish_returns(figure: plt.Figure, axis: plt.Axes, out: Path, *, xlabel: str, title: str,

@@ -34,12 +34,9 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only; no display needed
-
-import matplotlib.pyplot as plt
 import numpy as np
 import optuna
 from optuna.trial import TrialState
@@ -50,8 +47,24 @@ from sweeper.results.leaderboard import completed, leaderboard, params_text
 from sweeper.results.standing import stopped
 from sweeper.results.study import RERUNS, SEARCH
 
+if TYPE_CHECKING:
+    import matplotlib.pyplot as plt
+
 WINDOW = 100
 DPI = 100
+
+
+@functools.cache
+def pyplot() -> ModuleType:
+    """matplotlib's pyplot on its file-only backend (no display needed), imported
+    on first use: it takes about a second, which a command that draws nothing
+    (``sweeper worker``, ``plan``, ``--help``) should not pay."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+    return matplotlib.pyplot
 
 
 @dataclass
@@ -91,7 +104,7 @@ def save_figure(fig: plt.Figure, path: Path) -> None:
         tmp.unlink(missing_ok=True)
         raise
     finally:
-        plt.close(fig)
+        pyplot().close(fig)
 
 
 def _solved_line(ax: plt.Axes, threshold: float | None) -> None:
@@ -103,7 +116,7 @@ def _solved_line(ax: plt.Axes, threshold: float | None) -> None:
 def plot_trial(trial_folder: Path, path: Path, title: str, threshold: float | None) -> None:
     """Reward per episode with its moving average, and the loss curve under it."""
     scores, losses = trial_files.read_training(trial_folder)
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True,
+    fig, (top, bottom) = pyplot().subplots(2, 1, figsize=(8, 6), sharex=True,
                                       gridspec_kw={"height_ratios": [3, 2]})  # fmt: skip
     episodes = np.arange(1, len(scores) + 1)
     top.plot(episodes, scores, color="tab:blue", alpha=0.35, linewidth=0.8, label="episode return")
@@ -156,7 +169,7 @@ def plot_leaderboard(view: SweepView, path: Path) -> str | None:
     if board.empty:
         return "no leaderboard re-runs yet"
     runs = [c for c in board.columns if str(c).startswith("Run ")]
-    fig, ax = plt.subplots(figsize=(max(6, 0.6 * len(board) + 2), 5))
+    fig, ax = pyplot().subplots(figsize=(max(6, 0.6 * len(board) + 2), 5))
     rng = np.random.default_rng(0)  # jitter only, fixed so pictures are reproducible
     for i, row in board.iterrows():
         values = row[runs].astype(float).dropna().to_numpy()
@@ -194,8 +207,8 @@ def plot_top_curves(view: SweepView, path: Path) -> str | None:
             curves.append((trial, found["scores"]))
     if not curves:
         return "no finished trial has its scores here"
-    fig, ax = plt.subplots(figsize=(9, 5.5))
-    colors = plt.cm.viridis(np.linspace(0, 0.9, len(curves)))
+    fig, ax = pyplot().subplots(figsize=(9, 5.5))
+    colors = pyplot().cm.viridis(np.linspace(0, 0.9, len(curves)))
     for color, (trial, scores) in zip(colors, curves, strict=True):
         label = trial.user_attrs.get("label", f"trial {trial.number}")
         ax.plot(np.arange(1, len(scores) + 1), moving_average(scores), color=color,
@@ -227,8 +240,8 @@ def plot_rerun_curves(view: SweepView, path: Path) -> str | None:
     if not by_rank:
         return "no leaderboard re-run has its scores here"
     board = leaderboard(view.search, view.reruns, view.space)
-    fig, ax = plt.subplots(figsize=(9, 5.5))
-    colors = plt.cm.viridis(np.linspace(0, 0.9, len(board)))
+    fig, ax = pyplot().subplots(figsize=(9, 5.5))
+    colors = pyplot().cm.viridis(np.linspace(0, 0.9, len(board)))
     for color, (_, row) in zip(colors, board.iterrows(), strict=True):
         runs = by_rank.get(row["Conf."], [])
         if not runs:
@@ -265,7 +278,7 @@ def plot_param_effects(view: SweepView, path: Path) -> str | None:
     log_scale = {p.name for p in view.space.hyperparameters if p.log}
     columns = min(3, len(names))
     rows = math.ceil(len(names) / columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 3.4 * rows), squeeze=False)
+    fig, axes = pyplot().subplots(rows, columns, figsize=(4.2 * columns, 3.4 * rows), squeeze=False)
     rng = np.random.default_rng(0)
     for ax, name in zip(axes.flat, names, strict=False):
         pairs = [(t.params[name], t.value) for t in trials if name in t.params]
@@ -311,7 +324,7 @@ def _optuna_plot(draw: Callable[[optuna.Study], plt.Axes], view: SweepView,
         try:
             ax = draw(_optuna_study(view))
         except (ValueError, RuntimeError) as error:  # e.g. no parameter varies
-            plt.close("all")
+            pyplot().close("all")
             return f"Optuna could not draw it ({error})"
     fig = ax.figure
     fig.set_size_inches(8, 5)
@@ -321,12 +334,14 @@ def _optuna_plot(draw: Callable[[optuna.Study], plt.Axes], view: SweepView,
 
 
 def plot_history(view: SweepView, path: Path) -> str | None:
+    pyplot()  # its backend first
     from optuna.visualization.matplotlib import plot_optimization_history
 
     return _optuna_plot(plot_optimization_history, view, path)
 
 
 def plot_importances(view: SweepView, path: Path) -> str | None:
+    pyplot()  # its backend first
     from optuna.visualization.matplotlib import plot_param_importances
 
     finished = completed(view.search)
@@ -347,7 +362,7 @@ def plot_checkpoints(view: SweepView, path: Path) -> str | None:
     trials = [t for t in view.search if t.state.is_finished() and t.intermediate_values]
     if not trials:
         return "no trial has reached a checkpoint yet"
-    fig, ax = plt.subplots(figsize=(9, 5.5))
+    fig, ax = pyplot().subplots(figsize=(9, 5.5))
     for trial in trials:
         steps = sorted(trial.intermediate_values)
         values = [trial.intermediate_values[s] for s in steps]
@@ -391,8 +406,8 @@ def plot_lineage(view: SweepView, path: Path) -> str | None:
     if not found:
         return "no finished population has its lineage here"
     rows = ["score", *pbt.plan.recorded]
-    fig, axes = plt.subplots(len(rows), len(found), figsize=(5.5 * len(found), 2.4 * len(rows)),
-                             sharex=True, squeeze=False)  # fmt: skip
+    fig, axes = pyplot().subplots(len(rows), len(found), sharex=True, squeeze=False,
+                                  figsize=(5.5 * len(found), 2.4 * len(rows)))  # fmt: skip
     for column, (trial, lineage, best) in enumerate(found):
         members = sorted({e["member"] for e in lineage})
         levels = {name: _levels([e["params"][name] for e in lineage], pbt.plan, name)

@@ -23,12 +23,13 @@ results give the same bytes.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Callable, Sequence
+from types import ModuleType
 
 import numpy as np
-from scipy import stats
 
 CONFIDENCE = 0.95
 # How each row's interval for its mean is made; docs/STATISTICS.md measures the
@@ -43,7 +44,7 @@ METHOD_NAMES = {
 # A statistic over the last axis of a batch of resamples, as scipy's bootstrap calls it.
 STATISTICS: dict[str, Callable[..., np.ndarray]] = {
     "mean": lambda sample, axis=-1: np.mean(sample, axis=axis),
-    "iqm": lambda sample, axis=-1: stats.trim_mean(sample, 0.25, axis=axis),
+    "iqm": lambda sample, axis=-1: _stats().trim_mean(sample, 0.25, axis=axis),
 }
 # What a leaderboard's CI columns are, as the reports say it.
 DESCRIPTION = f"a {CONFIDENCE:.0%} {METHOD_NAMES[METHOD]} interval of the mean over the runs"
@@ -56,6 +57,16 @@ BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 0
 
 
+@functools.cache
+def _stats() -> ModuleType:
+    """scipy.stats, imported on first use: it takes about a second, and every
+    worker process imports this module (through the leaderboard) without
+    computing an interval."""
+    from scipy import stats
+
+    return stats
+
+
 def finite(values: Sequence[float] | np.ndarray) -> np.ndarray:
     """The runs that finished with a score (NaN marks a missing or diverged run)."""
     array = np.asarray(values, dtype=float)
@@ -65,7 +76,7 @@ def finite(values: Sequence[float] | np.ndarray) -> np.ndarray:
 def iqm(values: Sequence[float] | np.ndarray) -> float:
     """The interquartile mean: the mean of the middle 50% (a quarter trimmed at each end)."""
     runs = finite(values)
-    return float(stats.trim_mean(runs, 0.25)) if runs.size else math.nan
+    return float(_stats().trim_mean(runs, 0.25)) if runs.size else math.nan
 
 
 def interval(
@@ -87,14 +98,14 @@ def interval(
     if method == "t":
         if statistic != "mean":
             raise ValueError("Student's t interval is for the mean only")
-        mean, sem = float(runs.mean()), float(stats.sem(runs))
-        low, high = stats.t.interval(confidence, runs.size - 1, loc=mean, scale=sem)
+        mean, sem = float(runs.mean()), float(_stats().sem(runs))
+        low, high = _stats().t.interval(confidence, runs.size - 1, loc=mean, scale=sem)
         return float(low), float(high)
     if method not in METHODS:
         raise ValueError(f"unknown interval method {method!r}; expected one of {METHODS}")
     with warnings.catch_warnings():  # BCa warns where its acceleration is undefined
         warnings.simplefilter("ignore")
-        result = stats.bootstrap(
+        result = _stats().bootstrap(
             (runs,),
             STATISTICS[statistic],
             confidence_level=confidence,
@@ -118,7 +129,7 @@ def difference_interval(
     gap = float(a.mean() - b.mean())
     if a.var() == 0 and b.var() == 0:
         return gap, gap
-    test = stats.ttest_ind(a, b, equal_var=False)
+    test = _stats().ttest_ind(a, b, equal_var=False)
     ci = test.confidence_interval(confidence_level=confidence)
     return float(ci.low), float(ci.high)
 
@@ -138,7 +149,7 @@ def probability_of_improvement(first, second) -> float:
     a, b = finite(first), finite(second)
     if not a.size or not b.size:
         return math.nan
-    u = stats.mannwhitneyu(a, b, alternative="two-sided").statistic
+    u = _stats().mannwhitneyu(a, b, alternative="two-sided").statistic
     return float(u / (a.size * b.size))
 
 
@@ -149,7 +160,7 @@ def solved_rate(values, threshold: float | None,
     if threshold is None or not runs.size:
         return math.nan, math.nan, math.nan
     hits = int((runs >= threshold).sum())
-    ci = stats.binomtest(hits, runs.size).proportion_ci(confidence, method="wilson")
+    ci = _stats().binomtest(hits, runs.size).proportion_ci(confidence, method="wilson")
     return hits / runs.size, float(ci.low), float(ci.high)
 
 
@@ -161,7 +172,7 @@ def curve_band(curves: np.ndarray, confidence: float = CONFIDENCE) -> tuple[np.n
     ``confidence`` percentile-bootstrap band (runs resampled whole, seeded), as
     rliable draws sample-efficiency curves. One run: its curve, no band (NaN)."""
     curves = np.asarray(curves, dtype=float)
-    middle = stats.trim_mean(curves, 0.25, axis=0)
+    middle = _stats().trim_mean(curves, 0.25, axis=0)
     runs, points = curves.shape
     if runs < 2:
         nothing = np.full(points, math.nan)
@@ -171,7 +182,7 @@ def curve_band(curves: np.ndarray, confidence: float = CONFIDENCE) -> tuple[np.n
     chunk = max(1, 2_000_000 // max(1, runs * points))  # bounded memory per step
     for start in range(0, CURVE_RESAMPLES, chunk):
         picks = rng.integers(0, runs, size=(min(chunk, CURVE_RESAMPLES - start), runs))
-        draws[start : start + len(picks)] = stats.trim_mean(curves[picks], 0.25, axis=1)
+        draws[start : start + len(picks)] = _stats().trim_mean(curves[picks], 0.25, axis=1)
     tail = (1 - confidence) / 2 * 100
     low, high = np.percentile(draws, [tail, 100 - tail], axis=0)
     return middle, low, high
