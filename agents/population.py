@@ -112,6 +112,18 @@ def env_fault(error: BaseException) -> bool:
     return True
 
 
+@dataclass(frozen=True, eq=False)
+class CheckpointGroup:
+    """Runs judged together at their checkpoints: one trial's seeds. At a checkpoint
+    the engine evaluates each of them still training (they train in lockstep, so
+    all reach it in one tick), then asks ``reporter.checkpoint(steps,
+    score(their evaluations))`` once; True stops them all ("pruned"). A run's own
+    reporter is then never asked there."""
+
+    reporter: Reporter
+    score: Callable[[Sequence[float]], float]
+
+
 @dataclass
 class _Member:
     """What the engine keeps of one run."""
@@ -126,6 +138,7 @@ class _Member:
     evaluations: list[tuple[int, float]] = field(default_factory=list)  # at checkpoints
     schedule: list[tuple[int, int, dict[str, Any]]] = field(default_factory=list)  # still due
     next_change: int = -1  # the env step of the schedule's next round; -1: none
+    group: CheckpointGroup | None = None  # judged with these others at checkpoints
 
     def due_checkpoint(self) -> bool:
         return self.checkpoints is not None and self.steps in self.checkpoints.steps
@@ -187,11 +200,13 @@ class Population:
 
     def admit(self, config: Any, seed: int, budget: Budget, reporter: Reporter | None = None,
               checkpoints: Checkpoints | None = None, state: Any = None,
-              schedule: Schedule | None = None) -> int:  # fmt: skip
+              schedule: Schedule | None = None,
+              group: CheckpointGroup | None = None) -> int:  # fmt: skip
         """A new member, training from this tick on; its id.
 
         At each of its ``checkpoints`` its greedy policy is evaluated and the
-        reporter told (``Reporter.checkpoint``), which may stop it ("pruned").
+        reporter told (``Reporter.checkpoint``), which may stop it ("pruned");
+        in a ``group``, the group's reporter is told the group's score instead.
         At each round of its ``schedule`` its episode is cut, its env reset and
         its config changed (the learner's ``inherit`` of itself).
         ``state`` (from ``export_member``) makes it continue that member's
@@ -211,7 +226,8 @@ class Population:
             self.learner.admit(member, config, int(seed))
         else:
             self.learner.import_member(member, state)
-        record = _Member(env, budget, EpisodeLog(reporter), time.perf_counter(), checkpoints)
+        record = _Member(env, budget, EpisodeLog(reporter), time.perf_counter(), checkpoints,
+                         group=group)  # fmt: skip
         if schedule is not None and schedule.rounds:
             record.schedule = list(schedule.rounds)
             record.next_change = record.schedule[0][0]
@@ -313,6 +329,7 @@ class Population:
         self.obs[live] = next_obs
 
         finished = []
+        judged: dict[CheckpointGroup, list[int]] = {}  # groups at a checkpoint this tick
         # an episode's return sums the rewards as stored (float32), as the learner saw them
         for k, reward, episode_ended in zip(ids, stored_rewards.tolist(), ended, strict=True):
             member = self.members[k]
@@ -323,11 +340,14 @@ class Population:
                 rate = self.exploration(k) if self.exploration else None
                 member.log.end_episode(member.episode_return, member.steps, loss, rate)
                 member.episode_return = 0.0
-            reason = self._stop_reason(k, member, episode_ended)
+            reason = self._stop_reason(k, member, episode_ended, judged)
             if reason is not None:
                 finished.append((k, reason))
             elif member.steps == member.next_change:
                 self._change(k, member)
+        for group, members in judged.items():
+            if self._judge(group, members):
+                finished.extend((k, "pruned") for k in members)
         if finished:
             self._finish(finished)
 
@@ -342,12 +362,20 @@ class Population:
         for k, error in broken.items():
             self.on_error(k, error)
 
-    def _stop_reason(self, k: int, member: _Member, ended: bool) -> str | None:
+    def _stop_reason(self, k: int, member: _Member, ended: bool,
+                     judged: dict[CheckpointGroup, list[int]]) -> str | None:  # fmt: skip
+        """Why member ``k`` stops after this tick's step, or None. A member of a
+        group due at a checkpoint is evaluated and put in ``judged``: its group is
+        judged once all its members have stepped (``_judge``)."""
         if not self.keep_diverged and self.learner.diverged(k):
             return "diverged"
         reason = member.log.after_step(member.budget, member.steps, ended)
-        if reason is None and member.due_checkpoint() and self._checkpoint(k, member):
-            return "pruned"
+        if reason is None and member.due_checkpoint():
+            if member.group is not None:
+                self._evaluate(k, member)
+                judged.setdefault(member.group, []).append(k)
+            elif self._checkpoint(k, member):
+                return "pruned"
         return reason
 
     def _change(self, k: int, member: _Member) -> None:
@@ -360,14 +388,27 @@ class Population:
         if changes:
             self.learner.inherit(k, k, dict(changes), "keep")  # type: ignore[attr-defined]
 
-    def _checkpoint(self, k: int, member: _Member) -> bool:
-        """Evaluate a member at a checkpoint; whether its reporter stops it."""
+    def _evaluate(self, k: int, member: _Member) -> float:
+        """A member's greedy evaluation at a checkpoint, recorded."""
         assert member.checkpoints is not None
         plan = member.checkpoints
         score = float(evaluate(self.learner.policy(k), self.env, plan.episodes, plan.seed).mean())
         member.evaluations.append((member.steps, score))
+        return score
+
+    def _checkpoint(self, k: int, member: _Member) -> bool:
+        """Evaluate a member at a checkpoint; whether its reporter stops it."""
+        score = self._evaluate(k, member)
         stop = getattr(member.log.reporter, "checkpoint", None)
         return bool(stop(member.steps, score)) if stop is not None else False
+
+    def _judge(self, group: CheckpointGroup, members: list[int]) -> bool:
+        """Whether a group's reporter stops the group's ``members``, just evaluated
+        at one checkpoint, on their score together."""
+        steps = self.members[members[0]].steps
+        scores = [self.members[k].evaluations[-1][1] for k in members]
+        stop = getattr(group.reporter, "checkpoint", None)
+        return bool(stop(steps, float(group.score(scores)))) if stop is not None else False
 
     def _finish(self, finished: Sequence[tuple[int, str]]) -> None:
         """Take finished members out: their results (handed on while the learner still

@@ -64,7 +64,7 @@ from sweeper.results.study import RERUNS, SEARCH, StorageMismatch, StorageUrlErr
 from sweeper.run.driver import create_sweep, run_sweep
 from sweeper.run.supervisor import SweepStopped
 from sweeper.space import Space, SpaceError, load_space, parse_space
-from sweeper.space.schema import SideBySide, SweepName, Workers
+from sweeper.space.schema import MAX_SEEDS_PER_TRIAL, SideBySide, SweepName, Workers
 
 __all__ = [
     "RESULTS", "ArgumentError", "DamagedFile", "DriverBusy", "ResultsError",
@@ -161,13 +161,26 @@ class Sweep:
         """Every completed search trial (a pruned one has no final score), best first."""
         return search_table(self.view.search, self.space, len(self.view.search))
 
-    def curves(self, number: int, *, rerun: bool = False) -> dict[str, np.ndarray]:
+    def curves(self, number: int, *, rerun: bool = False,
+               seed: int | None = None) -> dict[str, np.ndarray]:  # fmt: skip
         """Trial ``number``'s arrays: ``scores`` (every training episode's return),
         ``losses`` (learners: its mean loss, NaN before learning), ``eval`` (the greedy
         evaluation's returns) and ``checkpoints`` (``[steps, greedy mean]`` rows, for a
-        pruned sweep). Files are checked as they are read (``DamagedFile``).
-        ``ValueError`` for a trial this sweep has not, or has not finished."""
+        pruned sweep). Of a trial of several seeds (``seeds_per_trial``), ``seed``
+        picks one (0 first): its arrays and its own checkpoints; without it, the
+        trial's: its first seed's arrays, with the checkpoints its pruner saw (the
+        seeds' score together). Files are checked as they are read
+        (``DamagedFile``). ``ValueError`` for a trial this sweep has not, or has
+        not finished, or a seed it did not train."""
         folder = self._finished(number, RERUNS if _checked(Bool, rerun, "rerun") else SEARCH)
+        if seed is not None:
+            seeds = len(trial_files.read_result(folder).get("seeds") or [None])
+            index = _checked(bounded(0, MAX_SEEDS_PER_TRIAL), seed, "seed")
+            if index >= seeds:
+                raise ValueError(f"trial {number} has no seed {index}: it trained {seeds} "
+                                 f"(seeds 0 to {seeds - 1})")  # fmt: skip
+            if seeds > 1:  # one seed's files are the trial's own
+                folder = trial_files.seed_dir(folder, index)
         curves = trial_files.read_curves(folder)
         checkpoints = trial_files.read_result(folder).get("checkpoints") or []
         if checkpoints:

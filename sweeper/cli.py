@@ -464,6 +464,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     space = load_space(args.space)
     print(yaml.safe_dump(space.to_dict(), sort_keys=False).rstrip())
     print(f"trials: {space.trials}")
+    if space.seeds_per_trial > 1:
+        print(f"search runs: {space.trials * space.seeds_per_trial} ({space.trials} trials x "
+              f"{space.seeds_per_trial} seeds side by side, each trial scored on their "
+              f"{space.seed_score})")  # fmt: skip
     if space.pruner.active:  # a search with a max_steps budget (the space checked it)
         rungs = ", ".join(f"{s:,}" for s in space.pruner.checkpoints(space.budget.max_steps))
         print(f"pruner checkpoints: {rungs} env steps ({space.pruner.eval_episodes} greedy "

@@ -7,8 +7,9 @@ import pytest
 import torch
 
 from agents import Budget, EnvSpec, make_config
+from agents.base import Checkpoints
 from agents.dqn import DQNLearner, train, train_population
-from agents.population import Population
+from agents.population import CheckpointGroup, Population
 
 ENV = EnvSpec("LunarLander-v3")
 BUDGET = Budget(max_steps=1500)
@@ -166,3 +167,42 @@ def test_an_exported_member_goes_on_bit_for_bit_in_another_population():
     assert (ours.steps, ours.episodes, ours.epsilon) == (theirs.steps, theirs.episodes,
                                                          theirs.epsilon)  # fmt: skip
     assert np.array_equal(ours.ring.rows, theirs.ring.rows)
+
+
+class Judge:
+    """A group's reporter: records each checkpoint it is asked about, stops at ``at``."""
+
+    def __init__(self, at: int) -> None:
+        self.at, self.asked = at, []
+
+    def report(self, value: float, episodes: int, steps: int) -> None:
+        pass
+
+    def should_stop(self) -> bool:
+        return False
+
+    def checkpoint(self, steps: int, score: float) -> bool:
+        self.asked.append((steps, score))
+        return steps >= self.at
+
+
+def test_a_group_is_judged_once_a_checkpoint_on_its_score_and_stops_together():
+    """One trial's seeds (``CheckpointGroup``): evaluated each, the group's reporter
+    asked once with their score, and stopped all at once; their own reporters are
+    never asked, and a member outside the group trains on."""
+    judge = Judge(at=600)
+    group = CheckpointGroup(judge, score=lambda scores: float(np.median(scores)))
+    own = [Judge(at=0) for _ in range(3)]
+    plan = Checkpoints((300, 600, 900), episodes=1, seed=3)
+    population = Population(DQNLearner(ENV), ENV)
+    members = [population.admit(tiny(), seed, BUDGET, own[i], plan, group=group)
+               for i, seed in enumerate((1, 2, 3))]  # fmt: skip
+    outsider = population.admit(tiny(), 4, BUDGET, Judge(at=10**6), plan)
+    results = population.run()
+    assert [steps for steps, _ in judge.asked] == [300, 600]
+    for steps, score in judge.asked:
+        values = [dict(results[m].checkpoints)[steps] for m in members]
+        assert score == float(np.median(values))
+    assert all(results[m].stop_reason == "pruned" and results[m].steps == 600 for m in members)
+    assert all(not o.asked for o in own)
+    assert results[outsider].steps == 1500 and results[outsider].stop_reason == "max_steps"

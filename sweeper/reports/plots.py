@@ -114,23 +114,33 @@ def _solved_line(ax: plt.Axes, threshold: float | None) -> None:
 
 
 def plot_trial(trial_folder: Path, path: Path, title: str, threshold: float | None) -> None:
-    """Reward per episode with its moving average, and the loss curve under it."""
-    scores, losses = trial_files.read_training(trial_folder)
+    """Reward per episode with its moving average, and the loss curve under it; a
+    trial of several seeds, each seed's in its own colour."""
+    seeds = trial_files.seed_dirs(trial_folder)
     fig, (top, bottom) = pyplot().subplots(2, 1, figsize=(8, 6), sharex=True,
                                       gridspec_kw={"height_ratios": [3, 2]})  # fmt: skip
-    episodes = np.arange(1, len(scores) + 1)
-    top.plot(episodes, scores, color="tab:blue", alpha=0.35, linewidth=0.8, label="episode return")
-    top.plot(episodes, moving_average(scores), color="tab:blue", linewidth=2,
-             label=f"mean of last {WINDOW}")  # fmt: skip
+    learned = False
+    for index, folder in enumerate(seeds or [trial_folder]):
+        scores, losses = trial_files.read_training(folder)
+        color = f"C{index}" if seeds else "tab:blue"
+        name = f"seed {index}: " if seeds else ""
+        episodes = np.arange(1, len(scores) + 1)
+        top.plot(episodes, scores, color=color, alpha=0.35 / max(1, len(seeds)) ** 0.5,
+                 linewidth=0.8, label=None if seeds else "episode return")  # fmt: skip
+        top.plot(episodes, moving_average(scores), color=color, linewidth=2,
+                 label=f"{name}mean of last {WINDOW}")  # fmt: skip
+        if losses is not None:
+            learned = True
+            finite = np.isfinite(losses) & (losses > 0)
+            bottom.plot(episodes[finite], losses[finite], color=color if seeds else "tab:red",
+                        linewidth=0.8)  # fmt: skip
+            if finite.any():
+                bottom.set_yscale("log")
     _solved_line(top, threshold)
     top.set_ylabel("return")
     top.set_title(title, fontsize=9)
     top.legend(loc="lower right", fontsize=8)
-    if losses is not None:
-        finite = np.isfinite(losses) & (losses > 0)
-        bottom.plot(episodes[finite], losses[finite], color="tab:red", linewidth=0.8)
-        if finite.any():
-            bottom.set_yscale("log")
+    if learned:
         bottom.set_ylabel("mean TD loss")
     else:
         bottom.text(0.5, 0.5, "no losses: this agent does not learn", ha="center",
@@ -157,6 +167,8 @@ def plot_trials(view: SweepView, plots: PlotSet) -> None:
             label = trial.user_attrs.get("label", f"trial {trial.number}")
             value = f"pruned ({stopped(trial)})" if trial.value is None else f"{trial.value:.2f}"
             title = f"{view.space.name} {label} (#{trial.number}): {value}"
+            if trial.user_attrs.get("seeds"):
+                title += f", the {view.space.seed_score} of {len(trial.user_attrs['seeds'])} seeds"
             title += f"\n{params_text(trial.params)}"
             plot_trial(source, path, title, threshold)
             plots.written.append(path)

@@ -306,17 +306,18 @@ def render_report(view: SweepView, top: int | None = None) -> str:
                          f"{reruns.planned} done.")  # fmt: skip
     else:
         if space.leaderboard_top == 0:
-            lines.append("\nThis space has no leaderboard phase (leaderboard.top: 0).")
+            lines.append("\nThis space has no leaderboard phase (leaderboard.top: 0). "
+                         f"{search_scores(space).capitalize()}:")  # fmt: skip
         elif reruns.planned:
             lines.append(
                 f"\nLeaderboard re-runs in progress: {reruns.finished}/"
                 f"{reruns.planned} done. Until they finish, the scores below "
-                "are single-seed search scores."
+                f"are {search_scores(space)}."
             )
         else:
             lines.append(
                 "\nNo leaderboard yet: the re-runs over several seeds start when the "
-                "search finishes. Single-seed search scores so far:"
+                f"search finishes. {search_scores(space).capitalize()} so far:"
             )
         lines.append(format_table(search_table(view.search, space, top)))
     plots = view.folder / layout.PLOTS_DIR
@@ -325,6 +326,13 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     else:
         lines.append(f"no plots yet: `sweeper plot {space.name}` draws them")
     return "\n".join(lines)
+
+
+def search_scores(space: Space) -> str:
+    """What a search trial's score is, in words."""
+    if space.seeds_per_trial == 1:
+        return "single-seed search scores"
+    return f"search scores, each the {space.seed_score} of {space.seeds_per_trial} seeds"
 
 
 def population_report(view: SweepView, top: int) -> list[str]:

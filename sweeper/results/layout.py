@@ -10,7 +10,8 @@ holds (the names of its files, their writing and their reading) is
     journal.damaged.log        lines of a damaged journal, set aside (sweeper.results.journal)
     trials/<number>/           one search trial: its files (sweeper.results.trial_files),
                                scores.npy, config.json, result.json..., and a PBT
-                               population's lineage.json and members/<k>/
+                               population's lineage.json and members/<k>/, a
+                               trial of several seeds' seeds/<i>/
     reruns/<number>/           one leaderboard re-run, same files
     populations/<slot>.pt      a training PBT population's last round (agents.pbt),
                                which a resumed or retried trial goes on from

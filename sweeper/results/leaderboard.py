@@ -278,10 +278,17 @@ def _row_start(
     return row
 
 
+def seed_scores(trial: FrozenTrial) -> str:
+    """A trial of several seeds: each seed's objective, in seed order ("-": none)."""
+    seeds = trial.user_attrs.get("seeds") or []
+    return ", ".join("-" if s.get("objective") is None else f"{s['objective']:.2f}"
+                     for s in seeds)  # fmt: skip
+
+
 def search_table(search_trials: list[FrozenTrial], space: Space, top: int) -> pd.DataFrame:
-    """The best single-seed search trials, for before the re-runs exist: each one's
-    score (its objective) beside the last and the best 100-episode moving average
-    of its training returns."""
+    """The best search trials, for before the re-runs exist: each one's score (its
+    objective; of several seeds, their ``seed_score``, each seed's beside it) beside
+    the last and the best 100-episode moving average of its training returns."""
     rows = []
     for trial in sorted(completed(search_trials), key=lambda t: (-t.value, t.number))[:top]:
         row: dict[str, Any] = {
@@ -292,6 +299,8 @@ def search_table(search_trials: list[FrozenTrial], space: Space, top: int) -> pd
         params = trial.params or trial.user_attrs.get("best_member_params", {})
         row.update({name: params.get(name) for name in param_names(space)})
         row["Score"] = trial.value
+        if space.seeds_per_trial > 1:  # its seeds' own, of which Score is the seed_score
+            row["Seed scores"] = seed_scores(trial)
         # the training curve's 100-episode moving average at its end and at its best
         # (train_best100: recorded since issue 34), beside the objective
         row["Train last 100"] = trial.user_attrs.get("train_last100")

@@ -68,16 +68,25 @@ def standing(phase: str, planned: int, trials: list[FrozenTrial], live: list[dic
         done_units=(
             len(finished) + sum(fraction_done(e) for e in running)
             if unit_steps is None
-            else (sum(t.user_attrs.get("steps", 0) for t in finished)
+            else (sum(run_steps(t) or 0 for t in finished)
                   + sum(e["steps"] for e in running)) / unit_steps
         ),
     )  # fmt: skip
 
 
+def run_steps(trial: FrozenTrial) -> int | None:
+    """The env steps a trial's run trained (of a trial of several seeds, its first
+    seed's: its ``steps`` are all of theirs, and the live panel follows its first)."""
+    seeds = trial.user_attrs.get("seeds")
+    if seeds and isinstance(seeds, list) and isinstance(seeds[0], dict):
+        return seeds[0].get("steps")
+    return trial.user_attrs.get("steps")
+
+
 def stopped(trial: FrozenTrial) -> str:
     """Why a pruned trial stopped: "diverged", or where its pruner stopped it."""
     reason = trial.user_attrs.get("stop_reason", "pruned")
-    steps = trial.user_attrs.get("steps")
+    steps = run_steps(trial)
     if reason == "pruned" and isinstance(steps, int):
         return f"at {steps:,} steps"
     return str(reason)

@@ -13,6 +13,9 @@ member's inside it (``members/<k>/``) or ``sweeper train --out``'s::
     lineage.json    a PBT population's lineage (sampler: pbt; its own files are
                     its best member's)
     members/<k>/    each member of a PBT population: the same files
+    seeds/<i>/      each seed of a trial trained on several (``seeds_per_trial``):
+                    the same files; the trial's own are its first seed's, but its
+                    result.json holds the score of all of them and each one's
     curves.png      ``sweeper train``'s picture of its curves (a sweep's are in plots/)
 
 ``write_trial`` writes one run's files, each atomically, into the folder that
@@ -41,6 +44,7 @@ RESULT = "result.json"
 WEIGHTS = "weights.pt"
 LINEAGE = "lineage.json"
 MEMBERS_DIR = "members"
+SEEDS_DIR = "seeds"
 CURVES = "curves.png"
 
 # A trial's arrays by the names the API gives them (``Sweep.curves``).
@@ -61,6 +65,19 @@ JSON_SHAPES: dict[str, artifacts.JsonShape] = {
 def member_dir(trial: Path, member: int) -> Path:
     """Member ``member``'s files inside a PBT population's trial folder."""
     return trial / MEMBERS_DIR / str(member)
+
+
+def seed_dir(trial: Path, index: int) -> Path:
+    """Seed ``index``'s files (0 first) inside the folder of a trial trained on several."""
+    return trial / SEEDS_DIR / str(index)
+
+
+def seed_dirs(trial: Path) -> list[Path]:
+    """The seeds' folders of a trial trained on several, in seed order (none: one seed)."""
+    seeds = trial / SEEDS_DIR
+    if not seeds.is_dir():
+        return []
+    return sorted((p for p in seeds.iterdir() if p.name.isdigit()), key=lambda p: int(p.name))
 
 
 def write_trial(folder: Path, record: dict[str, Any], result: RunResult, returns: np.ndarray,

@@ -77,11 +77,17 @@ class Phase:
         """Bytes a trial's agent will allocate, by the agent's own account of its
         config (``memory_parts``), its defaults included; 0 for agents that declare
         none. A PBT population: all its members, twice (a round's checkpoint
-        copies them)."""
+        copies them); a trial of several seeds: each of them."""
         members = spec.pbt.members if spec.pbt else (spec.values,)
         total = sum(sum(trial_memory(make_config(spec.agent, values), *self.dims).values())
                     for values in members)  # fmt: skip
-        return total * (2 if spec.pbt else 1)
+        return total * (2 if spec.pbt else len(spec.run_seeds))
+
+    @property
+    def seeds_per_trial(self) -> int:
+        """The seeds each of the phase's trials trains (the search's
+        ``seeds_per_trial``; a re-run is one seed)."""
+        return self.space.seeds_per_trial if self.kind == SEARCH else 1
 
     def open_study(self) -> optuna.Study:
         """The phase's study, opened once in this process and then reused.
@@ -115,6 +121,8 @@ class Phase:
         attrs = trial.user_attrs
         slot = attrs.get("slot", slot)
         seed = attrs["seed"] if "seed" in attrs else seeding.trial_seed(space.seed, slot)
+        seeds = (seeding.trial_seeds(space.seed, slot, self.seeds_per_trial)
+                 if self.seeds_per_trial > 1 else ())  # fmt: skip
         label = attrs["label"] if "label" in attrs else space.label(slot, params)
         for key, value in (("slot", slot), ("seed", seed), ("label", label), ("claimed", True)):
             if value is not None:
@@ -138,6 +146,8 @@ class Phase:
             env=space.env,
             budget=budget,
             seed=seed,
+            seeds=seeds,
+            seed_score=space.seed_score,
             eval_seed=eval_seed,
             eval_episodes=space.eval_episodes,
             objective=space.objective,

@@ -20,13 +20,13 @@ from typing import Any
 import numpy as np
 
 from agents import Budget, EnvSpec, Reporter, RunResult, get_agent, make_config
-from agents.base import Checkpoints, Schedule
+from agents.base import Checkpoints, Episode, NullReporter, Schedule
 from agents.config import config_to_dict
 from agents.evaluation import evaluate
 from agents.pbt import PBTResult, member_schedule, network_shape, schedule_changes
-from agents.population import Population
-from sweeper.results import artifacts
-from sweeper.results.trial_files import member_dir, write_lineage, write_trial
+from agents.population import CheckpointGroup, Population
+from sweeper.results import artifacts, intervals
+from sweeper.results.trial_files import member_dir, seed_dir, write_lineage, write_trial
 from sweeper.run.populations import PBTSpec, train_pbt_population
 
 # Stop reasons that end a trial as PRUNED in the study: its score is not comparable.
@@ -48,7 +48,17 @@ class TrialSpec:
     checkpoints: Checkpoints | None = None  # greedy evaluations for the pruner (population agents)
     pbt: PBTSpec | None = None  # a whole PBT population, trained as one trial
     schedule: Schedule | None = None  # a PBT member's schedule, replayed (a re-run)
+    # a trial trained on several seeds (``seeds_per_trial``): all its run seeds, the
+    # first ``seed``, and how their scores make the trial's ("mean" or "iqm");
+    # empty: one run, on ``seed``
+    seeds: tuple[int, ...] = ()
+    seed_score: str = "mean"
     meta: dict[str, Any] = field(default_factory=dict)  # trial number, label, params...
+
+    @property
+    def run_seeds(self) -> tuple[int, ...]:
+        """The seed of each of the trial's runs."""
+        return self.seeds or (self.seed,)
 
 
 @dataclass(frozen=True)
@@ -72,6 +82,10 @@ class TrialOutcome:
     best_member: int | None = None
     members: list[dict[str, Any]] = field(default_factory=list)
     schedules: list[dict[str, Any]] = field(default_factory=list)
+    # a trial of several seeds: each seed's summary (seed, objective, eval_mean,
+    # train_last100, train_best100, steps, episodes, stop_reason), in seed order;
+    # then steps and episodes are their sums, the scores their ``seed_score``
+    seeds: list[dict[str, Any]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -82,8 +96,11 @@ class TrialOutcome:
         pruner's intermediate values) and the members (in its files); a PBT
         population's best member, where it ended and every member's schedule (in
         the study, so that a leaderboard queued on any machine can replay them)."""
-        elsewhere = ("objective", "pruned", "checkpoints", "best_member", "members", "schedules")
+        elsewhere = ("objective", "pruned", "checkpoints", "best_member", "members", "schedules",
+                     "seeds")  # fmt: skip
         kept = {key: value for key, value in self.to_dict().items() if key not in elsewhere}
+        if self.seeds:
+            kept["seeds"] = self.seeds
         if self.best_member is not None:
             kept["best_member"] = self.best_member
             kept["best_member_params"] = self.members[self.best_member]["end"]
@@ -135,7 +152,8 @@ class TrialPool:
     def __init__(self, on_done: OutcomeCallback | None = None) -> None:
         self.on_done = on_done
         self.populations: dict[str, Population] = {}
-        self.members: dict[tuple[str, int], _Training] = {}  # (agent, member) -> its trial
+        # (agent, member) -> its trial and which of the trial's seeds it trains
+        self.members: dict[tuple[str, int], tuple[_Training, int]] = {}
         self.whole: list[_Training] = []  # trials trained whole, one a step(): no engine, or PBT
         self.failures: list[tuple[Any, BaseException]] = []  # since the last step()
 
@@ -153,6 +171,10 @@ class TrialPool:
                      time.perf_counter(), peak=1)  # fmt: skip
         if spec.schedule is not None:
             check_schedule(spec, training.config)
+        if len(spec.run_seeds) > 1:
+            if spec.pbt is not None or spec.schedule is not None:
+                raise ValueError("a PBT population or a schedule trains on one seed")
+            training.seeds = _Seeds(len(spec.run_seeds))
         if agent.learner is None or spec.pbt is not None:
             # trained alone (a PBT population: as its own population), after the
             # trials admitted before it
@@ -166,10 +188,18 @@ class TrialPool:
                 agent.learner(spec.env), spec.env, functools.partial(self._finish, spec.agent),
                 on_error=functools.partial(self._broke, spec.agent))  # fmt: skip
             self.populations[spec.agent] = population
-        member = population.admit(training.config, spec.seed, spec.budget, reporter,
-                                  spec.checkpoints, schedule=spec.schedule)  # fmt: skip
-        self.members[(spec.agent, member)] = training
-        for other in self.members.values():
+        if training.seeds is None:
+            member = population.admit(training.config, spec.seed, spec.budget, reporter,
+                                      spec.checkpoints, schedule=spec.schedule)  # fmt: skip
+            self.members[(spec.agent, member)] = (training, 0)
+        else:
+            group = CheckpointGroup(reporter or NullReporter(), _SCORES[spec.seed_score])
+            for index, seed in enumerate(spec.run_seeds):
+                member = population.admit(training.config, seed, spec.budget,
+                                          _SeedReporter(reporter, training.seeds, index),
+                                          spec.checkpoints, group=group)  # fmt: skip
+                self.members[(spec.agent, member)] = (training, index)
+        for other, _ in self.members.values():
             other.peak = max(other.peak, len(self.members))
 
     def step(self) -> None:
@@ -202,10 +232,17 @@ class TrialPool:
                     self.on_done(training.tag, outcome)
                 return
             with self._blame(training.tag):
-                result = get_agent(spec.agent).train(training.config, spec.env, spec.seed,
-                                                     spec.budget, training.reporter)  # fmt: skip
+                train = get_agent(spec.agent).train
+                if training.seeds is None:
+                    result = train(training.config, spec.env, spec.seed, spec.budget,
+                                   training.reporter)  # fmt: skip
+                else:  # one seed after the other
+                    for index, seed in enumerate(spec.run_seeds):
+                        training.seeds.results[index] = train(
+                            training.config, spec.env, seed, spec.budget,
+                            _SeedReporter(training.reporter, training.seeds, index))  # fmt: skip
             if not self.failures:
-                self._done(training, result)
+                self._done(training, result if training.seeds is None else None)
             return
         for population in self.populations.values():
             if population.running:
@@ -223,17 +260,44 @@ class TrialPool:
             self.failures.append((tag, error))
 
     def _finish(self, agent: str, member: int, result: RunResult) -> None:
-        self._done(self.members.pop((agent, member)), result)
+        training, index = self.members.pop((agent, member))
+        seeds = training.seeds
+        if seeds is None:
+            self._done(training, result)
+            return
+        seeds.results[index] = result
+        if len(seeds.results) == seeds.count and not seeds.failed:
+            self._done(training, None)
 
     def _broke(self, agent: str, member: int, error: BaseException) -> None:
-        """A member whose env raised has left its population: its trial failed."""
-        self.failures.append((self.members.pop((agent, member)).tag, error))
+        """A member whose env raised has left its population: its trial failed (a
+        trial of several seeds once: its other seeds stop at their episode's end)."""
+        training, _ = self.members.pop((agent, member))
+        if training.seeds is not None:
+            if training.seeds.failed:
+                return
+            training.seeds.failed = True
+        self.failures.append((training.tag, error))
 
-    def _done(self, training: _Training, result: RunResult) -> None:
+    def _done(self, training: _Training, result: RunResult | None) -> None:
+        """A trial's runs all finished (``result``: its one run's; None: its seeds')."""
         failed = len(self.failures)
         with self._blame(training.tag):
-            outcome = _evaluate_and_write(training.spec, training.config, result, training.out_dir,
-                                          training.start, training.peak)  # fmt: skip
+            if training.seeds is None:
+                assert result is not None
+                outcome = _evaluate_and_write(
+                    training.spec,
+                    training.config,
+                    result,
+                    training.out_dir,
+                    training.start,
+                    training.peak,
+                )
+            else:
+                results = [training.seeds.results[i] for i in range(training.seeds.count)]
+                outcome = _evaluate_and_write_seeds(training.spec, training.config, results,
+                                                    training.out_dir, training.start,
+                                                    training.peak)  # fmt: skip
         if len(self.failures) == failed and self.on_done is not None:
             self.on_done(training.tag, outcome)
 
@@ -256,6 +320,52 @@ def check_schedule(spec: TrialSpec, config: Any) -> None:
 
 
 @dataclass
+class _Seeds:
+    """A trial trained on several seeds: its runs' results, by seed index, as they
+    finish; ``failed`` once one of them failed (the trial with it)."""
+
+    count: int
+    results: dict[int, RunResult] = field(default_factory=dict)
+    failed: bool = False
+
+    @property
+    def over(self) -> bool:
+        """Whether its other runs should stop: one failed, or one diverged (the
+        trial is then not scored on the others alone)."""
+        return self.failed or any(r.stop_reason == "diverged" for r in self.results.values())
+
+
+class _SeedReporter:
+    """What the run of one seed of a trial trained on several tells the trial's
+    reporter: its first seed's progress and episodes (the trial's live line and
+    TensorBoard run); it stops when the trial's reporter stops it or once another
+    seed failed or diverged. Its checkpoints go to the trial's ``CheckpointGroup``."""
+
+    def __init__(self, reporter: Reporter | None, seeds: _Seeds, index: int) -> None:
+        self.reporter, self.seeds, self.index = reporter, seeds, index
+
+    def report(self, value: float, episodes: int, steps: int) -> None:
+        if self.reporter is not None and self.index == 0 and not self.seeds.over:
+            self.reporter.report(value, episodes, steps)
+
+    def episode(self, episode: Episode) -> None:
+        forward = getattr(self.reporter, "episode", None)
+        if forward is not None and self.index == 0 and not self.seeds.over:
+            forward(episode)
+
+    def should_stop(self) -> bool:
+        stop = self.reporter is not None and self.reporter.should_stop()
+        return stop or self.seeds.over
+
+
+# How a trial's seeds' scores make its score (``seed_score``).
+_SCORES: dict[str, Callable[[Sequence[float]], float]] = {
+    "mean": lambda scores: float(np.mean(scores)),
+    "iqm": intervals.iqm,
+}
+
+
+@dataclass
 class _Training:
     spec: TrialSpec
     config: Any
@@ -264,6 +374,7 @@ class _Training:
     tag: Any
     start: float
     peak: int  # the most trials trained side by side with it, itself included
+    seeds: _Seeds | None = None  # a trial of several seeds
 
 
 def run_trials(
@@ -321,6 +432,79 @@ def _evaluate_and_write(
     )
     _write(out_dir, spec, config, result, returns, outcome)
     return outcome
+
+
+def _evaluate_and_write_seeds(spec: TrialSpec, config: Any, results: Sequence[RunResult],
+                              out_dir: Path, start: float,
+                              side_by_side: int) -> TrialOutcome:  # fmt: skip
+    """A trial trained on several seeds, as ``_evaluate_and_write`` does one run:
+    each seed evaluated on the trial's episodes and written under ``seeds/<i>/``;
+    the trial's own files are its first seed's, with the trial's outcome. Its
+    score is its ``seed_score`` of the seeds' objectives. If one seed diverged,
+    the trial ends diverged (pruned), and if the pruner stopped them, pruned: it
+    is never scored on fewer seeds than it has."""
+    for result in results:
+        check_result(result, spec)
+    reasons = [result.stop_reason for result in results]
+    reason = next((r for r in PRUNED_REASONS[::-1] if r in reasons), None)  # diverged first
+    evaluations = [np.zeros(0) if reason else
+                   evaluate(result.policy, spec.env, spec.eval_episodes, spec.eval_seed)
+                   for result in results]  # fmt: skip
+    means = [float(returns.mean()) if returns.size else None for returns in evaluations]
+    score = _SCORES[spec.seed_score]
+    wall = time.perf_counter() - start
+    outcomes = []
+    for result, mean in zip(results, means, strict=True):
+        outcomes.append(TrialOutcome(
+            objective=None if reason else _objective(spec.objective, result, mean),
+            pruned=reason is not None, stop_reason=result.stop_reason, steps=result.steps,
+            episodes=result.episodes, train_last100=result.last100_mean,
+            train_best100=result.best100_mean, eval_mean=mean, wall_time_s=wall,
+            side_by_side=side_by_side,
+            checkpoints=[[steps, value] for steps, value in result.checkpoints]))  # fmt: skip
+    summary = [{"seed": seed, **{key: getattr(o, key) for key in SEED_SUMMARY}}
+               for seed, o in zip(spec.run_seeds, outcomes, strict=True)]  # fmt: skip
+
+    def together(key: str) -> float | None:
+        values = [getattr(o, key) for o in outcomes]
+        return None if any(v is None for v in values) else score(values)
+
+    head = TrialOutcome(
+        objective=together("objective"), pruned=reason is not None,
+        stop_reason=reason or results[0].stop_reason,
+        steps=sum(r.steps for r in results), episodes=sum(r.episodes for r in results),
+        train_last100=score([r.last100_mean for r in results]),
+        train_best100=score([r.best100_mean for r in results]),
+        eval_mean=together("eval_mean"), wall_time_s=wall, side_by_side=side_by_side,
+        checkpoints=_checkpoints_together(results, score), seeds=summary)  # fmt: skip
+
+    def fill(folder: Path) -> None:
+        record = _record(spec, config)
+        write_trial(folder, {**record, "seeds": list(spec.run_seeds)}, results[0],
+                    evaluations[0], head.to_dict())  # fmt: skip
+        for index, seed in enumerate(spec.run_seeds):
+            write_trial(seed_dir(folder, index), {**record, "seed": seed, "seed_index": index},
+                        results[index], evaluations[index], outcomes[index].to_dict())  # fmt: skip
+
+    artifacts.write_dir_atomic(out_dir, fill)
+    return head
+
+
+# What a trial of several seeds keeps of each (``TrialOutcome.seeds``).
+SEED_SUMMARY = ("objective", "eval_mean", "train_last100", "train_best100", "steps", "episodes",
+                "stop_reason")  # fmt: skip
+
+
+def _checkpoints_together(
+    results: Sequence[RunResult], score: Callable[[Sequence[float]], float]
+) -> list[list[float]]:
+    """The seeds' checkpoints as their group was judged at each: the score of the
+    seeds evaluated there."""
+    at: dict[int, list[float]] = {}
+    for result in results:
+        for steps, value in result.checkpoints:
+            at.setdefault(steps, []).append(value)
+    return [[steps, score(values)] for steps, values in sorted(at.items())]
 
 
 class ImpossibleResult(ValueError):

@@ -105,8 +105,12 @@ class WorkerJob:
 
     def capacity(self, phase: Phase) -> int:
         """The most trials it holds in ``phase``: a PBT search's trial is a whole
-        population (its own engine), taken one at a time."""
-        return 1 if phase.population_based else self.side_by_side
+        population (its own engine), taken one at a time; a search trial of k
+        seeds is k runs, so it holds ``side_by_side // k`` of them (at least one)
+        and trains about as many runs at once as with one seed a trial."""
+        if phase.population_based:
+            return 1
+        return max(1, self.side_by_side // phase.seeds_per_trial)
 
 
 def worker_job(
@@ -483,7 +487,8 @@ def progress_line(
         result = f"{outcome.objective:.2f}"
     line = (
         f"[{phase.study_name}] {now.finished}/{now.planned} | {spec.meta['label']} (#{number}): "
-        f"{result} | {outcome.steps} steps, {outcome.episodes} episodes, "
+        f"{result} | {outcome.steps} steps, {outcome.episodes} episodes"
+        f"{f' over {len(outcome.seeds)} seeds' if outcome.seeds else ''}, "
         f"{outcome.wall_time_s:.0f} s"
     )
     if phase.kind == SEARCH and now.best is not None:

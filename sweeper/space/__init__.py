@@ -147,12 +147,15 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
     if pbt is not None and check_memory:
         _check_population_memory(document.agent, fixed, params, dims, pbt.population,
                                  trials, workers)  # fmt: skip
+    if document.seeds_per_trial > 1 and check_memory:
+        _check_seeds_memory(document.agent, fixed, params, dims, document.seeds_per_trial)
     return SearchSpace(
         **common, agent=document.agent, env=env, trials=trials,
         pruner=_pruner(document.pruner, document.agent, budget, trials),
         budget=budget, fixed=fixed, params=params,
         trials_per_experiment=document.trials_per_experiment, pbt=pbt, points=points,
         leaderboard_top=DEFAULT_TOP if top is None else top,
+        seeds_per_trial=document.seeds_per_trial, seed_score=document.seed_score,
     )  # fmt: skip
 
 
@@ -379,9 +382,7 @@ def _check_population_memory(agent: str, fixed: dict[str, Any], params: tuple[Pa
     trained at once (one a worker: ``min(workers, trials)``, ``workers`` None for
     the default), each counted at the largest any one searched value makes it,
     and twice over (a round's checkpoint copies every member's state)."""
-    extremes = [{**fixed, param.name: value} for param, value in _extremes(params)]
-    largest = max(sum(trial_memory(make_config(agent, values), *dims).values())
-                  for values in extremes or [fixed])  # fmt: skip
+    largest = _largest_trial(agent, fixed, params, dims)
     count = DEFAULT_WORKERS if workers is None else workers
     at_once = max(1, min(count, trials))
     needed, available = 2 * at_once * size * largest, machine_memory()
@@ -394,6 +395,26 @@ def _check_population_memory(agent: str, fixed: dict[str, Any], params: tuple[Pa
     raise ConfigError("pbt.population", f"{what} would need up to {format_bytes(needed)} of "
                       f"memory ({format_bytes(largest)} a member, twice for its round "
                       f"checkpoints), this machine has {format_bytes(available)}")  # fmt: skip
+
+
+def _largest_trial(agent: str, fixed: dict[str, Any], params: tuple[Param, ...],
+                   dims: tuple[int, int]) -> int:  # fmt: skip
+    """The bytes of one run at the largest any one searched value makes it."""
+    extremes = [{**fixed, param.name: value} for param, value in _extremes(params)]
+    return max(sum(trial_memory(make_config(agent, values), *dims).values())
+               for values in extremes or [fixed])  # fmt: skip
+
+
+def _check_seeds_memory(agent: str, fixed: dict[str, Any], params: tuple[Param, ...],
+                        dims: tuple[int, int], seeds: int) -> None:  # fmt: skip
+    """Refuse a trial whose seeds cannot fit in memory together: they train side by
+    side in one worker, each counted at the largest any one searched value makes it."""
+    largest = _largest_trial(agent, fixed, params, dims)
+    needed, available = seeds * largest, machine_memory()
+    if available is not None and needed > available:
+        raise ConfigError("seeds_per_trial", f"{seeds} seeds trained side by side would need "
+                          f"up to {format_bytes(needed)} of memory ({format_bytes(largest)} "
+                          f"a seed), this machine has {format_bytes(available)}")  # fmt: skip
 
 
 def _check_memory(key: str, agent: str, config: Any, dims: tuple[int, int]) -> None:

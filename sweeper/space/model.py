@@ -169,6 +169,10 @@ class Space:
     pbt: PBT | None = None  # population-based training (a search's sampler: pbt)
     # a search's grid of these configurations alone (``points:``): slot k trains points[k]
     points: tuple[dict[str, Any], ...] = ()
+    # each search trial's seeds, trained side by side and scored together by
+    # seed_score ("mean" or "iqm"); a search's only, a comparison's is 1
+    seeds_per_trial: int = 1
+    seed_score: str = "mean"
     description: str = ""
     source: str = ""
 
@@ -307,6 +311,9 @@ class SearchSpace(Space):
         if self.points:
             out["points"] = [dict(point) for point in self.points]
             del out["params"]
+        if self.seeds_per_trial > 1:  # only when set: sweeps recorded before stay equal
+            out["seeds_per_trial"] = self.seeds_per_trial
+            out["seed_score"] = self.seed_score
         return out
 
 

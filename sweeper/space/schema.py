@@ -42,6 +42,7 @@ from sweeper.space.seeding import MAX_SEED
 MAX_TRIALS = 100_000
 MAX_LEADERBOARD_TOP = 1_000
 MAX_LEADERBOARD_SEEDS = 100
+MAX_SEEDS_PER_TRIAL = 100  # a search trial's seeds, trained side by side (and the memory check)
 MAX_EVAL_EPISODES = 10_000
 # Local worker processes: each is one core's work, and beyond a few per core
 # they only compete (and each loads torch: about 300 MB).
@@ -359,6 +360,20 @@ class SearchDocument(SpaceDocument):
     # sampler: grid over these configurations alone, in this order (not a product)
     points: Points | None = None
     pbt: PBTDocument | None = None
+    # each search trial trains this many seeds side by side and is scored on them
+    # together: their mean, or their interquartile mean (seed_score: iqm)
+    seeds_per_trial: bounded(1, MAX_SEEDS_PER_TRIAL) = 1
+    seed_score: Literal["mean", "iqm"] = "mean"
+
+    @model_validator(mode="after")
+    def _seeds(self) -> SearchDocument:
+        if self.seeds_per_trial > 1 and self.sampler == "pbt":
+            raise ConfigError("seeds_per_trial", "a pbt population trains each member on one "
+                              "seed and replaces the weak; expected 1")  # fmt: skip
+        if self.seed_score != "mean" and self.seeds_per_trial == 1:
+            raise ConfigError("seed_score", f"{self.seed_score} of one seed is its score; "
+                              "set seeds_per_trial to 2 or more")  # fmt: skip
+        return self
 
     @model_validator(mode="after")
     def _population_based(self) -> SearchDocument:

@@ -23,6 +23,14 @@ def trial_seed(sweep_seed: int, slot: int) -> int:
     return derive_seed(sweep_seed, TRIAL, slot)
 
 
+def trial_seeds(sweep_seed: int, slot: int, count: int) -> tuple[int, ...]:
+    """The run seeds of the search trial in ``slot`` trained on ``count`` seeds
+    (``seeds_per_trial``): the first is ``trial_seed``'s, so one seed a trial
+    trains what it always did."""
+    more = (derive_seed(sweep_seed, TRIAL, slot, index) for index in range(1, count))
+    return (trial_seed(sweep_seed, slot), *more)
+
+
 def sampler_seed(sweep_seed: int, slot: int) -> int:
     """The seed of the sampler that draws the search trial in ``slot``."""
     return derive_seed(sweep_seed, SAMPLER, slot)
