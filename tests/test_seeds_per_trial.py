@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 from optuna.trial import TrialState
 
-from agents import RunResult, make_config
+from agents import Budget, EnvSpec, RunResult, make_config
 from agents.base import machine_memory, trial_memory
 from sweeper import api
 from sweeper.cli import main
 from sweeper.reports.report import load_sweep, render_report
-from sweeper.run.trial import TrialSpec, _evaluate_and_write_seeds
+from sweeper.run.trial import TrialFailed, TrialPool, TrialSpec, _evaluate_and_write_seeds
 from sweeper.space import load_space, seeding
 from tests.conftest import SWEEPER, run_env
 from tests.test_faults import assert_exact
@@ -193,3 +193,26 @@ def test_pbt_refuses_several_seeds_a_trial(write_space, capsys):
     err = capsys.readouterr().err
     assert "seeds_per_trial: a pbt population trains each member on one seed" in err
     assert err.count("\n") == 1
+
+
+def test_a_seed_whose_env_breaks_fails_its_trial_once_and_its_neighbours_go_on(tmp_path):
+    """The fragile env breaks for seeds divisible by 3: the trial of seeds (1, 3, 2)
+    fails once, with the env's error; its other seeds stop; a neighbour finishes."""
+    env = EnvSpec("Fragile-v0", package="tests.misbehaving")
+    values = {"learning_starts": 20, "buffer_size": 500, "hidden_size": 16, "batch_size": 16}
+    common = dict(agent="dqn", values=values, env=env, budget=Budget(max_steps=300),
+                  eval_seed=0, eval_episodes=1)  # fmt: skip
+    doomed = TrialSpec(**common, seed=1, seeds=(1, 3, 2))
+    neighbour = TrialSpec(**common, seed=4)
+    done, failed = {}, []
+    pool = TrialPool(done.__setitem__)
+    pool.admit(doomed, tmp_path / "doomed", tag="doomed")
+    pool.admit(neighbour, tmp_path / "neighbour", tag="neighbour")
+    while len(pool) or pool.failures:
+        try:
+            pool.step()
+        except TrialFailed as error:
+            failed.extend(error.failures)
+    assert [(tag, str(error)) for tag, error in failed] == [("doomed", "the fragile env broke")]
+    assert list(done) == ["neighbour"] and done["neighbour"].steps == 300
+    assert not (tmp_path / "doomed").exists()
