@@ -195,24 +195,32 @@ def test_pbt_refuses_several_seeds_a_trial(write_space, capsys):
     assert err.count("\n") == 1
 
 
-def test_a_seed_whose_env_breaks_fails_its_trial_once_and_its_neighbours_go_on(tmp_path):
-    """The fragile env breaks for seeds divisible by 3: the trial of seeds (1, 3, 2)
-    fails once, with the env's error; its other seeds stop; a neighbour finishes."""
-    env = EnvSpec("Fragile-v0", package="tests.misbehaving")
+@pytest.mark.parametrize("breaks", ["runtime", "reset"], ids=["mid-run", "at admission"])
+def test_a_seed_whose_env_breaks_fails_its_trial_once_and_its_neighbours_go_on(tmp_path, breaks):
+    """The fragile env breaks for seeds divisible by 3, mid-run or at its first reset:
+    the trial of seeds (1, 3, 2) fails once, with the env's error; its other seeds
+    stop; a neighbour finishes."""
+    env = EnvSpec("Fragile-v0", package="tests.misbehaving", kwargs={"breaks": breaks})
     values = {"learning_starts": 20, "buffer_size": 500, "hidden_size": 16, "batch_size": 16}
     common = dict(agent="dqn", values=values, env=env, budget=Budget(max_steps=300),
-                  eval_seed=0, eval_episodes=1)  # fmt: skip
+                  eval_seed=1, eval_episodes=1)  # fmt: skip
     doomed = TrialSpec(**common, seed=1, seeds=(1, 3, 2))
     neighbour = TrialSpec(**common, seed=4)
     done, failed = {}, []
     pool = TrialPool(done.__setitem__)
     pool.admit(doomed, tmp_path / "doomed", tag="doomed")
     pool.admit(neighbour, tmp_path / "neighbour", tag="neighbour")
+    ticks_since = None  # ticks since the trial failed
     while len(pool) or pool.failures:
         try:
             pool.step()
         except TrialFailed as error:
             failed.extend(error.failures)
+            ticks_since = 0
+        if ticks_since is not None:
+            ticks_since += 1
+            if ticks_since == 21:  # an episode's end (20 steps): its other seeds have left
+                assert {run.tag for run, _ in pool.members.values()} <= {"neighbour"}
     assert [(tag, str(error)) for tag, error in failed] == [("doomed", "the fragile env broke")]
     assert list(done) == ["neighbour"] and done["neighbour"].steps == 300
     assert not (tmp_path / "doomed").exists()

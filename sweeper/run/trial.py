@@ -194,11 +194,15 @@ class TrialPool:
             self.members[(spec.agent, member)] = (training, 0)
         else:
             group = CheckpointGroup(reporter or NullReporter(), _SCORES[spec.seed_score])
-            for index, seed in enumerate(spec.run_seeds):
-                member = population.admit(training.config, seed, spec.budget,
-                                          _SeedReporter(reporter, training.seeds, index),
-                                          spec.checkpoints, group=group)  # fmt: skip
-                self.members[(spec.agent, member)] = (training, index)
+            try:
+                for index, seed in enumerate(spec.run_seeds):
+                    member = population.admit(training.config, seed, spec.budget,
+                                              _SeedReporter(reporter, training.seeds, index),
+                                              spec.checkpoints, group=group)  # fmt: skip
+                    self.members[(spec.agent, member)] = (training, index)
+            except BaseException:  # its seeds admitted before stop at their episode's end
+                training.seeds.failed = True
+                raise
         for other, _ in self.members.values():
             other.peak = max(other.peak, len(self.members))
 
