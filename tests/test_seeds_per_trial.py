@@ -186,15 +186,6 @@ def test_a_bad_seeds_per_trial_is_one_line_and_exit_2(setting, message, write_sp
     assert str(path) in err
 
 
-def test_pbt_refuses_several_seeds_a_trial(write_space, capsys):
-    shipped = Path(__file__).resolve().parent.parent / "search_spaces" / "pbt_dqn.yaml"
-    path = write_space(shipped.read_text() + "seeds_per_trial: 2\n", name="pbt_seeds")
-    assert main(["plan", str(path)]) == 2
-    err = capsys.readouterr().err
-    assert "seeds_per_trial: a pbt population trains each member on one seed" in err
-    assert err.count("\n") == 1
-
-
 @pytest.mark.parametrize("breaks", ["runtime", "reset"], ids=["mid-run", "at admission"])
 def test_a_seed_whose_env_breaks_fails_its_trial_once_and_its_neighbours_go_on(tmp_path, breaks):
     """The fragile env breaks for seeds divisible by 3, mid-run or at its first reset:

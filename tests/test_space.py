@@ -196,7 +196,7 @@ def test_extends_never_shows_the_keys_of_a_mapping_that_is_not_a_space(write_spa
     [
         ("fixed: {epsilon_schedule: " + "x" * 10_000 + "}", "fixed.epsilon_schedule"),
         ("fixed: {lr: [" + ", ".join(["[1, 2, 3]"] * 3000) + "]}", "fixed.lr"),
-        ("sampler: " + "s" * 10_000, "sampler"),
+        ("sampler: " + "s" * 10_000, "sampler.name"),
         ("env: " + "E" * 10_000, "env.id"),
     ],
 )

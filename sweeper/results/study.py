@@ -11,6 +11,7 @@ import functools
 import os
 import sys
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -313,16 +314,39 @@ def study_name(sweep: str, phase: str) -> str:
 
 
 def make_sampler(
-    name: str, seed: int, grid: dict[str, list] | None = None
+    name: str,
+    seed: int,
+    grid: dict[str, list] | None = None,
+    settings: Mapping[str, Any] | None = None,
 ) -> optuna.samplers.BaseSampler:
-    """Sampler by name, seeded. TPE runs with ``constant_liar`` so that parallel
-    workers treat each other's running trials as bad and do not pick the same point."""
+    """Optuna's own sampler by name, seeded, with a space's ``settings`` for it
+    (``sweeper.space.schema.SAMPLER_SETTINGS``). TPE runs with ``constant_liar``,
+    so that parallel workers treat each other's running trials as bad and do not
+    pick the same point; Optuna's GP and CMA-ES samplers have no such option (CMA-ES
+    draws a generation's points apart by itself). QMC scrambles its sequence with
+    ``seed``. A sampler's notices (experimental, independent sampling of a
+    parameter it does not model) are not the user's concern: the space refused
+    what it cannot draw."""
+    options = dict(settings or {})
     if name == "random":
         return optuna.samplers.RandomSampler(seed=seed)
     if name == "grid":
         return optuna.samplers.GridSampler(grid or {}, seed=seed)
     if name == "tpe":
-        return optuna.samplers.TPESampler(seed=seed, constant_liar=True)
+        return optuna.samplers.TPESampler(seed=seed, constant_liar=True, **options)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        if name == "cmaes":
+            return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False,
+                                                **options)  # fmt: skip
+        if name == "gp":
+            return optuna.samplers.GPSampler(seed=seed, warn_independent_sampling=False,
+                                             **options)  # fmt: skip
+        if name == "qmc":
+            return optuna.samplers.QMCSampler(seed=seed, scramble=options.pop("scramble", True),
+                                              warn_asynchronous_seeding=False,
+                                              warn_independent_sampling=False,
+                                              **options)  # fmt: skip
     raise ValueError(f"unknown sampler {name!r}")
 
 

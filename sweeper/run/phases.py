@@ -55,11 +55,12 @@ class Phase:
     def sampler(self, slot: int) -> optuna.samplers.BaseSampler:
         """The sampler for the trial in planned slot ``slot`` (see ``claim``).
 
-        Random and TPE samplers are seeded from (sweep seed, slot), so a
-        trial's draw does not depend on which worker asked first. The grid
+        Random, TPE, CMA-ES and GP samplers are seeded from (sweep seed, slot),
+        so a trial's draw does not depend on which worker asked first. The grid
         sampler takes the sweep seed itself: it shuffles the grid once with it
         and hands out its points in that order, so every claim must see the
-        same shuffle."""
+        same shuffle; so does QMC, whose sequence is scrambled once with it (its
+        place in the sequence is a count the study keeps)."""
         if self.kind == RERUNS or self.space.sampler == "pbt":
             # re-runs are all queued; a population draws its members itself
             return quiet_sampler()
@@ -67,7 +68,10 @@ class Phase:
             return point_sampler(self.space.points[slot])
         if self.space.sampler == "grid":
             return make_sampler("grid", self.space.seed, self.space.grid())
-        return make_sampler(self.space.sampler, seeding.sampler_seed(self.space.seed, slot))
+        if self.space.sampler == "qmc":  # one sequence for the sweep, scrambled once
+            return make_sampler("qmc", self.space.seed, settings=self.space.sampler_settings)
+        return make_sampler(self.space.sampler, seeding.sampler_seed(self.space.seed, slot),
+                            settings=self.space.sampler_settings)  # fmt: skip
 
     @functools.cached_property
     def dims(self) -> tuple[int, int]:

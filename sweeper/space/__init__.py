@@ -66,6 +66,7 @@ from sweeper.space.schema import (
     DEFAULT_WORKERS,
     MAX_EVAL_EPISODES,
     MAX_TRIALS,
+    NUMERIC_SAMPLERS,
     PBT_FIXED_KEYS,
     AnySpaceDocument,
     ChoicesDocument,
@@ -75,6 +76,7 @@ from sweeper.space.schema import (
     LeaderboardDocument,
     PrunerDocument,
     RangeDocument,
+    SamplerDocument,
     SearchDocument,
     Trials,
 )
@@ -113,7 +115,8 @@ def parse_space(data: Any, *, source: str, default_name: str, check_memory: bool
 def _common(document: Any, source: str, name: str) -> dict[str, Any]:
     """The fields every kind of space takes from its document as they are."""
     return dict(
-        name=name, source_file=source, sampler=document.sampler, seed=document.seed,
+        name=name, source_file=source, seed=document.seed,
+        sampler=document.sampler if isinstance(document.sampler, str) else document.sampler.name,
         objective=document.objective, eval_episodes=document.eval_episodes,
         leaderboard_seeds=document.leaderboard.seeds,
         leaderboard_confirm=document.leaderboard.confirm,
@@ -147,6 +150,7 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
     if pbt is not None and check_memory:
         _check_population_memory(document.agent, fixed, params, dims, pbt.population,
                                  trials, workers)  # fmt: skip
+    _check_sampler(document.sampler, params)
     if document.seeds_per_trial > 1 and check_memory:
         _check_seeds_memory(document.agent, fixed, params, dims, document.seeds_per_trial)
     return SearchSpace(
@@ -156,7 +160,21 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
         trials_per_experiment=document.trials_per_experiment, pbt=pbt, points=points,
         leaderboard_top=DEFAULT_TOP if top is None else top,
         seeds_per_trial=document.seeds_per_trial, seed_score=document.seed_score,
+        sampler_settings=document.sampler.settings,
     )  # fmt: skip
+
+
+def _check_sampler(sampler: SamplerDocument, params: tuple[Param, ...]) -> None:
+    """A sampler that draws numbers only (CMA-ES, quasi-Monte Carlo) refuses a list of
+    choices: Optuna would draw it at random behind its back."""
+    if sampler.name not in NUMERIC_SAMPLERS:
+        return
+    for param in params:
+        if param.choices:
+            raise ConfigError(f"params.{param.name}", f"a list of choices, which the "
+                              f"{sampler.name} sampler cannot draw (it samples numeric ranges "
+                              "only); give a range (low, high), or use the tpe, gp or random "
+                              "sampler")  # fmt: skip
 
 
 def _pbt(document: SearchDocument, params: tuple[Param, ...]) -> PBT | None:
@@ -454,7 +472,7 @@ def _point_choices(points: tuple[dict[str, Any], ...]) -> dict[str, list[Any]]:
 
 def _planned(document: SearchDocument, params: tuple[Param, ...]) -> int:
     """The search trials a space plans: as asked for, or a grid's size."""
-    if document.sampler != "grid":
+    if document.sampler.name != "grid":
         return validate(Trials, document.planned, "trials")
     if document.points is not None:
         size = len(document.points)

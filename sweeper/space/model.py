@@ -173,6 +173,8 @@ class Space:
     # seed_score ("mean" or "iqm"); a search's only, a comparison's is 1
     seeds_per_trial: int = 1
     seed_score: str = "mean"
+    # the sampler's settings given (``SAMPLER_SETTINGS``; the others Optuna's defaults)
+    sampler_settings: Mapping[str, Any] = field(default_factory=dict)
     description: str = ""
     source: str = ""
 
@@ -247,7 +249,10 @@ class Space:
         raise NotImplementedError
 
     def _head(self) -> dict[str, Any]:
-        return {"name": self.name, "env": self.env.to_dict(), "sampler": self.sampler,
+        # a sampler without settings by its name alone: sweeps recorded before stay equal
+        sampler = ({"name": self.sampler, **self.sampler_settings} if self.sampler_settings
+                   else self.sampler)  # fmt: skip
+        return {"name": self.name, "env": self.env.to_dict(), "sampler": sampler,
                 "trials": self.trials, "seed": self.seed}  # fmt: skip
 
     def _tail(self) -> dict[str, Any]:

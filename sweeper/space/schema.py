@@ -50,7 +50,17 @@ MAX_WORKERS = 4 * (os.cpu_count() or 1)
 # What `sweeper run` starts without --workers: two, where there are two cores.
 DEFAULT_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
-SAMPLERS = ("random", "grid", "tpe", "pbt")
+SAMPLERS = ("random", "grid", "tpe", "cmaes", "gp", "qmc", "pbt")
+# Each sampler's settings (Optuna's own samplers' arguments, sweeper.results.study);
+# none has a required one. cmaes and qmc draw numbers only (``NUMERIC_SAMPLERS``).
+SAMPLER_SETTINGS: dict[str, tuple[str, ...]] = {
+    "random": (), "grid": (), "pbt": (),
+    "tpe": ("n_startup_trials",),
+    "cmaes": ("n_startup_trials", "popsize"),
+    "gp": ("n_startup_trials", "deterministic_objective"),
+    "qmc": ("qmc_type", "scramble"),
+}  # fmt: skip
+NUMERIC_SAMPLERS = ("cmaes", "qmc")
 # Hyperparameters that fix what a member's state is (its networks' shape, its
 # replay memory's size): population-based training copies states between
 # members, so it never mutates these.
@@ -266,6 +276,42 @@ class PBTDocument(Document):
                           f"1/{size}")  # fmt: skip
 
 
+class SamplerDocument(Document):
+    """A sampler and its settings (``sampler: gp`` is short for ``{name: gp}``);
+    which settings a sampler takes is ``SAMPLER_SETTINGS``, their defaults Optuna's."""
+
+    expected: ClassVar[str] = "a sampler name, or a mapping with its name and settings"
+    name: Literal[SAMPLERS]
+    n_startup_trials: bounded(0, MAX_TRIALS) | None = None
+    popsize: bounded(2, MAX_TRIALS) | None = None
+    deterministic_objective: Bool | None = None
+    qmc_type: Literal["sobol", "halton"] | None = None
+    scramble: Bool | None = None
+
+    @model_validator(mode="after")
+    def _settings_of_its_sampler(self) -> SamplerDocument:
+        own = SAMPLER_SETTINGS[self.name]
+        for key in SamplerDocument.model_fields.keys() - {"name"}:
+            if getattr(self, key) is not None and key not in own:
+                known = ", ".join(own) or "none"
+                raise ConfigError(key, f"not a setting of the {self.name} sampler; "
+                                  f"its settings: {known}")  # fmt: skip
+        return self
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        """The settings given (the others are Optuna's defaults)."""
+        return {key: getattr(self, key) for key in SAMPLER_SETTINGS[self.name]
+                if getattr(self, key) is not None}  # fmt: skip
+
+
+def _sampler_shorthand(value: Any) -> Any:
+    return {"name": value} if isinstance(value, str) else value
+
+
+SamplerField = Annotated[SamplerDocument, BeforeValidator(_sampler_shorthand)]
+
+
 class PrunerDocument(Document):
     """A pruner and its settings (``pruner: median`` is short for ``{name: median}``);
     which settings a pruner takes, and their defaults, are ``PRUNER_SETTINGS``."""
@@ -350,7 +396,7 @@ class SearchDocument(SpaceDocument):
     """A search over one agent's hyperparameters (``agent:``, ``params:``)."""
 
     agent: AgentName
-    sampler: Literal[SAMPLERS] = "random"
+    sampler: SamplerField = SamplerDocument(name="random")
     trials: Trials | None = None  # required, except by a grid (its size)
     experiments: Positive | None = None  # Gülsøy counted trials per experiment
     trials_per_experiment: Positive | None = None
@@ -367,7 +413,7 @@ class SearchDocument(SpaceDocument):
 
     @model_validator(mode="after")
     def _seeds(self) -> SearchDocument:
-        if self.seeds_per_trial > 1 and self.sampler == "pbt":
+        if self.seeds_per_trial > 1 and self.sampler.name == "pbt":
             raise ConfigError("seeds_per_trial", "a pbt population trains each member on one "
                               "seed and replaces the weak; expected 1")  # fmt: skip
         if self.seed_score != "mean" and self.seeds_per_trial == 1:
@@ -380,14 +426,14 @@ class SearchDocument(SpaceDocument):
         """``sampler: pbt`` and its ``pbt:`` settings go together, and what PBT
         cannot do is said here. Each trial of a pbt sweep is a whole population
         of ``pbt.population`` members."""
-        if self.sampler == "pbt" and self.pbt is None:
+        if self.sampler.name == "pbt" and self.pbt is None:
             raise ConfigError("pbt", "missing; sampler: pbt needs its settings (at least "
                               "interval, in env steps)")  # fmt: skip
         if self.pbt is None:
             return self
-        if self.sampler != "pbt":
+        if self.sampler.name != "pbt":
             raise ConfigError("pbt", f"settings of sampler: pbt, but the sampler is "
-                              f"{self.sampler}")  # fmt: skip
+                              f"{self.sampler.name}")  # fmt: skip
         if self.pruner.name != "none":
             raise ConfigError("pruner", "a pbt sweep replaces its weak members instead of "
                               "pruning them; expected none")  # fmt: skip
@@ -434,9 +480,9 @@ class SearchDocument(SpaceDocument):
         the order given: every point sets the same hyperparameters, none twice."""
         if self.points is None:
             return self
-        if self.sampler != "grid":
+        if self.sampler.name != "grid":
             raise ConfigError("points", f"a list of configurations for sampler: grid, but "
-                              f"the sampler is {self.sampler}")  # fmt: skip
+                              f"the sampler is {self.sampler.name}")  # fmt: skip
         if self.params:
             raise ConfigError("params", "points lists the configurations; a grid takes "
                               "params or points, not both")  # fmt: skip
@@ -466,8 +512,8 @@ class SearchDocument(SpaceDocument):
         for key in self.fixed.keys() & self.params.keys():
             raise ConfigError(f"params.{key}", "also set under fixed; "
                               "a parameter is either fixed or searched")  # fmt: skip
-        if self.sampler != "grid" and self.planned is None:
-            raise ConfigError("trials", f"missing; the {self.sampler} sampler needs a number "
+        if self.sampler.name != "grid" and self.planned is None:
+            raise ConfigError("trials", f"missing; the {self.sampler.name} sampler needs a number "
                               "of trials")  # fmt: skip
         return self
 
