@@ -1,7 +1,13 @@
 """Optuna's CMA-ES, Gaussian-process and quasi-Monte Carlo samplers run a sweep
-to its end, drawing inside the space, and a second run resumes it."""
+to its end, drawing inside the space, and a second run resumes it; warm starts
+(``enqueue:``) take the first slots exactly once."""
 
 from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
 
 import optuna
 import pytest
@@ -9,6 +15,8 @@ from optuna.trial import TrialState
 
 from sweeper.cli import main
 from sweeper.results.study import read_storage
+from tests.conftest import SWEEPER, run_env
+from tests.test_faults import assert_exact
 from tests.test_sweep import trials_of
 
 SPACE = """\
@@ -55,3 +63,37 @@ def test_each_sampler_draws_inside_the_space_and_resumes(name, sampler, write_sp
     assert main(argv) == 0  # resumed: nothing left to do, nothing run twice
     assert "4/4 trials finished" in capsys.readouterr().out
     assert len(trials_of(folder, name)) == 4
+
+
+ENQUEUED = SPACE.format(sampler="tpe").replace("trials: 4", "trials: 6").replace(
+    "max_steps: 400", "max_steps: 3000") + (
+    "enqueue:\n  - {lr: 0.0005, gamma: 0.99, batch_size: 32}\n  - {lr: 0.002}\n")  # fmt: skip
+
+
+def test_enqueued_configurations_take_the_first_slots_once_through_a_kill(write_space, results):
+    """A warm start: slot 0 trains the first configuration whole, slot 1 the second's
+    lr with TPE's draws for the rest; killed mid-sweep and run again, each slot is
+    trained exactly once, the retries with their slot's values."""
+    path = write_space(ENQUEUED, name="warm")
+    folder = results / "warm"
+    command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2",
+               "--side-by-side", "1"]  # fmt: skip
+    process = subprocess.Popen(command, env=run_env(), start_new_session=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while len(list(folder.glob("trials/*/result.json"))) < 1:
+        assert process.poll() is None, "the sweep ended before it could be interrupted"
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)  # the driver and its workers, mid-trial
+    process.wait()
+    done = subprocess.run(command, env=run_env(), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    trials = assert_exact(folder, "warm", planned=6)
+    complete = {t.user_attrs["slot"]: t for t in trials if t.state == TrialState.COMPLETE}
+    assert complete[0].params == {"lr": 0.0005, "gamma": 0.99, "batch_size": 32}
+    assert complete[1].params["lr"] == 0.002
+    for trial in trials:  # a killed trial's retry kept its slot's values
+        if "retry_of" in trial.user_attrs:
+            first = next(t for t in trials if t.number == trial.user_attrs["retry_of"])
+            assert trial.params == first.params

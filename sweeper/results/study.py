@@ -350,13 +350,17 @@ def make_sampler(
     raise ValueError(f"unknown sampler {name!r}")
 
 
-def point_sampler(point: dict[str, Any]) -> optuna.samplers.BaseSampler:
-    """A sampler that gives every parameter its value in ``point`` (``points:``):
-    Optuna's PartialFixedSampler, all fixed (its experimental notice is not the
-    user's concern)."""
+def point_sampler(
+    point: dict[str, Any], rest: optuna.samplers.BaseSampler | None = None
+) -> optuna.samplers.BaseSampler:
+    """A sampler that gives every parameter of ``point`` its value there (``points:``,
+    ``enqueue:``) and draws any other from ``rest``: Optuna's PartialFixedSampler
+    (its experimental notice is not the user's concern)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        return optuna.samplers.PartialFixedSampler(point, optuna.samplers.RandomSampler(seed=0))
+        return optuna.samplers.PartialFixedSampler(
+            point, rest or optuna.samplers.RandomSampler(seed=0)
+        )
 
 
 def make_pruner(pruner: Pruner) -> optuna.pruners.BasePruner:

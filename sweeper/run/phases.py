@@ -64,14 +64,17 @@ class Phase:
         if self.kind == RERUNS or self.space.sampler == "pbt":
             # re-runs are all queued; a population draws its members itself
             return quiet_sampler()
-        if self.space.points:  # slot k trains points[k], as listed
-            return point_sampler(self.space.points[slot])
-        if self.space.sampler == "grid":
-            return make_sampler("grid", self.space.seed, self.space.grid())
-        if self.space.sampler == "qmc":  # one sequence for the sweep, scrambled once
-            return make_sampler("qmc", self.space.seed, settings=self.space.sampler_settings)
-        return make_sampler(self.space.sampler, seeding.sampler_seed(self.space.seed, slot),
-                            settings=self.space.sampler_settings)  # fmt: skip
+        space = self.space
+        if space.points:  # slot k trains points[k], as listed
+            return point_sampler(space.points[slot])
+        if space.sampler == "grid":
+            return make_sampler("grid", space.seed, space.grid())
+        # qmc: one sequence for the sweep, scrambled once
+        seed = space.seed if space.sampler == "qmc" else seeding.sampler_seed(space.seed, slot)
+        sampler = make_sampler(space.sampler, seed, settings=space.sampler_settings)
+        if slot < len(space.enqueue):  # a warm start: its values, the sampler's for the rest
+            return point_sampler(space.enqueue[slot], sampler)
+        return sampler
 
     @functools.cached_property
     def dims(self) -> tuple[int, int]:

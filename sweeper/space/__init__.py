@@ -151,6 +151,7 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
         _check_population_memory(document.agent, fixed, params, dims, pbt.population,
                                  trials, workers)  # fmt: skip
     _check_sampler(document.sampler, params)
+    enqueue = _enqueued(document.agent, fixed, params, document.enqueue or [], trials)
     if document.seeds_per_trial > 1 and check_memory:
         _check_seeds_memory(document.agent, fixed, params, dims, document.seeds_per_trial)
     return SearchSpace(
@@ -160,8 +161,40 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
         trials_per_experiment=document.trials_per_experiment, pbt=pbt, points=points,
         leaderboard_top=DEFAULT_TOP if top is None else top,
         seeds_per_trial=document.seeds_per_trial, seed_score=document.seed_score,
-        sampler_settings=document.sampler.settings,
+        sampler_settings=document.sampler.settings, enqueue=enqueue,
     )  # fmt: skip
+
+
+def _enqueued(agent: str, fixed: dict[str, Any], params: tuple[Param, ...],
+              enqueue: list[dict[str, Any]], trials: int) -> tuple[dict, ...]:  # fmt: skip
+    """``enqueue:``, each configuration typed as the agent declares its values, inside
+    the space (each value one of its parameter's choices, or within its range), checked
+    whole by the agent, none listed twice, no more than the trials planned. A
+    configuration may set some searched values only: the sampler draws the others."""
+    if len(enqueue) > trials:
+        raise ConfigError("enqueue", f"{len(enqueue)} configurations, more than the {trials} "
+                          "trials planned")  # fmt: skip
+    searched = {param.name: param for param in params}
+    typed: list[dict[str, Any]] = []
+    for i, point in enumerate(enqueue):
+        for name in point:
+            if name not in searched:
+                raise ConfigError(f"enqueue[{i}].{name}", f"not a searched parameter; searched: "
+                                  f"{', '.join(searched) or 'none'}")  # fmt: skip
+        try:
+            values = config_values(get_agent(agent).config_type, point)
+            make_config(agent, {**fixed, **values})
+        except ConfigError as error:
+            raise ConfigError(f"enqueue[{i}].{error.key}", error.message) from None
+        for name, value in values.items():
+            problem = searched[name].outside(value)
+            if problem:
+                raise ConfigError(f"enqueue[{i}].{name}", problem)
+        if values in typed:
+            raise ConfigError(f"enqueue[{i}]", f"the same configuration as "
+                              f"enqueue[{typed.index(values)}]")  # fmt: skip
+        typed.append(values)
+    return tuple(typed)
 
 
 def _check_sampler(sampler: SamplerDocument, params: tuple[Param, ...]) -> None:

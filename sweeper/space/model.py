@@ -40,6 +40,16 @@ class Param:
             )
         return trial.suggest_float(self.name, self.low, self.high, step=self.step, log=self.log)
 
+    def outside(self, value: Any) -> str | None:
+        """Why ``value`` is not one this parameter can take, or None."""
+        if self.choices:
+            if value not in self.choices:
+                return f"expected one of its choices {list(self.choices)}, got {value!r}"
+            return None
+        if not self.low <= value <= self.high:
+            return f"expected a value in its range [{self.low:g}, {self.high:g}], got {value!r}"
+        return None
+
     def to_dict(self) -> dict[str, Any]:
         if self.choices:
             return {"choices": list(self.choices)}
@@ -169,6 +179,8 @@ class Space:
     pbt: PBT | None = None  # population-based training (a search's sampler: pbt)
     # a search's grid of these configurations alone (``points:``): slot k trains points[k]
     points: tuple[dict[str, Any], ...] = ()
+    # warm starts (``enqueue:``): slot k trains enqueue[k] (the sampler draws what it omits)
+    enqueue: tuple[dict[str, Any], ...] = ()
     # each search trial's seeds, trained side by side and scored together by
     # seed_score ("mean" or "iqm"); a search's only, a comparison's is 1
     seeds_per_trial: int = 1
@@ -316,6 +328,8 @@ class SearchSpace(Space):
         if self.points:
             out["points"] = [dict(point) for point in self.points]
             del out["params"]
+        if self.enqueue:  # only when set, as below
+            out["enqueue"] = [dict(point) for point in self.enqueue]
         if self.seeds_per_trial > 1:  # only when set: sweeps recorded before stay equal
             out["seeds_per_trial"] = self.seeds_per_trial
             out["seed_score"] = self.seed_score

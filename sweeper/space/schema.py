@@ -405,11 +405,26 @@ class SearchDocument(SpaceDocument):
     params: dict[Text, Any] = Field(default_factory=dict)
     # sampler: grid over these configurations alone, in this order (not a product)
     points: Points | None = None
+    # configurations (all or some of the searched values) the first slots train,
+    # in order, before the sampler draws: warm starts (``Study.enqueue_trial``)
+    enqueue: Points | None = None
     pbt: PBTDocument | None = None
     # each search trial trains this many seeds side by side and is scored on them
     # together: their mean, or their interquartile mean (seed_score: iqm)
     seeds_per_trial: bounded(1, MAX_SEEDS_PER_TRIAL) = 1
     seed_score: Literal["mean", "iqm"] = "mean"
+
+    @model_validator(mode="after")
+    def _enqueued(self) -> SearchDocument:
+        if self.enqueue is not None and self.sampler.name in ("grid", "pbt"):
+            what = (
+                "a grid trains its own points (list them under points:)"
+                if self.sampler.name == "grid"
+                else "a pbt population draws its members"
+            )
+            raise ConfigError("enqueue", f"{what}; enqueue is for the random, tpe, cmaes, gp "
+                              "and qmc samplers")  # fmt: skip
+        return self
 
     @model_validator(mode="after")
     def _seeds(self) -> SearchDocument:
