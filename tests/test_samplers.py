@@ -4,10 +4,7 @@ to its end, drawing inside the space, and a second run resumes it; warm starts
 
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
-import time
 
 import optuna
 import pytest
@@ -15,9 +12,11 @@ from optuna.trial import TrialState
 
 from sweeper.cli import main
 from sweeper.results.study import read_storage
+from sweeper.run.phases import draw
+from sweeper.space import load_space, seeding
 from tests.conftest import SWEEPER, run_env
 from tests.test_faults import assert_exact
-from tests.test_sweep import trials_of
+from tests.test_sweep import kill_after_results, trials_of
 
 SPACE = """\
 agent: dqn
@@ -36,12 +35,15 @@ leaderboard: {{top: 0}}
 
 
 @pytest.mark.parametrize(
-    ("name", "sampler"), [("cmaes", "{name: cmaes, popsize: 2}"), ("gp", "gp"), ("qmc", "qmc")]
-)
+    ("name", "sampler"),
+    [("cmaes", "{name: cmaes, popsize: 2}"), ("gp", "{name: gp, n_startup_trials: 2}"),
+     ("qmc", "qmc")],
+)  # fmt: skip
 def test_each_sampler_draws_inside_the_space_and_resumes(name, sampler, write_space, results,
                                                          capsys):  # fmt: skip
     path = write_space(SPACE.format(sampler=sampler), name=name)
-    argv = ["run", str(path), "--results", str(results), "--workers", "2"]
+    # one trial at a time: each is drawn knowing every one before it
+    argv = ["run", str(path), "--results", str(results), "--workers", "1", "--side-by-side", "1"]
     assert main(argv) == 0
     folder = results / name
     trials = trials_of(folder, name)
@@ -56,6 +58,11 @@ def test_each_sampler_draws_inside_the_space_and_resumes(name, sampler, write_sp
     study = optuna.load_study(study_name=name, storage=read_storage(None, folder))
     if name == "cmaes":  # past its first (random) trial, CMA-ES itself drew them
         assert any(key.startswith("cma:") for t in trials for key in t.system_attrs)
+    if name == "gp":  # past its 2 random trials, not what the random sampler draws there
+        space = load_space(str(path))
+        for trial in trials:
+            random = draw(space, seeding.sampler_seed(space.seed, trial.user_attrs["slot"]))
+            assert (trial.params == random) == (trial.user_attrs["slot"] < 2)
     if name == "qmc":  # the sweep's one scrambled sequence, read in order
         attrs = study._storage.get_study_system_attrs(study._study_id)
         assert any(key.startswith("qmc:") for key in attrs)
@@ -78,15 +85,7 @@ def test_enqueued_configurations_take_the_first_slots_once_through_a_kill(write_
     folder = results / "warm"
     command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2",
                "--side-by-side", "1"]  # fmt: skip
-    process = subprocess.Popen(command, env=run_env(), start_new_session=True,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    deadline = time.monotonic() + 120
-    while len(list(folder.glob("trials/*/result.json"))) < 1:
-        assert process.poll() is None, "the sweep ended before it could be interrupted"
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    os.killpg(process.pid, signal.SIGKILL)  # the driver and its workers, mid-trial
-    process.wait()
+    kill_after_results(command, folder, 1)
     done = subprocess.run(command, env=run_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     trials = assert_exact(folder, "warm", planned=6)

@@ -4,10 +4,7 @@ pruned on their aggregate, written seed by seed, resumed after a kill."""
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +21,7 @@ from sweeper.space import load_space, seeding
 from tests.conftest import SWEEPER, run_env
 from tests.test_faults import assert_exact
 from tests.test_pruning import ASHA_SPACE, run_search
-from tests.test_sweep import trials_of
+from tests.test_sweep import kill_after_results, trials_of
 
 SEEDS = 3
 ASHA_SEEDS = ASHA_SPACE.replace("trials: 6", "trials: 4") + f"seeds_per_trial: {SEEDS}\n"
@@ -129,15 +126,7 @@ def test_a_killed_sweep_resumes_without_losing_or_repeating_a_seed(write_space, 
     folder = results / "kill_k3"
     command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2",
                "--side-by-side", str(SEEDS)]  # one trial a worker: they end apart  # fmt: skip
-    process = subprocess.Popen(command, env=run_env(), start_new_session=True,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    deadline = time.monotonic() + 120
-    while len(list(folder.glob("trials/*/result.json"))) < 1:
-        assert process.poll() is None, "the sweep ended before it could be interrupted"
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    os.killpg(process.pid, signal.SIGKILL)  # the driver and its workers, mid-trial
-    process.wait()
+    kill_after_results(command, folder, 1)
     assert len(list(folder.glob("trials/*/result.json"))) < 6
 
     done = subprocess.run(command, env=run_env(), capture_output=True, text=True, timeout=300)

@@ -221,6 +221,20 @@ leaderboard: {top: 0}
 """
 
 
+def kill_after_results(command: list[str], folder: Path, count: int) -> None:
+    """Start ``command`` (a sweep), and once ``count`` of its trials have written their
+    result, SIGKILL the driver and its workers, mid-trial."""
+    process = subprocess.Popen(command, env=run_env(), start_new_session=True,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while len(list(folder.glob("trials/*/result.json"))) < count:
+        assert process.poll() is None, "the sweep ended before it could be interrupted"
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+
+
 def test_killed_sweep_resumes_without_repeating_or_losing_trials(write_space, results):
     path = write_space(SLOW_SPACE, name="resume")
     folder = results / "resume"
@@ -228,20 +242,7 @@ def test_killed_sweep_resumes_without_repeating_or_losing_trials(write_space, re
     # so a population of 3 could write all 6 results before the kill below.
     command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2",
                "--side-by-side", "1"]  # fmt: skip
-    process = subprocess.Popen(
-        command,
-        env=run_env(),
-        start_new_session=True,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    deadline = time.monotonic() + 120
-    while len(list(folder.glob("trials/*/result.json"))) < 2:
-        assert process.poll() is None, "the sweep ended before it could be interrupted"
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    os.killpg(process.pid, signal.SIGKILL)  # the driver and its workers, mid-trial
-    process.wait()
+    kill_after_results(command, folder, 2)
     survivors = {p.parent.name: p.stat().st_mtime_ns for p in folder.glob("trials/*/result.json")}
     assert 2 <= len(survivors) < 6
     told = sum(1 for t in trials_of(folder, "resume") if t.state == TrialState.COMPLETE)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -167,34 +168,21 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
 
 def _enqueued(agent: str, fixed: dict[str, Any], params: tuple[Param, ...],
               enqueue: list[dict[str, Any]], trials: int) -> tuple[dict, ...]:  # fmt: skip
-    """``enqueue:``, each configuration typed as the agent declares its values, inside
-    the space (each value one of its parameter's choices, or within its range), checked
-    whole by the agent, none listed twice, no more than the trials planned. A
-    configuration may set some searched values only: the sampler draws the others."""
+    """``enqueue:``, each configuration inside the space (each value one of its
+    parameter's choices, or within its range), no more than the trials planned
+    (``_configurations``). A configuration may set some searched values only: the
+    sampler draws the others."""
     if len(enqueue) > trials:
         raise ConfigError("enqueue", f"{len(enqueue)} configurations, more than the {trials} "
                           "trials planned")  # fmt: skip
     searched = {param.name: param for param in params}
-    typed: list[dict[str, Any]] = []
-    for i, point in enumerate(enqueue):
-        for name in point:
-            if name not in searched:
-                raise ConfigError(f"enqueue[{i}].{name}", f"not a searched parameter; searched: "
-                                  f"{', '.join(searched) or 'none'}")  # fmt: skip
-        try:
-            values = config_values(get_agent(agent).config_type, point)
-            make_config(agent, {**fixed, **values})
-        except ConfigError as error:
-            raise ConfigError(f"enqueue[{i}].{error.key}", error.message) from None
-        for name, value in values.items():
-            problem = searched[name].outside(value)
-            if problem:
-                raise ConfigError(f"enqueue[{i}].{name}", problem)
-        if values in typed:
-            raise ConfigError(f"enqueue[{i}]", f"the same configuration as "
-                              f"enqueue[{typed.index(values)}]")  # fmt: skip
-        typed.append(values)
-    return tuple(typed)
+
+    def inside(name: str, value: Any) -> str | None:
+        if name not in searched:
+            return f"not a searched parameter; searched: {', '.join(searched) or 'none'}"
+        return searched[name].outside(value)
+
+    return _configurations(agent, fixed, enqueue, "enqueue", inside)
 
 
 def _check_sampler(sampler: SamplerDocument, params: tuple[Param, ...]) -> None:
@@ -477,22 +465,34 @@ def _check_memory(key: str, agent: str, config: Any, dims: tuple[int, int]) -> N
 
 def _points(agent: str, fixed: dict[str, Any], points: list[dict[str, Any]]
             ) -> tuple[dict[str, Any], ...]:  # fmt: skip
-    """``points:``, each typed as the agent's config declares its values and checked
-    whole by the agent (with the fixed values), none listed twice."""
-    typed = []
-    for i, point in enumerate(points):
+    """``points:`` (``_configurations``), none list-valued."""
+
+    def searchable(name: str, value: Any) -> str | None:
+        return "list-valued parameters cannot be searched" if isinstance(value, tuple) else None
+
+    return _configurations(agent, fixed, points, "points", searchable)
+
+
+def _configurations(agent: str, fixed: dict[str, Any], listed: list[dict[str, Any]], key: str,
+                    check: Callable[[str, Any], str | None]) -> tuple[dict, ...]:  # fmt: skip
+    """Configurations listed under ``key`` (``points:``, ``enqueue:``): each typed as
+    the agent's config declares its values, checked whole by the agent (with the
+    fixed values), each value by ``check`` (why it cannot be, or None), none listed
+    twice."""
+    typed: list[dict[str, Any]] = []
+    for i, point in enumerate(listed):
+        where = f"{key}[{i}]"
         try:
             values = config_values(get_agent(agent).config_type, point)
             make_config(agent, {**fixed, **values})
         except ConfigError as error:
-            raise ConfigError(f"points[{i}].{error.key}", error.message) from None
+            raise ConfigError(f"{where}.{error.key}", error.message) from None
         for name, value in values.items():
-            if isinstance(value, tuple):
-                raise ConfigError(f"points[{i}].{name}", "list-valued parameters cannot be "
-                                  "searched")  # fmt: skip
+            problem = check(name, value)
+            if problem:
+                raise ConfigError(f"{where}.{name}", problem)
         if values in typed:
-            raise ConfigError(f"points[{i}]", f"the same configuration as "
-                              f"points[{typed.index(values)}]")  # fmt: skip
+            raise ConfigError(where, f"the same configuration as {key}[{typed.index(values)}]")
         typed.append(values)
     return tuple(typed)
 
