@@ -64,7 +64,7 @@ from sweeper.results.study import RERUNS, SEARCH, StorageMismatch, StorageUrlErr
 from sweeper.run.driver import create_sweep, run_sweep
 from sweeper.run.supervisor import SweepStopped
 from sweeper.space import Space, SpaceError, load_space, parse_space
-from sweeper.space.schema import MAX_SEEDS_PER_TRIAL, SideBySide, SweepName, Workers
+from sweeper.space.schema import MAX_SEEDS_PER_TRIAL, SideBySide, SweepName, TimeLimit, Workers
 
 __all__ = [
     "RESULTS", "ArgumentError", "DamagedFile", "DriverBusy", "ResultsError",
@@ -227,14 +227,18 @@ class Sweep:
 def run(space: Space | str | Path | Mapping[str, Any], results: str | Path = RESULTS, *,
         storage: str | None = None, workers: int | None = None,
         side_by_side: int | None = None, progress: bool | None = False,
-        plots: bool = True, population: int | None = None) -> Sweep:  # fmt: skip
+        plots: bool = True, population: int | None = None,
+        time_limit: float | str | None = None) -> Sweep:  # fmt: skip
     """Run (or resume) a sweep to its end and return it. ``progress`` draws the
     live panel (False: progress as log lines on stdout; None: the panel when
     stdout is a terminal, as ``sweeper run`` does); ``plots`` draws every picture
     into its ``plots/`` folder. ``workers`` and ``side_by_side`` take the bounds of
     ``sweeper run --workers`` and ``--side-by-side`` (``ArgumentError``); ``population``
-    is ``side_by_side``'s old name, taken with a ``DeprecationWarning``. Stopped
-    early, it raises ``SweepStopped``; run again, it resumes.
+    is ``side_by_side``'s old name, taken with a ``DeprecationWarning``.
+    ``time_limit`` (seconds, or "2h", "90m"...; default: the space's) stops it
+    claiming new trials after that long, as ``sweeper run --time-limit``. Stopped
+    early, it raises ``SweepStopped`` (its ``code``: 130 interrupted, 75 at the
+    time limit); run again, it resumes.
 
     The workers are fresh processes that never run the calling script again, so
     a script needs no ``if __name__ == "__main__":`` guard (``sweeper.run.supervisor``);
@@ -248,10 +252,11 @@ def run(space: Space | str | Path | Mapping[str, Any], results: str | Path = RES
     side_by_side = _checked(SideBySide | None, side_by_side, "side_by_side")
     progress = _checked(Bool | None, progress, "progress")
     plots = _checked(Bool, plots, "plots")
+    time_limit = _checked(TimeLimit | None, time_limit, "time_limit")
     results, storage = _folder(results), _checked(Text | None, storage, "storage")
     space = _space(space, workers)
     run_sweep(space, results, storage_url=storage, workers=workers, side_by_side=side_by_side,
-              interactive=progress)  # fmt: skip
+              interactive=progress, time_limit=time_limit)  # fmt: skip
     view = load_sweep(layout.sweep_dir(results, space.name), storage)
     return Sweep(view, plot_sweep(view) if plots else None)
 

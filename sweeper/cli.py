@@ -13,6 +13,7 @@ import json
 import os
 import re
 import sys
+import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -45,6 +46,7 @@ from sweeper.reports.report import (
 from sweeper.results import artifacts, intervals, trial_files
 from sweeper.results.artifacts import ResultsError
 from sweeper.results.folder import ResultsUnwritable, SweepMismatch, check_writable
+from sweeper.results.history import format_duration
 from sweeper.results.layout import VIDEOS_DIR, sweep_dir, trial_dir
 from sweeper.results.leaderboard import params_text
 from sweeper.results.locks import DriverBusy
@@ -63,6 +65,8 @@ from sweeper.run.worker import (
     DEFAULT_SIDE_BY_SIDE,
     EXIT_DISK,
     EXIT_INTERRUPTED,
+    EXIT_TIME_LIMIT,
+    STOPPED_AT_TIME_LIMIT,
     work_sweep,
     worker_job,
 )
@@ -81,6 +85,7 @@ from sweeper.space.schema import (
     Seed,
     SideBySide,
     SweepName,
+    TimeLimit,
     Workers,
 )
 from sweeper.space.seeding import MAX_SEED, derive_seed
@@ -214,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
         + " sampling; 1 trains one at a time)",
     )
     run.add_argument("--name", help="sweep name (default: the space's name)")
+    _time_limit_flag(run, "this run")
     _results_flags(run, storage=True)
     run.set_defaults(handler=cmd_run)
 
@@ -366,6 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="where this worker writes artifacts (default: %(default)s)",
     )
     _side_by_side_flag(worker, "trials trained side by side (default: as sweeper run)")
+    _time_limit_flag(worker, "this worker")
     worker.set_defaults(handler=cmd_worker)
 
     listing = commands.add_parser(
@@ -376,6 +383,17 @@ def build_parser() -> argparse.ArgumentParser:
     _results_flags(listing, storage=False)
     listing.set_defaults(handler=cmd_list)
     return parser
+
+
+def _time_limit_flag(parser: argparse.ArgumentParser, who: str) -> None:
+    parser.add_argument(
+        "--time-limit",
+        metavar="DURATION",
+        help=f"claim no new trial after this long (2h, 90m, 1h30m, or seconds; default: the "
+        f"space's time_limit, else none): the trials running then train to their end, and "
+        f"{who} exits with code {STOPPED_AT_TIME_LIMIT} if the sweep has work left; the same "
+        "command again resumes it",
+    )
 
 
 def _side_by_side_flag(parser: argparse.ArgumentParser, help: str) -> None:
@@ -441,8 +459,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     space = named_space(args)
     flag(Workers, args.workers, "--workers")
     flag(SideBySide, args.side_by_side, "--side-by-side")
+    time_limit = flag(TimeLimit, args.time_limit, "--time-limit")
     sweep = api.run(space, args.results, storage=args.storage, workers=args.workers,
-                    side_by_side=args.side_by_side, progress=None)  # fmt: skip
+                    side_by_side=args.side_by_side, progress=None,
+                    time_limit=time_limit)  # fmt: skip
     print()
     print(sweep.report())
     print(plot_summary(sweep.plots))
@@ -468,6 +488,9 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"search runs: {space.trials * space.seeds_per_trial} ({space.trials} trials x "
               f"{space.seeds_per_trial} seeds side by side, each trial scored on their "
               f"{space.seed_score})")  # fmt: skip
+    if space.time_limit is not None:  # a setting of each run, not in the sweep's record
+        print(f"time_limit: {format_duration(space.time_limit)} a run of `sweeper run` (no "
+              "new trial after it; the same command again resumes)")  # fmt: skip
     if space.pruner.active:  # a search with a max_steps budget (the space checked it)
         rungs = ", ".join(f"{s:,}" for s in space.pruner.checkpoints(space.budget.max_steps))
         print(f"pruner checkpoints: {rungs} env steps ({space.pruner.eval_episodes} greedy "
@@ -591,7 +614,9 @@ def cmd_create(args: argparse.Namespace) -> int:
 
 
 def cmd_worker(args: argparse.Namespace) -> int:
+    started = time.time()
     flag(SideBySide, args.side_by_side, "--side-by-side")
+    time_limit = flag(TimeLimit, args.time_limit, "--time-limit")
     flag(SweepName, args.sweep, "sweep")
     try:
         space = space_from_storage(args.sweep, args.storage)
@@ -602,11 +627,17 @@ def cmd_worker(args: argparse.Namespace) -> int:
     folder = sweep_dir(args.results, space.name)
     check_writable(folder)
     job = worker_job(space, folder, args.storage, args.side_by_side)
+    if time_limit is not None:  # the flag's: a space's time_limit is for `sweeper run`
+        job = dataclasses.replace(job, deadline=started + time_limit)
     print(f"worker joining sweep {space.name} on {redact(args.storage)}; artifacts in {folder}")
     code = work_sweep(job)
     if code == 0:
         print(render_report(load_sweep(folder, args.storage)))
-    return {EXIT_INTERRUPTED: 130, EXIT_DISK: 1}.get(code, code)
+    if code == EXIT_TIME_LIMIT:
+        print(f"worker stopped at its time limit ({args.time_limit}); the sweep has work left")
+    return {EXIT_INTERRUPTED: 130, EXIT_DISK: 1, EXIT_TIME_LIMIT: STOPPED_AT_TIME_LIMIT}.get(
+        code, code
+    )
 
 
 def parse_assignments(items: list[str], flag: str) -> dict[str, Any]:

@@ -136,8 +136,17 @@ class RunLog:
                 self.warned = True
 
 
+TIME_LIMIT = "stopped at its time limit"
+
+
+def time_limit_outcome(seconds: float) -> str:
+    """How a run stopped at its time limit ends (its record's ``outcome``)."""
+    return f"{TIME_LIMIT} ({format_duration(seconds)})"
+
+
 def runs_summary(runs: list[RunRecord]) -> str | None:
-    """One line for the report: total wall time and the runs it took."""
+    """One line for the report: total wall time and the runs it took, and whether
+    the last stopped at its time limit."""
     if not runs:
         return None
     total = sum(r.seconds for r in runs)
@@ -147,10 +156,15 @@ def runs_summary(runs: list[RunRecord]) -> str | None:
     unseen = sum(1 for r in runs if r.outcome is None)
     if unseen:
         text += f"; {unseen} ended unseen (killed, or running now): counted to its last beat"
+    last = runs[-1].outcome
+    if isinstance(last, str) and last.startswith(TIME_LIMIT):
+        text += f"; the last {last}: the same command again resumes it"
     return text
 
 
 def format_duration(seconds: float) -> str:
+    if 0 < seconds < 1:  # a time limit of a fraction of a second
+        return f"{seconds:.2g}s"
     seconds = int(seconds)
     if seconds >= 3600:
         return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"

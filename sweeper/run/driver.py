@@ -13,6 +13,7 @@ import contextlib
 import dataclasses
 import json
 import os
+import time
 from pathlib import Path
 
 import optuna
@@ -21,17 +22,23 @@ from optuna.trial import TrialState
 
 from sweeper.results import artifacts, journal, racing
 from sweeper.results.folder import prepare_sweep, repair_storage, warn
-from sweeper.results.history import RunLog
+from sweeper.results.history import RunLog, format_duration, time_limit_outcome
 from sweeper.results.layout import LEADERBOARD_CSV, sweep_dir
 from sweeper.results.leaderboard import leaderboard
 from sweeper.results.locks import driver_lock
-from sweeper.results.standing import counts_towards_plan, finished_in_plan, standing
+from sweeper.results.standing import finished_in_plan, standing
 from sweeper.results.study import RERUNS, SEARCH, make_pruner, open_storage, redact
 from sweeper.run.claims import alive, even_quota, recover_dead
 from sweeper.run.phases import Phase
 from sweeper.run.progress import ProgressDisplay
 from sweeper.run.supervisor import Supervisor, SweepStopped
-from sweeper.run.worker import WorkerJob, unfinished, worker_job
+from sweeper.run.worker import (
+    STOPPED_AT_TIME_LIMIT,
+    WorkerJob,
+    remaining_work,
+    unfinished,
+    worker_job,
+)
 from sweeper.space import Space
 from sweeper.space.schema import DEFAULT_WORKERS
 
@@ -109,13 +116,6 @@ def expected_steps(space: Space) -> float | None:
     return space.pruner.expected_steps(budget.max_steps)
 
 
-def remaining_work(phase: Phase) -> int:
-    trials = phase.open_study().get_trials(deepcopy=False)
-    queued = sum(1 for t in trials if t.state == TrialState.WAITING)
-    taken = sum(1 for t in trials if counts_towards_plan(t))
-    return queued + max(0, phase.planned_new - taken)
-
-
 def run_sweep(
     space: Space,
     results_root: Path,
@@ -124,14 +124,22 @@ def run_sweep(
     workers: int | None = None,
     side_by_side: int | None = None,
     interactive: bool | None = None,
+    time_limit: float | None = None,
 ) -> pd.DataFrame | None:
     """Run (or resume) a whole sweep; returns the leaderboard, if the space has one.
 
     ``interactive`` draws a live progress panel (default: when stdout is a
-    terminal); otherwise progress comes as plain log lines."""
+    terminal); otherwise progress comes as plain log lines. ``time_limit``
+    (seconds; default: the space's ``time_limit``) is how long from now workers
+    claim new trials: those running then train to their end, and if work is
+    left the run stops with ``SweepStopped`` (``STOPPED_AT_TIME_LIMIT``)."""
+    started = time.time()
     folder, storage_url = prepare_sweep(space, results_root, storage_url)
     workers = workers or DEFAULT_WORKERS
+    time_limit = time_limit or space.time_limit
     job = worker_job(space, folder, storage_url, side_by_side)
+    if time_limit is not None:
+        job = dataclasses.replace(job, deadline=started + time_limit)
     search, reruns = job.search, job.reruns
     with driver_lock(folder):
         _make_ready(job)
@@ -150,13 +158,16 @@ def run_sweep(
             f"sweep {space.name}: {space.trials} trials ({space.sampler} sampler, seed "
             f"{space.seed}), {workers} worker(s) training {at_once(job)}, "
             f"storage {redact(storage_url)}, in {folder}"
-        )
+            + ("" if time_limit is None else
+               f"; no new trial after {format_duration(time_limit)} (time limit)")
+        )  # fmt: skip
         log_file = display.worker_log
         job = dataclasses.replace(job, log_file=None if log_file is None else str(log_file))
         run_log = RunLog(folder, lambda: finished_trials(search, reruns), workers)
         outcome = "error"
         try:
-            board = _run_phases(space, search, reruns, job, workers, remaining, display, run_log)
+            board = _run_phases(space, search, reruns, job, workers, remaining, display, run_log,
+                                time_limit)  # fmt: skip
             outcome = "complete"
             return board
         except SweepStopped as stopped:
@@ -170,22 +181,22 @@ def run_sweep(
 
 
 def _run_phases(space: Space, search: Phase, reruns: Phase, job: WorkerJob, workers: int,
-                remaining: int, display: ProgressDisplay,
-                run_log: RunLog) -> pd.DataFrame | None:  # fmt: skip
+                remaining: int, display: ProgressDisplay, run_log: RunLog,
+                time_limit: float | None) -> pd.DataFrame | None:  # fmt: skip
     """The workers' part of ``run_sweep``, then the leaderboard."""
     log = display.log
-    if (
-        remaining
-        or remaining_work(reruns)
-        # trials still running elsewhere may fail and come back: wait and help
-        or any(unfinished(p.open_study(), p) for p in (search, reruns))
-        or (space.leaderboard_top and leaderboard_due(search, reruns))
-    ):
+    if work_left(space, search, reruns, remaining):
         count = max(1, min(workers, remaining or workers))
+        announced = False
 
         def tick() -> None:
+            nonlocal announced
             display.tick()
             run_log.beat()
+            if job.past_deadline and not announced:
+                announced = True
+                log("time limit reached: no new trial is claimed; those running train to "
+                    "their end (Ctrl-C stops them now, queued again)")  # fmt: skip
 
         try:
             with display:
@@ -193,6 +204,8 @@ def _run_phases(space: Space, search: Phase, reruns: Phase, job: WorkerJob, work
                     quota=even_quota(remaining, count),
                     rerun_workers=count,
                 )
+            if job.past_deadline and work_left(space, search, reruns, remaining_work(search)):
+                raise SweepStopped(time_limit_outcome(time_limit), STOPPED_AT_TIME_LIMIT)
         except SweepStopped as stopped:
             log(stopped_message(search, reruns, str(stopped)))
             raise
@@ -202,6 +215,18 @@ def _run_phases(space: Space, search: Phase, reruns: Phase, job: WorkerJob, work
                         space)  # fmt: skip
     write_leaderboard(search.sweep_dir, board)
     return board
+
+
+def work_left(space: Space, search: Phase, reruns: Phase, remaining: int) -> bool:
+    """Whether the sweep has work for its workers: ``remaining`` search trials to
+    claim, re-runs queued, trials still running elsewhere (they may fail and come
+    back: wait and help), or a leaderboard round to queue."""
+    return bool(
+        remaining
+        or remaining_work(reruns)
+        or any(unfinished(p.open_study(), p) for p in (search, reruns))
+        or (space.leaderboard_top and leaderboard_due(search, reruns))
+    )
 
 
 def at_once(job: WorkerJob) -> str:

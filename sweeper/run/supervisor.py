@@ -23,7 +23,7 @@ from sweeper.results import artifacts, journal
 from sweeper.results.folder import ResultsUnwritable, check_writable
 from sweeper.results.layout import live_path
 from sweeper.run.claims import recover_worker
-from sweeper.run.worker import EXIT_DISK, EXIT_INTERRUPTED, WorkerJob, work_sweep
+from sweeper.run.worker import EXIT_DISK, EXIT_INTERRUPTED, EXIT_TIME_LIMIT, WorkerJob, work_sweep
 
 
 class SweepStopped(RuntimeError):
@@ -117,7 +117,7 @@ class Supervisor:
         process.join()
         code = process.exitcode
         worker = f"{socket.gethostname()}:{process.pid}"
-        if code in (0, EXIT_INTERRUPTED):
+        if code in (0, EXIT_INTERRUPTED, EXIT_TIME_LIMIT):
             self.reap_ended(worker, code)
             return
         live_path(self.job.search.sweep_dir, worker).unlink(missing_ok=True)  # not shown any more

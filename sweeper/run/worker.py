@@ -8,7 +8,10 @@ worker to find the search complete queues, once, under the sweep's lock.
 While it trains, a worker stamps its trials with a heartbeat from a thread,
 so that any other worker can tell when it died. SIGTERM (the driver's
 answer to Ctrl-C) stops it at the next episode's end: its unfinished trials
-are queued again, untouched, and it exits with ``EXIT_INTERRUPTED``. A full
+are queued again, untouched, and it exits with ``EXIT_INTERRUPTED``. Past its
+job's ``deadline`` (``--time-limit``) it claims no new trial: the trials it holds
+train to their end, and then it exits with ``EXIT_TIME_LIMIT`` if the sweep still
+has work (else 0, as at the end). A full
 disk or a results folder it cannot write stops it the same way, with
 ``EXIT_DISK``: no trial is spent on an error that is not the trial's.
 """
@@ -34,7 +37,7 @@ from sweeper.results import journal
 from sweeper.results.artifacts import is_disk_error
 from sweeper.results.layout import tensorboard_dir, trial_dir
 from sweeper.results.leaderboard import queue_leaderboard_round
-from sweeper.results.standing import standing
+from sweeper.results.standing import counts_towards_plan, standing
 from sweeper.results.study import RERUNS, SEARCH
 from sweeper.results.tensorboard import TrialBoard
 from sweeper.run.claims import (
@@ -73,11 +76,19 @@ POLL_S = 5.0  # how often a worker with nothing to claim looks again
 # found its heartbeat silent past GRACE_S (this machine slept, or lost the
 # network) and settled it; its retry stands, so the worker drops it and goes on.
 TAKEN_OVER = "settled meanwhile by another worker, which took this one for dead"
-EXIT_INTERRUPTED, EXIT_DISK = 3, 4
+EXIT_INTERRUPTED, EXIT_DISK, EXIT_TIME_LIMIT = 3, 4, 5
+# The exit code of a command (`sweeper run`, `sweeper worker`) stopped at its time
+# limit with work left: sysexits' EX_TEMPFAIL, "try again later" (the same
+# command resumes); 130 is Ctrl-C's.
+STOPPED_AT_TIME_LIMIT = 75
 
 
 class Interrupted(BaseException):
     """Raised at an agent's next episode end once the worker was asked to stop."""
+
+
+class TimeLimitReached(Exception):
+    """The job's deadline passed, the worker holds nothing, and its phase has work left."""
 
 
 class DiskError(Exception):
@@ -104,6 +115,11 @@ class WorkerJob:
     memory_limit: int = DEFAULT_WORKER_MEMORY
     log_file: str | None = None  # where its output goes; None: the driver's stdout
     driver: int | None = None  # pid of the driver that started it; None: on its own
+    deadline: float | None = None  # time.time() after which it claims nothing new
+
+    @property
+    def past_deadline(self) -> bool:
+        return self.deadline is not None and time.time() >= self.deadline
 
     def capacity(self, phase: Phase) -> int:
         """The most trials it holds in ``phase``: a PBT search's trial is a whole
@@ -249,6 +265,8 @@ def work_sweep(job: WorkerJob) -> int:
                 work_phase(job.reruns, job, heartbeat, live, quota)
     except Interrupted:
         return EXIT_INTERRUPTED
+    except TimeLimitReached:
+        return EXIT_TIME_LIMIT
     except DiskError as error:
         print(f"[{job.search.space.name}] stopped: {error}", flush=True)
         return EXIT_DISK
@@ -270,7 +288,9 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
     of ``quota`` (its even share), and once that is used up, more only when its
     population is empty, so that workers starting together split the work
     evenly: the first to find trials free near the end does not take a whole
-    population of them while another goes idle.
+    population of them while another goes idle. Past the job's deadline it claims
+    nothing: once what it holds has finished, it stops (``TimeLimitReached``)
+    unless the phase is done.
     """
     study = phase.open_study()
     most = job.capacity(phase)
@@ -286,7 +306,8 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
         # Past its share, a worker takes more only once its population is empty:
         # while it trains, what is free belongs to the shares of the others.
         past_share = quota is not None and share is None and len(running) > 0
-        room = 0 if running.holds_retry or past_share else capacity - len(running)
+        closed = running.holds_retry or past_share or job.past_deadline
+        room = 0 if closed else capacity - len(running)
         if room > 0 and (running.left or time.monotonic() >= look_again):
             running.left = False
             memory_left = job.memory_limit - running.memory
@@ -302,9 +323,21 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
         if len(running):
             running.step()
             continue
+        if job.past_deadline:
+            if remaining_work(phase) or unfinished(study, phase):
+                raise TimeLimitReached
+            return claimed
         if not unfinished(study, phase):
             return claimed
         time.sleep(max(0.0, min(POLL_S, look_again - time.monotonic())))
+
+
+def remaining_work(phase: Phase) -> int:
+    """The trials of the phase still to train: queued ones, and planned slots not taken."""
+    trials = phase.open_study().get_trials(deepcopy=False)
+    queued = sum(1 for t in trials if t.state == TrialState.WAITING)
+    taken = sum(1 for t in trials if counts_towards_plan(t))
+    return queued + max(0, phase.planned_new - taken)
 
 
 def unfinished(study: optuna.Study, phase: Phase) -> bool:

@@ -122,6 +122,7 @@ def _common(document: Any, source: str, name: str) -> dict[str, Any]:
         leaderboard_seeds=document.leaderboard.seeds,
         leaderboard_confirm=document.leaderboard.confirm,
         leaderboard_race=_race(document.leaderboard),
+        time_limit=document.time_limit,
         description=document.description, source=document.source,
     )  # fmt: skip
 

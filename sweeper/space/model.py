@@ -187,6 +187,10 @@ class Space:
     seed_score: str = "mean"
     # the sampler's settings given (``SAMPLER_SETTINGS``; the others Optuna's defaults)
     sampler_settings: Mapping[str, Any] = field(default_factory=dict)
+    # seconds each `sweeper run` of it claims new trials for (``time_limit:``); a
+    # setting of its runs, not part of what the sweep is: never in ``to_dict``, so
+    # a resumed sweep may change it
+    time_limit: float | None = None
     description: str = ""
     source: str = ""
 

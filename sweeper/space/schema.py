@@ -114,6 +114,46 @@ EvalEpisodes = bounded(1, MAX_EVAL_EPISODES)
 Workers = bounded(1, MAX_WORKERS)
 SideBySide = bounded(1, MAX_TRIALS)  # trials one worker trains side by side
 
+# How long one `sweeper run` (or `sweeper worker`) may claim trials: a number of
+# seconds, or hours, minutes and seconds as 2h, 90m, 1h30m, 45s; at most a year.
+MAX_TIME_LIMIT_S = 366 * 24 * 3600
+_DURATION = re.compile(r"(?:(\d+(?:\.\d*)?)h)?(?:(\d+(?:\.\d*)?)m)?(?:(\d+(?:\.\d*)?)s)?")
+
+
+def _seconds(value: Any) -> Any:
+    """A duration as its seconds: 7200, "7200", "2h", "1h30m", "90m", "45s"."""
+    if isinstance(value, str):
+        text = value.strip()
+        match = _DURATION.fullmatch(text)
+        if text and match is not None and any(match.groups()):
+            hours, minutes, seconds = (float(part or 0) for part in match.groups())
+            return hours * 3600 + minutes * 60 + seconds
+    number = _as_duration_number(value)
+    if number is None:
+        raise ConfigError("", f"expected a duration such as 2h, 90m, 1h30m or 45s (or a "
+                          f"number of seconds), got {show(value)}")  # fmt: skip
+    return number
+
+
+def _as_duration_number(value: Any) -> float | None:
+    if isinstance(value, bool):
+        return None
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        return None
+    return number if math.isfinite(number) else None
+
+
+def _within_a_year(seconds: float) -> float:
+    if not 0 < seconds <= MAX_TIME_LIMIT_S:
+        raise ConfigError("", f"expected a duration above 0 and at most {MAX_TIME_LIMIT_S // 86400}"
+                          f" days, got {seconds:g} s")  # fmt: skip
+    return seconds
+
+
+TimeLimit = Annotated[float, BeforeValidator(_seconds), AfterValidator(_within_a_year)]
+
 
 class BudgetDocument(Document):
     """How long one trial trains (``agents.Budget``)."""
@@ -369,6 +409,8 @@ class SpaceDocument(Document):
         name="none"
     )
     leaderboard: LeaderboardDocument = LeaderboardDocument()
+    # each `sweeper run` of it claims no new trial after this long (``--time-limit``)
+    time_limit: TimeLimit | None = None
 
     @model_validator(mode="after")
     def _evaluated(self) -> SpaceDocument:
