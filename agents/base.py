@@ -424,6 +424,8 @@ class RunResult:
     weights: dict[str, torch.Tensor] | None = None
     # (env steps, mean greedy return) at each of its ``Checkpoints`` it reached
     checkpoints: list[tuple[int, float]] = field(default_factory=list)
+    # the run's env steps at the end of each training episode (None: not recorded)
+    episode_steps: np.ndarray | None = None
 
     @property
     def episodes(self) -> int:
@@ -479,6 +481,17 @@ class RunResult:
         sums = np.convolve(scores, np.ones(PROGRESS_WINDOW), mode="valid")
         return float(sums.max() / PROGRESS_WINDOW)
 
+    def steps_to(self, threshold: float) -> int | None:
+        """The env steps at the end of the first episode at which the mean of the last
+        ``PROGRESS_WINDOW`` training returns reached ``threshold`` (a full window, as
+        "solved" is counted), or None: never, or its episodes' ends not recorded."""
+        scores, ends = np.asarray(self.scores, dtype=np.float64), self.episode_steps
+        if ends is None or len(ends) != scores.size or scores.size < PROGRESS_WINDOW:
+            return None
+        sums = np.convolve(scores, np.ones(PROGRESS_WINDOW), mode="valid")
+        reached = np.flatnonzero(sums >= threshold * PROGRESS_WINDOW)
+        return int(ends[reached[0] + PROGRESS_WINDOW - 1]) if reached.size else None
+
 
 class EpisodeLog:
     """What every agent records as an episode ends: its return (and, for learners,
@@ -491,6 +504,7 @@ class EpisodeLog:
         self.losses: list[float] | None = [] if learns else None
         self.lengths: collections.deque[int] = collections.deque(maxlen=PROGRESS_WINDOW)
         self.steps_so_far = 0  # env steps at the end of the last episode
+        self.ends: list[int] = []  # env steps at the end of each episode
         self.episode = getattr(self.reporter, "episode", None)
 
     def end_episode(self, total: float, steps: int, loss: float = math.nan,
@@ -508,6 +522,7 @@ class EpisodeLog:
                                  sum(self.lengths) / len(self.lengths), float(loss),
                                  exploration))  # fmt: skip
         self.steps_so_far = int(steps)
+        self.ends.append(self.steps_so_far)
 
     def after_step(self, budget: Budget, steps: int, ended: bool) -> str | None:
         """Why the run stops after this env step (``Budget.after_step``), or None."""
@@ -520,7 +535,7 @@ class EpisodeLog:
             scores=np.asarray(self.scores, dtype=np.float64),
             losses=None if self.losses is None else np.asarray(self.losses, dtype=np.float64),
             steps=steps, stop_reason=reason, wall_time_s=time.perf_counter() - start,
-            policy=policy, weights=weights,
+            policy=policy, weights=weights, episode_steps=np.asarray(self.ends, dtype=np.int64),
         )  # fmt: skip
 
 

@@ -42,7 +42,7 @@ import optuna
 from optuna.trial import TrialState
 
 from sweeper.reports.report import SweepView, finished_populations
-from sweeper.results import artifacts, intervals, layout, racing, trial_files
+from sweeper.results import artifacts, intervals, layout, pareto, racing, trial_files
 from sweeper.results.leaderboard import completed, leaderboard, params_text
 from sweeper.results.standing import stopped
 from sweeper.results.study import RERUNS, SEARCH
@@ -399,6 +399,50 @@ def plot_checkpoints(view: SweepView, path: Path) -> str | None:
     return None
 
 
+def plot_pareto(view: SweepView, path: Path) -> str | None:
+    """A multi-objective search: every finished trial by its first two objectives, the
+    Pareto front (``pareto.front``, over all the objectives) in red, joined up when
+    there are only these two."""
+    space = view.space
+    if not space.objectives:
+        return "this space has one objective"
+    done = [t for t in completed(view.search) if pareto.vector(t) is not None]
+    if not done:
+        return "no trial has finished yet"
+    (x_name, x_way), (y_name, y_way) = space.objectives[:2]
+    front = {t.number for t in pareto.front(done, space.objectives)}
+
+    def point(trial: optuna.trial.FrozenTrial) -> tuple[float, float] | None:
+        x, y = pareto.vector(trial)[:2]
+        return None if x is None or y is None else (x, y)
+
+    drawn = [(t, xy) for t in done if (xy := point(t)) is not None]
+    fig, ax = pyplot().subplots(figsize=(7.5, 5.5))
+    others = [xy for t, xy in drawn if t.number not in front]
+    ours = sorted(xy for t, xy in drawn if t.number in front)
+    if others:
+        ax.scatter(*zip(*others, strict=True), s=16, color="tab:blue", alpha=0.6,
+                   label=f"other trials ({len(others)})")  # fmt: skip
+    if ours:
+        # joined up where it is a front of these two alone (a staircase), else points
+        ax.plot(*zip(*ours, strict=True), color="tab:red", marker="o", markersize=5,
+                linestyle="-" if len(space.objectives) == 2 else "",
+                label=f"Pareto front ({len(ours)})")  # fmt: skip
+    missing = len(done) - len(drawn)
+    if missing:
+        ax.plot([], [], linestyle="", label=f"{missing} never reached the threshold: not drawn")
+    ax.set_xlabel(f"{x_name} ({x_way})")
+    ax.set_ylabel(f"{y_name} ({y_way})")
+    more = len(space.objectives) - 2
+    ax.set_title(f"{space.name}: {len(done)} finished search trials"
+                 + (f" (the front counts {more} more objective(s))" if more else ""),
+                 fontsize=10)  # fmt: skip
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)
+    return None
+
+
 MAX_LINEAGE_COLUMNS = 4  # populations drawn side by side (the best ones)
 
 
@@ -505,6 +549,7 @@ SUMMARY_PLOTS: dict[str, Callable[[SweepView, Path], str | None]] = {
     "importances.png": plot_importances,
     "checkpoints.png": plot_checkpoints,
     "lineage.png": plot_lineage,
+    "pareto.png": plot_pareto,
 }
 
 

@@ -14,7 +14,7 @@ from agents.pbt import PBTPlan, finite_number, lineage_problem
 from agents.validation import show
 from sweeper.results import artifacts, intervals, layout, racing, trial_files
 from sweeper.results.history import read_runs, runs_summary
-from sweeper.results.leaderboard import completed, leaderboard, search_table
+from sweeper.results.leaderboard import completed, leaderboard, pareto_table, search_table
 from sweeper.results.standing import Standing, standing
 from sweeper.results.study import (
     RERUNS,
@@ -284,6 +284,8 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     reruns = rerun_standing(view)
     if space.pbt is not None:
         lines.extend(population_report(view, top))
+    if space.objectives:
+        lines.extend(pareto_report(view))
     if reruns_done(view):
         board = result_table(view, top)[1]
         threshold = space.solved_threshold
@@ -326,6 +328,20 @@ def render_report(view: SweepView, top: int | None = None) -> str:
     else:
         lines.append(f"no plots yet: `sweeper plot {space.name}` draws them")
     return "\n".join(lines)
+
+
+def pareto_report(view: SweepView) -> list[str]:
+    """A multi-objective search: its Pareto front, as a table."""
+    space = view.space
+    table = pareto_table(view.search, space)
+    wanted = ", ".join(f"{name} ({direction})" for name, direction in space.objectives)
+    done = len(completed(view.search))
+    if table.empty:
+        return [f"\nPareto front of {wanted}: none yet (no trial has finished)"]
+    return [f"\nPareto front of {wanted}: {len(table)} of the {done} finished search trials "
+            "(no other finished trial is at least as good on every objective and better on "
+            "one; its configurations are the leaderboard's):",
+            format_table(table)]  # fmt: skip
 
 
 def search_scores(space: Space) -> str:

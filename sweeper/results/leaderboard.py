@@ -25,7 +25,7 @@ import optuna
 import pandas as pd
 from optuna.trial import FrozenTrial, TrialState
 
-from sweeper.results import intervals, racing
+from sweeper.results import intervals, pareto, racing
 from sweeper.space import Space, seeding
 
 
@@ -70,8 +70,13 @@ def distinct_configs(trials: list[FrozenTrial]) -> list[Candidate]:
 
 def candidates(trials: list[FrozenTrial], space: Space) -> list[Candidate]:
     """What a leaderboard re-runs, best first: the distinct configurations of a
-    search, or a PBT sweep's members with their schedules (``pbt_members``)."""
-    return pbt_members(trials, space) if space.pbt is not None else distinct_configs(trials)
+    search (of a multi-objective search, those on its Pareto front, by score), or
+    a PBT sweep's members with their schedules (``pbt_members``)."""
+    if space.pbt is not None:
+        return pbt_members(trials, space)
+    if space.objectives:
+        return distinct_configs(pareto.front(trials, space.objectives))
+    return distinct_configs(trials)
 
 
 def pbt_members(trials: list[FrozenTrial], space: Space) -> list[Candidate]:
@@ -176,6 +181,7 @@ def leaderboard(
         finished = trial.state == TrialState.COMPLETE and trial.value is not None
         if finished and not racing.is_confirmation(trial):
             row[f"Run {trial.user_attrs['run']}"] = trial.value
+            row.setdefault(OBJECTIVE_RUNS, []).append(pareto.vector(trial))
     runs = [f"Run {i}" for i in range(1, space.ranking_seeds + 1)]
     frame = pd.DataFrame(list(rows.values()))
     if frame.empty:
@@ -223,6 +229,8 @@ def leaderboard(
         frame["Confirm CI low"], frame["Confirm CI high"] = zip(
             *(intervals.interval(g) for g in got), strict=True)  # fmt: skip
         extra += CONFIRM_COLUMNS
+    if space.objectives:
+        extra += _objective_means(frame, space)
     columns = [
         "Rank",
         "Conf.",
@@ -237,6 +245,25 @@ def leaderboard(
         *extra,
     ]
     return frame[columns].reset_index(drop=True)
+
+
+OBJECTIVE_RUNS = "objective runs"  # a row's runs' objective vectors, while it is built
+
+
+def _objective_means(frame: pd.DataFrame, space: Space) -> list[str]:
+    """A multi-objective search's leaderboard: each objective's mean over a row's runs
+    that measured it (steps_to_threshold: those that reached the threshold)."""
+    rows = list(frame[OBJECTIVE_RUNS]) if OBJECTIVE_RUNS in frame else [None] * len(frame)
+    columns = []
+    for k, (name, _) in enumerate(space.objectives):
+        means = []
+        for vectors in rows:
+            got = [v[k] for v in (vectors if isinstance(vectors, list) else [])
+                   if v and v[k] is not None]  # fmt: skip
+            means.append(float(np.mean(got)) if got else math.nan)
+        frame[f"{name} mean"] = means
+        columns.append(f"{name} mean")
+    return columns
 
 
 # What each leaderboard row says of its runs beyond Average and Std
@@ -301,6 +328,7 @@ def search_table(search_trials: list[FrozenTrial], space: Space, top: int) -> pd
         row["Score"] = trial.value
         if space.seeds_per_trial > 1:  # its seeds' own, of which Score is the seed_score
             row["Seed scores"] = seed_scores(trial)
+        row.update(objective_cells(trial, space))  # a multi-objective search's
         # the training curve's 100-episode moving average at its end and at its best
         # (train_best100: recorded since issue 34), beside the objective
         row["Train last 100"] = trial.user_attrs.get("train_last100")
@@ -312,3 +340,35 @@ def search_table(search_trials: list[FrozenTrial], space: Space, top: int) -> pd
     if not frame.empty:
         frame.insert(0, "Rank", range(1, len(frame) + 1))
     return frame
+
+
+def objective_cells(trial: FrozenTrial, space: Space) -> dict[str, Any]:
+    """A trial's objectives as a table shows them: "never" for a threshold not reached,
+    nothing for a pruned trial; {} unless the search has several objectives."""
+    values = pareto.vector(trial) or [None] * len(space.objectives)
+    shown = ["-" if pareto.vector(trial) is None else "never" if v is None else v for v in values]
+    return {name: value for (name, _), value in zip(space.objectives, shown, strict=True)}
+
+
+def pareto_table(search_trials: list[FrozenTrial], space: Space) -> pd.DataFrame:
+    """A multi-objective search's Pareto front: each completed trial no other beats on
+    every objective, with its objectives as measured ("never": the threshold was not
+    reached) and its score, in the first objective's order."""
+    first, direction = space.objectives[0]
+    on_front = pareto.front(completed(search_trials), space.objectives)
+    rows = []
+    for trial in on_front:
+        params = trial.params
+        row: dict[str, Any] = {"Trial": trial.user_attrs.get("label", str(trial.number)),
+                               "#": trial.number}  # fmt: skip
+        row.update({name: params.get(name) for name in param_names(space)})
+        row.update(objective_cells(trial, space))
+        row["Score"] = trial.value
+        rows.append(row)
+    sign = -1 if direction == "maximize" else 1
+
+    def order(row: dict[str, Any]) -> tuple[float, int]:
+        value = row[first]
+        return (math.inf if value == "never" else sign * value, row["#"])
+
+    return pd.DataFrame(sorted(rows, key=order))

@@ -21,7 +21,10 @@ from optuna.storages import BaseStorage, RDBStorage
 from sqlalchemy.engine import URL, make_url
 from sqlalchemy.exc import ArgumentError
 
-from sweeper.results import connections  # noqa: F401 - every engine waits for a free slot
+from sweeper.results import (
+    connections,  # noqa: F401 - every engine waits for a free slot
+    pareto,
+)
 from sweeper.results.journal import open_journal, read_around
 from sweeper.results.layout import JOURNAL_FILE
 from sweeper.results.locks import database_lock, unpooled_engine
@@ -318,6 +321,7 @@ def make_sampler(
     seed: int,
     grid: dict[str, list] | None = None,
     settings: Mapping[str, Any] | None = None,
+    objectives: pareto.Objectives = (),
 ) -> optuna.samplers.BaseSampler:
     """Optuna's own sampler by name, seeded, with a space's ``settings`` for it
     (``sweeper.space.schema.SAMPLER_SETTINGS``). TPE runs with ``constant_liar``,
@@ -326,8 +330,19 @@ def make_sampler(
     draws a generation's points apart by itself). QMC scrambles its sequence with
     ``seed``. A sampler's notices (experimental, independent sampling of a
     parameter it does not model) are not the user's concern: the space refused
-    what it cannot draw."""
-    options = dict(settings or {})
+    what it cannot draw. With ``objectives`` (a multi-objective search), NSGA-II
+    and TPE draw on the trials' objective vectors (``pareto.ManyObjectives``);
+    random, grid and QMC draw as ever."""
+    sampler = _sampler(name, seed, grid, dict(settings or {}))
+    if objectives and name in ("nsga2", "tpe"):
+        return pareto.ManyObjectives(sampler, objectives)
+    return sampler
+
+
+def _sampler(name: str, seed: int, grid: dict[str, list] | None,
+             options: dict[str, Any]) -> optuna.samplers.BaseSampler:  # fmt: skip
+    if name == "nsga2":
+        return optuna.samplers.NSGAIISampler(seed=seed, **options)
     if name == "random":
         return optuna.samplers.RandomSampler(seed=seed)
     if name == "grid":

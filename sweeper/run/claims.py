@@ -112,10 +112,25 @@ def _claim_one(study: optuna.Study, phase: Phase, slot: int | None) -> Claim:
     try:
         trial = study.ask()
         stamp(trial)
+        if "retry_of" in trial.user_attrs:
+            carry_sampler_attrs(study, trial, trial.user_attrs["retry_of"])
         # Parameters are drawn inside the lock: TPE's constant liar must see them.
         return trial, phase.trial_spec(trial, slot=slot)
     finally:
         study.sampler = quiet_sampler()
+
+
+def carry_sampler_attrs(study: optuna.Study, retry: optuna.Trial, number: int) -> None:
+    """A retry takes the sampler's records of the trial it retries (NSGA-II's and
+    CMA-ES's generation...), which its fixed parameters never made it draw: so its
+    result counts where the first attempt's would have."""
+    storage = study._storage
+    first = storage.get_trial(storage.get_trial_id_from_study_id_trial_number(
+        study._study_id, number))  # fmt: skip
+    has = storage.get_trial(retry._trial_id).system_attrs
+    for key, value in first.system_attrs.items():
+        if key != "fixed_params" and key not in has:
+            storage.set_trial_system_attr(retry._trial_id, key, value)
 
 
 def stamp(trial: optuna.Trial) -> None:

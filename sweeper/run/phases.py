@@ -71,7 +71,8 @@ class Phase:
             return make_sampler("grid", space.seed, space.grid())
         # qmc: one sequence for the sweep, scrambled once
         seed = space.seed if space.sampler == "qmc" else seeding.sampler_seed(space.seed, slot)
-        sampler = make_sampler(space.sampler, seed, settings=space.sampler_settings)
+        sampler = make_sampler(space.sampler, seed, settings=space.sampler_settings,
+                               objectives=space.objectives)  # fmt: skip
         if slot < len(space.enqueue):  # a warm start: its values, the sampler's for the rest
             return point_sampler(space.enqueue[slot], sampler)
         return sampler
@@ -158,6 +159,7 @@ class Phase:
             eval_seed=eval_seed,
             eval_episodes=space.eval_episodes,
             objective=space.objective,
+            objectives=tuple(name for name, _ in space.objectives),
             meta={
                 "trial": trial.number,
                 "slot": slot,

@@ -53,6 +53,8 @@ class TrialSpec:
     # empty: one run, on ``seed``
     seeds: tuple[int, ...] = ()
     seed_score: str = "mean"
+    # a multi-objective search's measures (``sweeper.space.schema.MEASURES``), in order
+    objectives: tuple[str, ...] = ()
     meta: dict[str, Any] = field(default_factory=dict)  # trial number, label, params...
 
     @property
@@ -86,6 +88,9 @@ class TrialOutcome:
     # train_last100, train_best100, steps, episodes, stop_reason), in seed order;
     # then steps and episodes are their sums, the scores their ``seed_score``
     seeds: list[dict[str, Any]] = field(default_factory=list)
+    # a multi-objective search: each of the spec's objectives measured (``measures``;
+    # None: steps_to_threshold never reached); empty when pruned or none asked
+    objectives: list[float | None] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -434,6 +439,11 @@ def _evaluate_and_write(
         side_by_side=side_by_side,
         checkpoints=[[steps, score] for steps, score in result.checkpoints],
     )
+    if not pruned and spec.objectives:
+        per_run = _measured(spec, result, eval_mean)
+        outcome = dataclasses.replace(outcome, objectives=[
+            outcome.wall_time_s if name == "wall_time_s" else per_run.get(name)
+            for name in spec.objectives])  # fmt: skip
     _write(out_dir, spec, config, result, returns, outcome)
     return outcome
 
@@ -481,6 +491,10 @@ def _evaluate_and_write_seeds(spec: TrialSpec, config: Any, results: Sequence[Ru
         train_best100=score([r.best100_mean for r in results]),
         eval_mean=together("eval_mean"), wall_time_s=wall, side_by_side=side_by_side,
         checkpoints=_checkpoints_together(results, score), seeds=summary)  # fmt: skip
+    if reason is None and spec.objectives:
+        head = dataclasses.replace(
+            head, objectives=_objectives_together(spec, results, means, score, wall)
+        )
 
     def fill(folder: Path) -> None:
         record = _record(spec, config)
@@ -523,6 +537,43 @@ def check_result(result: Any, spec: TrialSpec) -> None:
     problem = result.problem(spec.budget)
     if problem:
         raise ImpossibleResult(f"{spec.agent}'s train returned an impossible result: {problem}")
+
+
+def _measured(spec: TrialSpec, result: RunResult, eval_mean: float | None) -> dict[str, Any]:
+    """What one run measures of the spec's objectives (``MEASURES``) by itself: all but
+    a trial's seed_std and wall_time_s (a trial of one run, such as a re-run, has no
+    seed_std: None)."""
+    out: dict[str, Any] = {}
+    for name in spec.objectives:
+        if name in ("eval", "train_last100", "train_best100"):
+            out[name] = _objective(name, result, eval_mean)
+        elif name == "train_mean":
+            out[name] = float(np.mean(result.scores)) if len(result.scores) else math.nan
+        elif name == "steps_to_threshold":
+            threshold = spec.env.solved_threshold
+            out[name] = None if threshold is None else result.steps_to(threshold)
+    return out
+
+
+def _objectives_together(spec: TrialSpec, results: Sequence[RunResult],
+                         means: Sequence[float | None],
+                         score: Callable[[Sequence[float]], float],
+                         wall: float) -> list[float | None]:  # fmt: skip
+    """A trial of several seeds: each objective the ``seed_score`` of its seeds' (the
+    steps to the threshold None if a seed never got there), seed_std the standard
+    deviation of the seeds' scores, wall_time_s the trial's."""
+    runs = [_measured(spec, result, mean) for result, mean in zip(results, means, strict=True)]
+    values: list[float | None] = []
+    for name in spec.objectives:
+        if name == "wall_time_s":
+            values.append(wall)
+        elif name == "seed_std":
+            scores = [_objective(spec.objective, r, m) for r, m in zip(results, means, strict=True)]
+            values.append(float(np.std(scores, ddof=1)))
+        else:
+            each = [run[name] for run in runs]
+            values.append(None if any(v is None for v in each) else float(score(each)))
+    return values
 
 
 def _objective(name: str, result: RunResult, eval_mean: float | None) -> float:

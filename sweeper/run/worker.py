@@ -63,11 +63,11 @@ from sweeper.space import Space
 # Trials one worker trains side by side (agents that support populations).
 # 32 is where throughput stops growing (docs/PERFORMANCE.md: the K=128 mix is
 # no faster); TPE, CMA-ES and GP learn from finished trials, so they get smaller
-# populations.
+# populations (NSGA-II draws a generation at a time).
 # A PBT search trial is a whole population, claimed one at a time whatever this
 # says (``WorkerJob.capacity``); its leaderboard's replays train side by side.
 DEFAULT_SIDE_BY_SIDE = {"random": 32, "grid": 32, "qmc": 32, "tpe": 16, "cmaes": 16, "gp": 16,
-                        "pbt": 32}  # fmt: skip
+                        "nsga2": 32, "pbt": 32}  # fmt: skip
 # Memory one worker's population may take (its agents' own account: replay rings,
 # networks, batches); a batch stops growing there.
 DEFAULT_WORKER_MEMORY = 4 * 2**30

@@ -164,7 +164,17 @@ def _search(document: SearchDocument, common: dict[str, Any], check_memory: bool
         leaderboard_top=DEFAULT_TOP if top is None else top,
         seeds_per_trial=document.seeds_per_trial, seed_score=document.seed_score,
         sampler_settings=document.sampler.settings, enqueue=enqueue,
+        objectives=_objectives(document.objectives, env),
     )  # fmt: skip
+
+
+def _objectives(objectives: dict[str, str] | None, env: EnvSpec) -> tuple[tuple[str, str], ...]:
+    """``objectives:`` as (measure, direction) pairs, in order; steps_to_threshold needs
+    the env's solved threshold."""
+    if objectives and "steps_to_threshold" in objectives and env.solved_threshold is None:
+        raise ConfigError("objectives.steps_to_threshold", f"{env.id} has no solved threshold "
+                          "(reward_threshold) to count the steps to")  # fmt: skip
+    return tuple((objectives or {}).items())
 
 
 def _enqueued(agent: str, fixed: dict[str, Any], params: tuple[Param, ...],

@@ -187,6 +187,8 @@ class Space:
     seed_score: str = "mean"
     # the sampler's settings given (``SAMPLER_SETTINGS``; the others Optuna's defaults)
     sampler_settings: Mapping[str, Any] = field(default_factory=dict)
+    # a multi-objective search (``objectives:``): (measure, direction) pairs, in order
+    objectives: tuple[tuple[str, str], ...] = ()
     # seconds each `sweeper run` of it claims new trials for (``time_limit:``); a
     # setting of its runs, not part of what the sweep is: never in ``to_dict``, so
     # a resumed sweep may change it
@@ -337,6 +339,8 @@ class SearchSpace(Space):
         if self.seeds_per_trial > 1:  # only when set: sweeps recorded before stay equal
             out["seeds_per_trial"] = self.seeds_per_trial
             out["seed_score"] = self.seed_score
+        if self.objectives:  # only when set, as above
+            out["objectives"] = dict(self.objectives)
         return out
 
 

@@ -50,7 +50,7 @@ MAX_WORKERS = 4 * (os.cpu_count() or 1)
 # What `sweeper run` starts without --workers: two, where there are two cores.
 DEFAULT_WORKERS = max(1, min(2, os.cpu_count() or 1))
 
-SAMPLERS = ("random", "grid", "tpe", "cmaes", "gp", "qmc", "pbt")
+SAMPLERS = ("random", "grid", "tpe", "cmaes", "gp", "qmc", "nsga2", "pbt")
 # Each sampler's settings (Optuna's own samplers' arguments, sweeper.results.study);
 # none has a required one. cmaes and qmc draw numbers only (``NUMERIC_SAMPLERS``).
 SAMPLER_SETTINGS: dict[str, tuple[str, ...]] = {
@@ -59,6 +59,7 @@ SAMPLER_SETTINGS: dict[str, tuple[str, ...]] = {
     "cmaes": ("n_startup_trials", "popsize"),
     "gp": ("n_startup_trials", "deterministic_objective"),
     "qmc": ("qmc_type", "scramble"),
+    "nsga2": ("population_size", "mutation_prob", "crossover_prob", "swapping_prob"),
 }  # fmt: skip
 NUMERIC_SAMPLERS = ("cmaes", "qmc")
 # Hyperparameters that fix what a member's state is (its networks' shape, its
@@ -88,6 +89,19 @@ PRUNER_SETTINGS: dict[str, dict[str, int | None]] = {
 PRUNERS = tuple(PRUNER_SETTINGS)
 DEFAULT_CHECKPOINT_EPISODES = 10
 OBJECTIVES = ("eval", "train_last100", "train_best100")
+# What a trial measures that a multi-objective search (``objectives:``) may trade
+# off (``sweeper.run.trial.measures``): the three objectives above; train_mean, the
+# mean return over every training episode (the area under the learning curve, per
+# episode); steps_to_threshold, the env steps at which the 100-episode moving
+# average of training returns first reached the env's solved threshold; seed_std,
+# the standard deviation of a trial's seeds' scores (seeds_per_trial >= 2); and
+# wall_time_s, the trial's seconds (shared with its neighbours when trained side
+# by side).
+MEASURES = (*OBJECTIVES, "train_mean", "steps_to_threshold", "seed_std", "wall_time_s")
+DIRECTIONS = ("maximize", "minimize")
+# Samplers that draw for a multi-objective search: NSGA-II and TPE search the front,
+# random, grid and QMC draw as they always do; CMA-ES and GP model one score.
+MULTI_OBJECTIVE_SAMPLERS = ("nsga2", "tpe", "random", "grid", "qmc")
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
 # A sweep's name is a folder (at most 255 bytes on most file systems) and a
 # study (with ":reruns" after it for the re-runs).
@@ -327,6 +341,10 @@ class SamplerDocument(Document):
     deterministic_objective: Bool | None = None
     qmc_type: Literal["sobol", "halton"] | None = None
     scramble: Bool | None = None
+    population_size: bounded(2, MAX_TRIALS) | None = None
+    mutation_prob: _fraction(False, 1.0) | None = None
+    crossover_prob: _fraction(False, 1.0) | None = None
+    swapping_prob: _fraction(False, 1.0) | None = None
 
     @model_validator(mode="after")
     def _settings_of_its_sampler(self) -> SamplerDocument:
@@ -431,6 +449,19 @@ def _agent_name(name: str) -> str:
 AgentName = Annotated[Text, AfterValidator(_agent_name)]
 
 
+def _objectives(objectives: dict[str, str]) -> dict[str, str]:
+    """``objectives:``: two or more measures, each with its direction."""
+    for name, direction in objectives.items():
+        if name not in MEASURES:
+            raise ConfigError(name, f"not a measure; expected one of {', '.join(MEASURES)}")
+        if direction not in DIRECTIONS:
+            raise ConfigError(name, f"expected maximize or minimize, got {show(direction)}")
+    if len(objectives) < 2:
+        raise ConfigError("", f"expected two or more measures, each with maximize or minimize "
+                          f"(one is the objective: key), got {len(objectives)}")  # fmt: skip
+    return objectives
+
+
 Points = Annotated[list[dict[Text, Any]], Field(min_length=1, max_length=MAX_TRIALS)]
 
 
@@ -455,6 +486,26 @@ class SearchDocument(SpaceDocument):
     # together: their mean, or their interquartile mean (seed_score: iqm)
     seeds_per_trial: bounded(1, MAX_SEEDS_PER_TRIAL) = 1
     seed_score: Literal["mean", "iqm"] = "mean"
+    # a multi-objective search: two or more measures, in order, each to maximize or
+    # minimize; the sampler searches their Pareto front
+    objectives: Annotated[dict[Text, Text], AfterValidator(_objectives)] | None = None
+
+    @model_validator(mode="after")
+    def _many_objectives(self) -> SearchDocument:
+        sampler = self.sampler.name
+        if self.objectives is None:
+            if sampler == "nsga2":
+                raise ConfigError("sampler", "nsga2 searches several objectives; list two or "
+                                  "more under objectives")  # fmt: skip
+            return self
+        if sampler not in MULTI_OBJECTIVE_SAMPLERS:
+            raise ConfigError("objectives", f"the {sampler} sampler searches one score; "
+                              f"expected one of {', '.join(MULTI_OBJECTIVE_SAMPLERS)} "
+                              "with objectives")  # fmt: skip
+        if "seed_std" in self.objectives and self.seeds_per_trial < 2:
+            raise ConfigError("objectives.seed_std", "the spread of a trial's seeds needs "
+                              "seeds_per_trial of 2 or more")  # fmt: skip
+        return self
 
     @model_validator(mode="after")
     def _enqueued(self) -> SearchDocument:

@@ -1,4 +1,4 @@
-# expect: sampler.name: expected one of random, grid, tpe, cmaes, gp, qmc, pbt, got 'bayes'
+# expect: sampler.name: expected one of random, grid, tpe, cmaes, gp, qmc, nsga2, pbt, got 'bayes'
 agent: dqn
 sampler: bayes
 trials: 2
