@@ -7,6 +7,7 @@
     sweep = api.run(space, workers=2)          # runs (or resumes) it, draws its plots
     sweep.leaderboard()                        # pandas DataFrame, the report's table
     sweep.trials()                             # every search trial, best first
+    sweep.front()                              # the Pareto front (objectives: searches)
     sweep.curves(3)                            # {"scores": array, "losses": ..., "eval": ...}
     api.open_sweep("random_dqn").leaderboard() # a sweep run earlier, or elsewhere
     api.create("random_dqn", storage=url)      # a sweep for workers elsewhere; runs nothing
@@ -27,8 +28,8 @@ and nothing is written then:
 - ``StorageUrlError``, ``StorageMismatch``, ``SweepMismatch``: a storage URL that
   is not one, or a sweep that was made with another storage or space.
 
-``run`` also raises ``SweepStopped`` (Ctrl-C, a full disk, workers that keep
-dying: run again, it resumes) and ``DriverBusy`` (the sweep is being run by
+``run`` also raises ``SweepStopped`` (Ctrl-C, its time limit, a full disk,
+workers that keep dying: run again, it resumes) and ``DriverBusy`` (the sweep is being run by
 another process), both ``RuntimeError``. Each of these is importable from here.
 """
 
@@ -58,7 +59,7 @@ from sweeper.reports.report import (
 from sweeper.results import layout, trial_files
 from sweeper.results.artifacts import DamagedFile, ResultsError
 from sweeper.results.folder import ResultsUnwritable, SweepMismatch
-from sweeper.results.leaderboard import search_table
+from sweeper.results.leaderboard import pareto_table, search_table
 from sweeper.results.locks import DriverBusy
 from sweeper.results.study import RERUNS, SEARCH, StorageMismatch, StorageUrlError
 from sweeper.run.driver import create_sweep, run_sweep
@@ -160,6 +161,13 @@ class Sweep:
     def trials(self) -> pd.DataFrame:
         """Every completed search trial (a pruned one has no final score), best first."""
         return search_table(self.view.search, self.space, len(self.view.search))
+
+    def front(self) -> pd.DataFrame:
+        """A multi-objective search's Pareto front (the report's table): the finished
+        trials no other beats on every objective; empty for a search of one."""
+        if not self.space.objectives:
+            return pd.DataFrame()
+        return pareto_table(self.view.search, self.space)
 
     def curves(self, number: int, *, rerun: bool = False,
                seed: int | None = None) -> dict[str, np.ndarray]:  # fmt: skip

@@ -16,6 +16,7 @@ from optuna.trial import TrialState, create_trial
 from agents import EnvSpec
 from agents.base import RunResult
 from agents.validation import ConfigError
+from sweeper import api
 from sweeper.cli import main
 from sweeper.results import pareto
 from sweeper.results.study import read_storage
@@ -148,3 +149,5 @@ def test_a_multi_objective_sweep_through_a_kill(write_space, results, capsys):
     assert "never" in out
     assert "seed_std mean" in out  # the leaderboard's column
     assert (folder / "plots" / "pareto.png").stat().st_size > 0
+    table = api.open_sweep("front", results).front()
+    assert sorted(table["#"]) == sorted(t.number for t in on_front)

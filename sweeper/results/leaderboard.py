@@ -344,10 +344,12 @@ def search_table(search_trials: list[FrozenTrial], space: Space, top: int) -> pd
 
 def objective_cells(trial: FrozenTrial, space: Space) -> dict[str, Any]:
     """A trial's objectives as a table shows them: "never" for a threshold not reached,
-    nothing for a pruned trial; {} unless the search has several objectives."""
+    "-" for what was not measured (a pruned trial's); {} unless the search has
+    several objectives."""
     values = pareto.vector(trial) or [None] * len(space.objectives)
-    shown = ["-" if pareto.vector(trial) is None else "never" if v is None else v for v in values]
-    return {name: value for (name, _), value in zip(space.objectives, shown, strict=True)}
+    return {name: value if value is not None else
+            "never" if name == "steps_to_threshold" and pareto.vector(trial) else "-"
+            for (name, _), value in zip(space.objectives, values, strict=True)}  # fmt: skip
 
 
 def pareto_table(search_trials: list[FrozenTrial], space: Space) -> pd.DataFrame:
@@ -369,6 +371,6 @@ def pareto_table(search_trials: list[FrozenTrial], space: Space) -> pd.DataFrame
 
     def order(row: dict[str, Any]) -> tuple[float, int]:
         value = row[first]
-        return (math.inf if value == "never" else sign * value, row["#"])
+        return (math.inf if isinstance(value, str) else sign * value, row["#"])
 
     return pd.DataFrame(sorted(rows, key=order))

@@ -19,6 +19,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import optuna
 from optuna.samplers import BaseSampler
 from optuna.study import StudyDirection
@@ -44,18 +45,25 @@ def _gains(values: Sequence[float | None], objectives: Objectives) -> tuple[floa
 
 def front(trials: Sequence[FrozenTrial], objectives: Objectives) -> list[FrozenTrial]:
     """The completed trials no other completed trial dominates (at least as good on
-    every objective and better on one), in the order given."""
+    every objective and better on one), in the order given.
+
+    In lexicographic order of their gains, best first, a trial can be dominated
+    only by one before it, and then by one already on the front: so each is
+    checked against the front found so far (a few thousand trials in well under
+    a second)."""
     scored = [(t, _gains(v, objectives)) for t in trials
               if t.state == TrialState.COMPLETE and (v := vector(t)) is not None
               and len(v) == len(objectives)]  # fmt: skip
-
-    def dominated(gains: tuple[float, ...]) -> bool:
-        return any(
-            all(o >= g for o, g in zip(other, gains, strict=True)) and other != gains
-            for _, other in scored
-        )
-
-    return [trial for trial, gains in scored if not dominated(gains)]
+    if not scored:
+        return []
+    gains = np.array([g for _, g in scored], dtype=np.float64)
+    best_first = np.lexsort(-gains.T[::-1])
+    kept: list[int] = []
+    for i in best_first:
+        ahead = gains[kept]
+        if not ((ahead >= gains[i]).all(axis=1) & (ahead > gains[i]).any(axis=1)).any():
+            kept.append(int(i))
+    return [scored[i][0] for i in sorted(kept)]
 
 
 class ObjectivesView:

@@ -88,8 +88,9 @@ class TrialOutcome:
     # train_last100, train_best100, steps, episodes, stop_reason), in seed order;
     # then steps and episodes are their sums, the scores their ``seed_score``
     seeds: list[dict[str, Any]] = field(default_factory=list)
-    # a multi-objective search: each of the spec's objectives measured (``measures``;
-    # None: steps_to_threshold never reached); empty when pruned or none asked
+    # a multi-objective search: each of the spec's objectives measured (``_measured``;
+    # None: not measured, such as steps_to_threshold never reached); empty when
+    # pruned or none asked
     objectives: list[float | None] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
@@ -547,8 +548,8 @@ def _measured(spec: TrialSpec, result: RunResult, eval_mean: float | None) -> di
     for name in spec.objectives:
         if name in ("eval", "train_last100", "train_best100"):
             out[name] = _objective(name, result, eval_mean)
-        elif name == "train_mean":
-            out[name] = float(np.mean(result.scores)) if len(result.scores) else math.nan
+        elif name == "train_mean":  # None: no episode ended
+            out[name] = float(np.mean(result.scores)) if len(result.scores) else None
         elif name == "steps_to_threshold":
             threshold = spec.env.solved_threshold
             out[name] = None if threshold is None else result.steps_to(threshold)
