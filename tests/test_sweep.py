@@ -27,7 +27,7 @@ from sweeper.results.folder import prepare_sweep
 from sweeper.results.history import format_duration, read_runs
 from sweeper.results.locks import driver_lock
 from sweeper.results.study import RERUNS, SEARCH, open_storage, study_name
-from sweeper.run.driver import create_studies
+from sweeper.run.driver import create_studies, reruns_ahead
 from sweeper.run.phases import Phase
 from sweeper.run.progress import LiveStatus
 from sweeper.run.worker import (
@@ -413,3 +413,19 @@ def test_a_worker_on_a_tabular_sweep_claims_one_trial_at_a_time(write_space, tmp
     ordered = sorted(trials, key=lambda t: t.datetime_start)
     for done, claimed_next in itertools.pairwise(ordered):
         assert claimed_next.datetime_start >= done.datetime_complete
+
+
+def test_a_search_of_one_trial_still_starts_a_worker_for_the_re_runs(write_space, tmp_path):
+    """The driver starts as many workers as the search and the re-runs ahead have work
+    for: one search trial with 4 re-runs to come wants two (the second shares the
+    re-runs once the search is done); once the re-runs are queued, those left."""
+    space = load_space(str(write_space(TABULAR_SPACE.replace("top: 0", "top: 1, seeds: 4"))))
+    folder, url = prepare_sweep(space, tmp_path / "results", None)
+    job = worker_job(space, folder, url)
+    create_studies([job.search, job.reruns])
+    assert reruns_ahead(space, job.reruns) == 4
+    study = job.reruns.open_study()
+    study.enqueue_trial({}, user_attrs={"rank": 1, "run": 1})
+    assert reruns_ahead(space, job.reruns) == 1
+    no_board = load_space(str(write_space(TABULAR_SPACE, name="alone")))
+    assert reruns_ahead(no_board, Phase(RERUNS, no_board, folder)) == 0

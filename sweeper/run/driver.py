@@ -186,7 +186,7 @@ def _run_phases(space: Space, search: Phase, reruns: Phase, job: WorkerJob, work
     """The workers' part of ``run_sweep``, then the leaderboard."""
     log = display.log
     if work_left(space, search, reruns, remaining):
-        count = max(1, min(workers, remaining or workers))
+        count = max(1, min(workers, remaining + reruns_ahead(space, reruns) or workers))
         announced = False
 
         def tick() -> None:
@@ -215,6 +215,17 @@ def _run_phases(space: Space, search: Phase, reruns: Phase, job: WorkerJob, work
                         space)  # fmt: skip
     write_leaderboard(search.sweep_dir, board)
     return board
+
+
+def reruns_ahead(space: Space, reruns: Phase) -> int:
+    """The re-runs still to train: those queued, or, before any is, the first round's
+    (``Space.reruns``). A search of one trial with 5 re-runs wants two workers: the
+    second waits for the search, then shares the re-runs."""
+    if not space.leaderboard_top:
+        return 0
+    if reruns.open_study().get_trials(deepcopy=False):
+        return remaining_work(reruns)
+    return space.reruns
 
 
 def work_left(space: Space, search: Phase, reruns: Phase, remaining: int) -> bool:
