@@ -16,6 +16,7 @@ from sweeper.results.history import read_runs
 from sweeper.run.driver import create_studies
 from sweeper.run.worker import STOPPED_AT_TIME_LIMIT, WorkerJob, worker_job
 from sweeper.space import load_space
+from tests.test_sweep import TABULAR_SPACE
 
 TINY = """
 agent: dqn
@@ -26,15 +27,6 @@ eval_episodes: 2
 fixed: {buffer_size: 1000, batch_size: 32, learning_starts: 100, hidden_size: 16}
 params:
   lr: [0.001, 0.0005]
-leaderboard: {top: 0}
-"""
-
-TABULAR = """
-agent: qlearning_tabular
-trials: 3
-seed: 4
-budget: {max_episodes: 3}
-eval_episodes: 2
 leaderboard: {top: 0}
 """
 
@@ -76,7 +68,7 @@ def test_trials_running_at_the_limit_finish_and_nothing_more_is_claimed(
     check made to say so, so the moment is exact): that trial trains to its end and
     is told, no other is claimed, `sweeper worker` exits 75; a worker without a
     limit then trains the two slots left, each once."""
-    space = load_space(str(write_space(TABULAR, "tabular")))
+    space = load_space(str(write_space(TABULAR_SPACE, "tabular")))
     results = tmp_path / "results"
     url = f"sqlite:///{tmp_path / 'sweep.db'}"
     folder, url = prepare_sweep(space, results, url)
