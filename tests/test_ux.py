@@ -41,8 +41,9 @@ def check_png(path: Path) -> None:
 
 def test_a_smoke_sweep_draws_every_plot(smoke):
     plots = smoke / "plots"
-    # the smoke sweep has no pruner (tests/test_pruning.py) and no PBT (tests/test_pbt.py)
-    not_its_own = {"checkpoints.png", "lineage.png"}
+    # the smoke sweep has no pruner (tests/test_pruning.py), no PBT (tests/test_pbt.py)
+    # and one objective (tests/test_objectives.py)
+    not_its_own = {"checkpoints.png", "lineage.png", "pareto.png"}
     for name in SUMMARY_PLOTS.keys() - not_its_own:
         check_png(plots / name)
     assert not any((plots / name).exists() for name in not_its_own)
@@ -193,7 +194,8 @@ def test_the_html_page_opens_in_a_real_browser(smoke, capsys):
     ).stdout  # fmt: skip
     board = pd.read_csv(smoke / "leaderboard.csv")
     body = dom[dom.index("<body") : dom.index(">", dom.index("<body"))]
-    images = len(SUMMARY_PLOTS) - 2  # all but checkpoints.png and lineage.png: no pruner, no PBT
+    # all but checkpoints.png, lineage.png and pareto.png: no pruner, no PBT, one objective
+    images = len(SUMMARY_PLOTS) - 3
     # The browser decoded every embedded picture...
     assert f'data-images-loaded="{images}"' in body and f'data-images="{images}"' in body
     # ...and shows one leaderboard row per configuration and one row per search trial.
