@@ -151,3 +151,7 @@ def test_a_multi_objective_sweep_through_a_kill(write_space, results, capsys):
     assert (folder / "plots" / "pareto.png").stat().st_size > 0
     table = api.open_sweep("front", results).front()
     assert sorted(table["#"]) == sorted(t.number for t in on_front)
+    assert main(["report", "front", "--results", str(results), "--html"]) == 0
+    page = (folder / "report.html").read_text()
+    pareto_rows = page[page.index('<table id="pareto">') :].split("</table>")[0]
+    assert pareto_rows.count('<tr class="row') == len(on_front)

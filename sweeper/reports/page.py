@@ -23,7 +23,7 @@ from sweeper.reports.plots import SUMMARY_PLOTS, PlotSet
 from sweeper.reports.report import SweepView, readable, result_table, status_line, verdict
 from sweeper.results import artifacts, layout
 from sweeper.results.layout import PAGE
-from sweeper.results.leaderboard import params_text
+from sweeper.results.leaderboard import params_text, pareto_table
 from sweeper.results.study import SEARCH
 
 STYLE = """
@@ -112,6 +112,11 @@ def render_page(view: SweepView, plots: PlotSet) -> str:
     trials_head = "".join(f"<th>{h}</th>" for h in
                           ("#", "trial", "state", "score", "stop", "params", "links"))  # fmt: skip
     source = html.escape(view.space.source or "")
+    front = ""
+    if view.space.objectives:  # a multi-objective search: its Pareto front
+        wanted = ", ".join(f"{n} ({d})" for n, d in view.space.objectives)
+        front = (f"<h2>{html.escape(f'Pareto front of {wanted}')}</h2>\n"
+                 + _table(pareto_table(view.search, view.space), "pareto"))  # fmt: skip
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
 <style>{STYLE}</style></head>
@@ -122,6 +127,7 @@ def render_page(view: SweepView, plots: PlotSet) -> str:
 <h2>{html.escape(heading)}</h2>
 {_table(readable(frame), kind)}
 {_verdict(frame, view) if kind == "leaderboard" else ""}
+{front}
 <h2>Plots</h2>
 {figures or "<p>No plots yet.</p>"}
 <h2>All search trials</h2>
