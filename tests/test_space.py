@@ -157,10 +157,18 @@ def test_bad_space_is_one_clear_line_exit_2_and_nothing_written(path, results, c
     assert list(results.iterdir()) == []
 
 
-def test_unknown_space_name_lists_known_spaces(capsys):
+def test_an_unknown_space_name_says_the_closest_and_where_the_list_is(capsys):
+    """One short line, whatever the number of shipped spaces (their whole list was
+    clipped in the middle once there were 40 of them)."""
+    shipped = len(available_spaces())
+    assert main(["plan", "random_dqm"]) == 2
+    assert capsys.readouterr().err == (
+        "sweeper: error: random_dqm: space: unknown search space; did you mean random_dqn or "
+        f"random_dqn_100? `sweeper list` lists the {shipped} known ones, or give a YAML "
+        "file's path\n")  # fmt: skip
     assert main(["plan", "no_such_space"]) == 2
     err = capsys.readouterr().err
-    assert "unknown search space" in err and "random_dqn" in err
+    assert err.startswith("sweeper: error: no_such_space: space: unknown search space; `sweeper")
 
 
 def test_console_script_exit_code_for_a_bad_space():

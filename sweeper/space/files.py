@@ -8,6 +8,7 @@ file, the key (or line) and what was expected.
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 from typing import Any
 
@@ -43,8 +44,11 @@ def resolve_space_path(name_or_path: str) -> Path:
         path = folder / f"{name_or_path}.yaml"
         if _is_file(path):
             return path
-    known = ", ".join(available_spaces()) or "none"
-    raise SpaceError(name_or_path, "space", f"unknown search space; known spaces: {known}")
+    known = available_spaces()
+    close = difflib.get_close_matches(name_or_path, known, n=3, cutoff=0.6)
+    hint = f"did you mean {' or '.join(close)}? " if close else ""
+    raise SpaceError(name_or_path, "space", f"unknown search space; {hint}`sweeper list` "
+                     f"lists the {len(known)} known ones, or give a YAML file's path")  # fmt: skip
 
 
 def _is_file(path: Path) -> bool:
