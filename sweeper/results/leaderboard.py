@@ -346,9 +346,10 @@ def objective_cells(trial: FrozenTrial, space: Space) -> dict[str, Any]:
     """A trial's objectives as a table shows them: "never" for a threshold not reached,
     "-" for what was not measured (a pruned trial's); {} unless the search has
     several objectives."""
-    values = pareto.vector(trial) or [None] * len(space.objectives)
+    measured = pareto.vector(trial)
+    values = measured or [None] * len(space.objectives)
     return {name: value if value is not None else
-            "never" if name == "steps_to_threshold" and pareto.vector(trial) else "-"
+            "never" if name == "steps_to_threshold" and measured else "-"
             for (name, _), value in zip(space.objectives, values, strict=True)}  # fmt: skip
 
 
