@@ -402,7 +402,14 @@ class Policy(Protocol):
 def use_one_core() -> None:
     """One thread for torch and one for numpy's BLAS, in this process: a worker is
     one core's worth of work, and BLAS pools of two threads in two workers on two
-    cores slow each other down (a [4, 128, 128] matmul took twice as long)."""
+    cores slow each other down (a [4, 128, 128] matmul took twice as long).
+
+    SciPy's OpenBLAS, which the compiled passes of ``agents.kernels`` call through
+    numba, is loaded first, so that the limit covers it too: a library loaded after
+    the limit keeps its own pool of threads, and a matmul split over threads sums
+    in another order, which would make a run depend on the machine's core count."""
+    import scipy.linalg.cython_blas  # noqa: F401  (loads SciPy's OpenBLAS)
+
     torch.set_num_threads(1)
     threadpool_limits(1)
 

@@ -288,18 +288,40 @@ class _Group:
         return np.searchsorted(self.members, agents)
 
     def greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy actions of all members, ``obs`` in member order."""
-        return self.net.forward(self.online_layers, obs[:, None, :]).argmax(-1)[:, 0]
+        """Greedy actions of all members, ``obs`` in member order: one compiled pass."""
+        from agents.kernels import greedy_actions
+
+        return greedy_actions(self.net.table, self.online, np.ascontiguousarray(obs))
 
     def learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
         """One gradient step for each agent in ``due``; returns their TD losses.
 
-        A diverging agent overflows to inf and NaN here without a warning: its
-        non-finite loss is what stops it (``record_losses``)."""
-        with np.errstate(over="ignore", invalid="ignore"):
-            return self._learn(due, replay, rngs)
+        One compiled pass for the group (``agents.kernels.learn_step``): each due
+        agent's forward passes, TD errors, backward pass and Adam step, the same
+        arithmetic as :meth:`reference_learn`'s numpy passes. A diverging agent
+        overflows to inf and NaN here without a warning: its non-finite loss is
+        what stops it (``record_losses``)."""
+        from agents.kernels import learn_step
 
-    def _learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
+        batch = replay.sample(due, self.batch_size, rngs)
+        rows = np.arange(len(self.members)) if len(due) == len(self.members) else self.rows(due)
+        error = np.empty((len(due), self.batch_size), dtype=np.float32)
+        opt = self.optimizer
+        learn_step(self.net.table, self.online, self.target.numpy(), self.grad,
+                   opt.exp_avg.numpy(), opt.exp_avg_sq.numpy(), rows, batch.rows,
+                   batch.obs.shape[-1], self.gamma, self.huber, self.double[:, 0],
+                   *opt.advance(rows), *opt.scalars(), error)  # fmt: skip
+        with np.errstate(over="ignore", invalid="ignore"):
+            return td_losses(error, self.huber[rows])
+
+    def reference_learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
+        """:meth:`learn` written as numpy passes, one step after another (``StackedMLP``'s
+        forward and backward, :func:`next_state_value`, :func:`td_loss`, ``StackedAdam``):
+        the arithmetic the compiled pass is held to, bit for bit, by the tests."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._reference_learn(due, replay, rngs)
+
+    def _reference_learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
         batch = replay.sample(due, self.batch_size, rngs)
         whole = len(due) == len(self.members)
         rows = slice(None) if whole else self.rows(due)
@@ -804,9 +826,15 @@ def td_loss(q: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated:
     error = np.empty(rewards.shape, dtype=np.float32)
     grad_q = np.empty_like(q)
     td_errors(q, actions, rewards, terminated, next_value, gamma, huber, error, grad_q)
+    return td_losses(error, huber), grad_q
+
+
+def td_losses(error: np.ndarray, huber: np.ndarray) -> np.ndarray:
+    """Each agent's mean loss over its TD errors ``error [K, B]``: squared, or Huber
+    (smooth L1, beta 1) where ``huber [K]``."""
     squared = (error * error).mean(-1)
     if not huber.any():
-        return squared, grad_q
+        return squared
     absolute = np.abs(error)
     smooth = np.where(absolute < 1.0, 0.5 * error * error, absolute - 0.5).mean(-1)
-    return np.where(huber, smooth, squared), grad_q
+    return np.where(huber, smooth, squared)

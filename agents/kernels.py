@@ -82,22 +82,44 @@ def td_errors(q: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminate
     ``rewards + gamma * (1.0 - terminated) * next_value`` (no fused
     multiply-add: no fast-math), so the result is numpy's, bit for bit, in one
     pass instead of a dozen whole-array operations."""
-    agents, batch, n_actions = q.shape
+    for k in range(q.shape[0]):
+        _td_rows(q[k], actions[k], rewards[k], terminated[k], next_value[k], gamma[k], huber[k],
+                 error[k], grad_q[k])  # fmt: skip
+
+
+@compiled
+def _td_rows(q, actions, rewards, terminated, next_value, gamma, huber, error, grad_q) -> None:
+    """:func:`td_errors` for one agent: ``q`` and ``grad_q`` ``[B, actions]``, the rest ``[B]``."""
+    batch, n_actions = q.shape
     one = np.float32(1.0)
     mse_scale, huber_scale = np.float32(2.0 / batch), np.float32(1.0 / batch)
-    for k in range(agents):
-        g = gamma[k]
-        for b in range(batch):
-            a = int(actions[k, b])
-            target = rewards[k, b] + g * (one - terminated[k, b]) * next_value[k, b]
-            e = q[k, b, a] - target
-            error[k, b] = e
-            for j in range(n_actions):
-                grad_q[k, b, j] = 0.0
-            if huber[k]:
-                grad_q[k, b, a] = np.minimum(np.maximum(e, -one), one) * huber_scale
-            else:
-                grad_q[k, b, a] = e * mse_scale
+    for b in range(batch):
+        a = int(actions[b])
+        target = rewards[b] + gamma * (one - terminated[b]) * next_value[b]
+        e = q[b, a] - target
+        error[b] = e
+        for j in range(n_actions):
+            grad_q[b, j] = 0.0
+        if huber:
+            grad_q[b, a] = np.minimum(np.maximum(e, -one), one) * huber_scale
+        else:
+            grad_q[b, a] = e * mse_scale
+
+
+@compiled
+def _bias_rows(h: np.ndarray, bias: np.ndarray, relu: bool) -> None:
+    """``h += bias`` over the rows of ``h [N, out]``, then ``max(h, 0)`` where ``relu``
+    (``bias`` is ``[out]``, unit stride)."""
+    zero = np.float32(0.0)
+    for n in range(h.shape[0]):
+        out = h[n]
+        if relu:
+            for j in range(h.shape[1]):
+                value = out[j] + bias[j]
+                out[j] = zero if value < zero else value
+        else:
+            for j in range(h.shape[1]):
+                out[j] += bias[j]
 
 
 @compiled
@@ -107,19 +129,19 @@ def add_bias(h: np.ndarray, bias: np.ndarray, relu: bool) -> None:
     element for element (a NaN stays NaN), where numpy reads and writes ``h``
     twice. A sum of exactly -0.0 stays -0.0 where numpy's vector lanes may give
     +0.0; neither the next matmul nor the ReLU's gradient can tell them apart."""
-    agents, rows, width = h.shape
+    for k in range(h.shape[0]):
+        # a row of the [K, P] parameters, copied to unit stride so the loop vectorises
+        _bias_rows(h[k], np.ascontiguousarray(bias[k, 0]), relu)
+
+
+@compiled
+def _relu_grad_rows(grad: np.ndarray, activation: np.ndarray) -> None:
     zero = np.float32(0.0)
-    for k in range(agents):
-        b = np.ascontiguousarray(bias[k, 0])  # a row of the [K, P] parameters: unit stride
-        for n in range(rows):
-            out = h[k, n]
-            if relu:
-                for j in range(width):
-                    value = out[j] + b[j]
-                    out[j] = zero if value < zero else value
-            else:
-                for j in range(width):
-                    out[j] += b[j]
+    for n in range(grad.shape[0]):
+        g, a = grad[n], activation[n]
+        for j in range(grad.shape[1]):
+            if not a[j] > zero:
+                g[j] = g[j] * zero
 
 
 @compiled
@@ -127,14 +149,19 @@ def relu_backward(grad: np.ndarray, activation: np.ndarray) -> None:
     """``grad *= activation > 0`` in place, in one pass and without the mask array:
     through a ReLU, the gradient passes where its output was positive and is
     multiplied by zero elsewhere (so an inf or NaN there stays NaN, as numpy's)."""
-    agents, rows, width = grad.shape
-    zero = np.float32(0.0)
-    for k in range(agents):
-        for n in range(rows):
-            g, a = grad[k, n], activation[k, n]
-            for j in range(width):
-                if not a[j] > zero:
-                    g[j] = g[j] * zero
+    for k in range(grad.shape[0]):
+        _relu_grad_rows(grad[k], activation[k])
+
+
+@compiled
+def _sum_rows(grad: np.ndarray, out: np.ndarray) -> None:
+    """``out = grad[0] + grad[1] + ...`` over the rows of ``grad [N, width]``, in that order."""
+    total = grad[0].copy()
+    for n in range(1, grad.shape[0]):
+        row = grad[n]
+        for j in range(grad.shape[1]):
+            total[j] += row[j]
+    out[:] = total
 
 
 @compiled
@@ -143,14 +170,8 @@ def sum_over_batch(grad: np.ndarray, out: np.ndarray) -> None:
     order: numpy's ``np.sum(grad, axis=1, keepdims=True, out=out)`` (``out`` is
     ``[K, 1, width]``, a bias gradient's view) adds the rows one after another
     too, so the sums are its own, bit for bit, without its per-call cost."""
-    agents, rows, width = grad.shape
-    for k in range(agents):
-        total = grad[k, 0].copy()
-        for n in range(1, rows):
-            row = grad[k, n]
-            for j in range(width):
-                total[j] += row[j]
-        out[k, 0] = total
+    for k in range(grad.shape[0]):
+        _sum_rows(grad[k], out[k, 0])
 
 
 @compiled
@@ -163,15 +184,118 @@ def max_over_actions(q: np.ndarray) -> np.ndarray:
     either; no TD target changes by it (``r + gamma (1 - terminated) V`` is the
     same float for V = +0 and -0 but for r = -0, and then only in a zero's
     sign again)."""
-    agents, batch, n_actions = q.shape
+    agents, batch = q.shape[0], q.shape[1]
     best = np.empty((agents, batch), dtype=q.dtype)
     for k in range(agents):
         for b in range(batch):
-            value = q[k, b, 0]
-            for j in range(1, n_actions):
-                if q[k, b, j] > value or np.isnan(q[k, b, j]):
-                    value = q[k, b, j]
-                    if np.isnan(value):
-                        break
-            best[k, b] = value
+            best[k, b] = _row_max(q[k, b])
     return best
+
+
+@compiled
+def _row_max(values: np.ndarray):
+    """The largest of ``values``, NaN if one is NaN (numpy's ``max``)."""
+    value = values[0]
+    for j in range(1, values.size):
+        if values[j] > value or np.isnan(values[j]):
+            value = values[j]
+            if np.isnan(value):
+                break
+    return value
+
+
+@compiled
+def _row_argmax(values: np.ndarray) -> int:
+    """The first index of the largest of ``values``, or of the first NaN (numpy's ``argmax``)."""
+    best = 0
+    if np.isnan(values[0]):
+        return 0
+    for j in range(1, values.size):
+        if np.isnan(values[j]):
+            return j
+        if values[j] > values[best]:
+            best = j
+    return best
+
+
+# -- whole passes: one call per shape group and tick ---------------------------------------
+#
+# ``layers`` is ``StackedMLP.table``: a row (weight offset, bias offset, in, out) per
+# layer into a ``[K, P]`` parameter row. Each matmul is ``np.dot`` on 2-D float32
+# arrays, which numba hands to the BLAS (SciPy's OpenBLAS) as numpy's matmul does
+# (NumPy's OpenBLAS): the same kernel for these shapes, so the sums come out as
+# numpy's, bit for bit (``tests/test_dqn_math.py`` holds them to the numpy passes in
+# ``agents.nets``). One call replaces some forty numpy calls and compiled-pass
+# calls of a gradient step, whose cost per call was most of the step at these sizes.
+
+
+@compiled
+def _forward_row(layers: np.ndarray, params: np.ndarray, x: np.ndarray) -> list:
+    """Every layer's output for one agent's parameter row and inputs ``x [N, in]``:
+    ``[x, h1, ..., q]`` (``StackedMLP.activations`` for one agent)."""
+    outputs = [x]
+    last = layers.shape[0] - 1
+    for i in range(layers.shape[0]):
+        w_off, b_off, fan_in, fan_out = layers[i, 0], layers[i, 1], layers[i, 2], layers[i, 3]
+        h = np.dot(outputs[i], params[w_off:b_off].reshape(fan_in, fan_out))
+        _bias_rows(h, params[b_off : b_off + fan_out], i != last)
+        outputs.append(h)
+    return outputs
+
+
+@compiled
+def greedy_actions(layers: np.ndarray, params: np.ndarray, obs: np.ndarray) -> np.ndarray:
+    """The greedy action of each agent of a ``[K, P]`` group for its observation
+    ``obs [K, obs_dim]`` (contiguous float32): ``StackedMLP.forward`` and argmax."""
+    actions = np.empty(obs.shape[0], dtype=np.int64)
+    for k in range(obs.shape[0]):
+        q = _forward_row(layers, params[k], obs[k : k + 1])[-1]
+        actions[k] = _row_argmax(q[0])
+    return actions
+
+
+@compiled
+def learn_step(layers, online, target, grad, exp_avg, exp_avg_sq, rows, batch, obs_dim, gamma,
+               huber, double, step_size, bias2_sqrt, weight1, beta2, weight2, eps,
+               error) -> None:  # fmt: skip
+    """One gradient step of DQN for the agents at ``rows`` of a shape group, in place.
+
+    ``online``, ``target``, ``grad`` and the Adam moments are the group's ``[K, P]``
+    arrays; ``batch [D, B, 2 obs_dim + 3]`` is each due agent's minibatch as the
+    replay stores it (``s``, ``s'``, action, reward, terminated); ``gamma``,
+    ``huber`` and ``double`` are per group row, ``step_size`` and ``bias2_sqrt``
+    per due agent (:func:`adam_rows`). For each due agent: the online forward
+    pass, the target network's value of the next state (Double DQN: at the online
+    network's argmax), the TD errors into ``error [D, B]`` and their gradient,
+    the backward pass into its ``grad`` row and the Adam step of its row: the
+    steps of ``agents.dqn._Group``'s numpy reference, in their order, so each
+    agent's arithmetic is that of the separate passes and owes nothing to the
+    other rows."""
+    last = layers.shape[0] - 1
+    for i in range(rows.size):
+        k = rows[i]
+        obs = np.ascontiguousarray(batch[i, :, :obs_dim])
+        next_obs = np.ascontiguousarray(batch[i, :, obs_dim : 2 * obs_dim])
+        outputs = _forward_row(layers, online[k], obs)
+        q_next = _forward_row(layers, target[k], next_obs)[-1]
+        next_value = np.empty(q_next.shape[0], dtype=np.float32)
+        if double[k]:
+            online_next = _forward_row(layers, online[k], next_obs)[-1]
+            for b in range(q_next.shape[0]):
+                next_value[b] = q_next[b, _row_argmax(online_next[b])]
+        else:
+            for b in range(q_next.shape[0]):
+                next_value[b] = _row_max(q_next[b])
+        g = np.empty_like(outputs[-1])
+        stored = batch[i, :, 2 * obs_dim :]  # action, reward, terminated
+        _td_rows(outputs[-1], stored[:, 0], stored[:, 1], stored[:, 2], next_value, gamma[k],
+                 huber[k], error[i], g)  # fmt: skip
+        for j in range(last, -1, -1):
+            w_off, b_off, fan_in, fan_out = layers[j, 0], layers[j, 1], layers[j, 2], layers[j, 3]
+            np.dot(outputs[j].T, g, grad[k, w_off:b_off].reshape(fan_in, fan_out))
+            _sum_rows(g, grad[k, b_off : b_off + fan_out])
+            if j:
+                g = np.dot(g, online[k, w_off:b_off].reshape(fan_in, fan_out).T)
+                _relu_grad_rows(g, outputs[j])  # through the ReLU of layer j - 1
+        _adam_row(online[k], grad[k], exp_avg[k], exp_avg_sq[k], step_size[i], bias2_sqrt[i],
+                  weight1, beta2, weight2, eps)  # fmt: skip

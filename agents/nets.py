@@ -14,7 +14,10 @@ weights (``torch.nn.Linear``'s distribution, per-agent generators), runs the
 target update on views of the same memory, and stores ``weights.pt``. Between
 the matmuls, the bias and ReLU of each layer, the ReLU's gradient and the bias
 gradient are each one compiled pass, as is Adam over the whole memory
-(``agents.kernels``), each numpy's arithmetic bit for bit but Adam's.
+(``agents.kernels``), each numpy's arithmetic bit for bit but Adam's. Training
+runs a shape group's whole gradient step, and its greedy acting, as one
+compiled pass each (``agents.kernels.learn_step``, ``greedy_actions``); the
+passes here are what those are held to, bit for bit, and what evaluation runs.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ class StackedMLP:
             self.layers.append((offset, offset + fan_in * fan_out, fan_in, fan_out))
             offset += fan_in * fan_out + fan_out
         self.num_params = offset
+        self.table = np.array(self.layers, dtype=np.int64)  # the layers, for compiled passes
 
     def init(self, generators: Sequence[torch.Generator]) -> torch.Tensor:
         """Fresh ``[K, P]`` parameters, agent k drawn from ``generators[k]``.
@@ -202,6 +206,22 @@ class StackedAdam:
         grown.steps = np.append(self.steps, steps)
         return grown
 
+    def advance(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Count one more step for the agents at ``rows`` and return their step sizes
+        (lr over the first bias correction) and the square roots of their second
+        bias corrections, float32, for :func:`agents.kernels.adam_rows` (or a pass
+        that ends in it, ``agents.kernels.learn_step``)."""
+        self.steps[rows] += 1
+        steps = self.steps[rows]
+        step_size = (self.lr[rows] / (1 - self.beta1**steps)).astype(np.float32)
+        bias2_sqrt = np.sqrt(1 - self.beta2**steps).astype(np.float32)
+        return step_size, bias2_sqrt
+
+    def scalars(self) -> tuple[np.float32, np.float32, np.float32, np.float32]:
+        """1 - beta1, beta2, 1 - beta2 and eps, rounded to float32 as torch's scalars are."""
+        return (np.float32(1 - self.beta1), np.float32(self.beta2),
+                np.float32(1 - self.beta2), np.float32(self.eps))  # fmt: skip
+
     def step(self, active: np.ndarray | None = None) -> None:
         """One Adam update for the agents where ``active`` (bool ``[K]``) is true; all if None.
 
@@ -214,11 +234,7 @@ class StackedAdam:
         rows = np.arange(len(self.lr)) if active is None else np.flatnonzero(active)
         if rows.size == 0:
             return
-        self.steps[rows] += 1
-        steps = self.steps[rows]
-        step_size = (self.lr[rows] / (1 - self.beta1**steps)).astype(np.float32)
-        bias2_sqrt = np.sqrt(1 - self.beta2**steps).astype(np.float32)
+        step_size, bias2_sqrt = self.advance(rows)
         adam_rows(self.params.numpy(), self.grad.numpy(), self.exp_avg.numpy(),
                   self.exp_avg_sq.numpy(), rows, step_size, bias2_sqrt,
-                  np.float32(1 - self.beta1), np.float32(self.beta2),
-                  np.float32(1 - self.beta2), np.float32(self.eps))  # fmt: skip
+                  *self.scalars())  # fmt: skip

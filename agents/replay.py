@@ -29,6 +29,7 @@ class Batch(NamedTuple):
     rewards: np.ndarray  # float32 [K, B]
     next_obs: np.ndarray  # float32 [K, B, obs_dim]
     terminated: np.ndarray  # float32 [K, B]: 1.0 where the episode truly ended
+    rows: np.ndarray  # float32 [K, B, 2 obs_dim + 3]: the rows as stored, which the above view
 
 
 def replay_bytes(capacities: Sequence[int], obs_dim: int) -> int:
@@ -148,4 +149,5 @@ class ReplayRing:
             rewards=rows[:, :, 2 * d + 1],
             next_obs=rows[:, :, d : 2 * d],
             terminated=rows[:, :, 2 * d + 2],
+            rows=rows,
         )

@@ -191,6 +191,71 @@ def test_the_next_states_value_is_numpys_max():
     assert np.array_equal(next_state_value(rows), rows.max(-1), equal_nan=True)  # any shape
 
 
+def _twin_groups(sizes, batch_size, configs):
+    """Two ``_Group``s of the same members and weights, a ReplayRing of random transitions
+    (with terminals) for them, and their generators, twice."""
+    from agents.dqn import _Group, _NetState
+    from agents.replay import ReplayRing
+
+    groups = (_Group(sizes, batch_size), _Group(sizes, batch_size))
+    for member, config in enumerate(configs):
+        params = StackedMLP(sizes).init([torch.Generator().manual_seed(member)])
+        for group in groups:
+            state = _NetState(params.clone(), params.clone() * 0.9, torch.zeros_like(params),
+                              torch.zeros_like(params), 0)  # fmt: skip
+            group.add(member, config, state)
+    obs_dim = sizes[0]
+    replay = ReplayRing([300] * len(configs), obs_dim)
+    rng = np.random.default_rng(7)
+    members = np.arange(len(configs))
+    for _ in range(300):
+        obs = rng.standard_normal((len(configs), obs_dim)).astype(np.float32)
+        replay.add(members, obs, rng.integers(0, sizes[-1], len(configs)),
+                   rng.standard_normal(len(configs)) * 10, obs + 0.1,
+                   rng.random(len(configs)) < 0.1)  # fmt: skip
+    rngs = [[np.random.default_rng(100 + k) for k in members] for _ in groups]
+    return groups, replay, rngs
+
+
+@pytest.mark.parametrize("sizes, batch", [((8, 32, 32, 4), 32), ((8, 48, 40, 24, 4), 16),
+                                          ((8, 128, 128, 4), 128)])  # fmt: skip
+def test_the_compiled_gradient_step_is_the_numpy_passes_bit_for_bit(sizes, batch):
+    # The one compiled pass of a group's gradient step against the numpy passes it
+    # replaces, step after step: DQN and Double DQN, squared and Huber losses, a
+    # discount each, the whole group due and part of it, and a member that diverges.
+    configs = [make_config("dqn", {"gamma": gamma, "double": double, "loss": loss,
+                                   "lr": lr, "batch_size": batch})
+               for gamma, double, loss, lr in ((0.99, False, "mse", 1e-3),
+                                               (0.9, True, "huber", 5e-3),
+                                               (0.999, True, "mse", 1e-4),
+                                               (0.95, False, "huber", 2e-3))]  # fmt: skip
+    (fused, reference), replay, (rngs_fused, rngs_reference) = _twin_groups(sizes, batch, configs)
+    for group in (fused, reference):
+        group.online[3, :40] = 3e38  # member 3 overflows to inf and NaN
+    for step, due in enumerate(([0, 1, 2, 3], [1, 3], [0, 1, 2, 3], [2], [0, 2, 3]) * 2):
+        due = np.array(due)
+        losses = fused.learn(due, replay, rngs_fused)
+        expected = reference.reference_learn(due, replay, rngs_reference)
+        assert losses.tobytes() == expected.tobytes(), f"losses at step {step}"
+        for name in ("params", "exp_avg", "exp_avg_sq"):
+            ours = getattr(fused.optimizer, name).numpy()
+            theirs = getattr(reference.optimizer, name).numpy()
+            assert ours.tobytes() == theirs.tobytes(), f"{name} at step {step}"
+        assert fused.optimizer.steps.tolist() == reference.optimizer.steps.tolist()
+    assert not np.isfinite(losses[-1]) and np.isfinite(losses[:-1]).all()
+
+
+def test_the_compiled_greedy_pass_is_numpys_forward_and_argmax():
+    configs = [make_config("dqn", {}) for _ in range(3)]
+    (group, _), _, _ = _twin_groups((8, 64, 64, 4), 64, configs)
+    group.online[2, -4:] = np.nan  # a diverged member: numpy's argmax takes the first NaN
+    obs = np.random.default_rng(1).standard_normal((50, 3, 8)).astype(np.float32)
+    for tick in obs:
+        expected = group.net.forward(group.online_layers, tick[:, None, :]).argmax(-1)[:, 0]
+        assert group.greedy(tick).tolist() == expected.tolist()
+    assert group.greedy(obs[0])[2] == 0
+
+
 def _adam(net: StackedMLP, initial: torch.Tensor, lrs: list[float]) -> StackedAdam:
     params = initial.clone()
     return StackedAdam(params, torch.zeros_like(params), lrs)
