@@ -47,12 +47,12 @@ params: {{lr: [0.001, 0.0005]}}
 """
 
 
-def sweeper(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+def sweeper(*args: str, cwd: Path, timeout: float = TIMEOUT_S) -> subprocess.CompletedProcess:
     """A command as a user runs it, with the repository (and so ``tests.misbehaving``) on
     the path; TimeoutExpired (a failure) where it would hang."""
     env = {**run_env(), "PYTHONPATH": str(ROOT)}
     return subprocess.run([SWEEPER, *args], env=env, cwd=cwd, capture_output=True, text=True,
-                          timeout=TIMEOUT_S)  # fmt: skip
+                          timeout=timeout)  # fmt: skip
 
 
 def test_an_env_that_never_ends_is_cut_and_says_so_in_one_line(tmp_path):
@@ -126,13 +126,18 @@ def test_a_worker_that_exits_while_it_holds_a_trial_is_a_death(tmp_path, mode, d
     """``os._exit`` in ``train``: the worker ends with the exit code of a finished one (0), or
     of one that found the disk full (4) where the disk has room, its trial RUNNING."""
     (tmp_path / "space.yaml").write_text(MISBEHAVING.format(name="exits", mode=mode))
-    run = sweeper("run", "space.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
+    # The driver starts a worker for every attempt, one after another, each paying a
+    # worker's start (its imports: 8 s and more on a loaded 2-core machine, where 10 of
+    # them once ran past 120 s): the time limit, there to catch a hang, counts each.
+    attempts = MAX_ATTEMPTS["died"]
+    run = sweeper("run", "space.yaml", "--workers", "1", "--results", "results", cwd=tmp_path,
+                  timeout=TIMEOUT_S + 30 * attempts)  # fmt: skip
     assert run.returncode == 0, run.stdout + run.stderr
     assert "disk" not in run.stdout + run.stderr
     deaths = [line for line in run.stdout.splitlines() if death in line]
-    assert len(deaths) == MAX_ATTEMPTS["died"]  # every attempt a worker's death
+    assert len(deaths) == attempts  # every attempt a worker's death
     trials = trials_of(tmp_path / "results" / "exits", "exits")
-    assert len(trials) == MAX_ATTEMPTS["died"] and all(t.state == TrialState.FAIL for t in trials)
+    assert len(trials) == attempts and all(t.state == TrialState.FAIL for t in trials)
     assert "1/1 trials finished (1 failed)" in run.stdout
 
 
