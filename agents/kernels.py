@@ -225,8 +225,10 @@ def _row_argmax(values: np.ndarray) -> int:
 # arrays, which numba hands to the BLAS (SciPy's OpenBLAS) as numpy's matmul does
 # (NumPy's OpenBLAS): the same kernel for these shapes, so the sums come out as
 # numpy's, bit for bit (``tests/test_dqn_math.py`` holds them to the numpy passes in
-# ``agents.nets``). One call replaces some forty numpy calls and compiled-pass
-# calls of a gradient step, whose cost per call was most of the step at these sizes.
+# ``agents.nets``). One call replaces some forty numpy and compiled-pass calls of a
+# gradient step; measured on the idle machine that saved about 9% of a K=1 run and
+# nothing measurable on the K=32 mix, where the matmuls and the replay sample are
+# the step (docs/PERFORMANCE.md, "A third pass").
 
 
 @compiled
