@@ -249,9 +249,11 @@ class _Group:
         # Views, made once per membership: in-place updates show through them.
         self.online = self.optimizer.params.numpy()
         self.grad = self.optimizer.grad.numpy()
+        self.target_array = self.target.numpy()
+        self.moments = (self.optimizer.exp_avg.numpy(), self.optimizer.exp_avg_sq.numpy())
         self.online_layers = self.net.views(self.online)
         self.grad_layers = self.net.views(self.grad)
-        self.target_layers = self.net.views(self.target.numpy())
+        self.target_layers = self.net.views(self.target_array)
         self.any_double = bool(self.double.any())
 
     def add(self, member: int, config: DQNConfig, state: _NetState) -> None:
@@ -307,10 +309,9 @@ class _Group:
         rows = np.arange(len(self.members)) if len(due) == len(self.members) else self.rows(due)
         error = np.empty((len(due), self.batch_size), dtype=np.float32)
         opt = self.optimizer
-        learn_step(self.net.table, self.online, self.target.numpy(), self.grad,
-                   opt.exp_avg.numpy(), opt.exp_avg_sq.numpy(), rows, batch.rows,
-                   batch.obs.shape[-1], self.gamma, self.huber, self.double[:, 0],
-                   *opt.advance(rows), *opt.scalars(), error)  # fmt: skip
+        learn_step(self.net.table, self.online, self.target_array, self.grad, *self.moments,
+                   rows, batch.rows, batch.obs.shape[-1], self.gamma, self.huber,
+                   self.double[:, 0], *opt.advance(rows), *opt.scalars(), error)  # fmt: skip
         with np.errstate(over="ignore", invalid="ignore"):
             return td_losses(error, self.huber[rows])
 
@@ -329,7 +330,7 @@ class _Group:
             online, target, grads = self.online_layers, self.target_layers, self.grad_layers
         else:
             online = self.net.views(self.online[rows])
-            target = self.net.views(self.target.numpy()[rows])
+            target = self.net.views(self.target_array[rows])
             grad = np.empty((len(due), self.net.num_params), dtype=np.float32)
             grads = self.net.views(grad)
         outputs = self.net.activations(online, batch.obs)

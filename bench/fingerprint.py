@@ -72,8 +72,8 @@ def main() -> int:
     digests = [digest(r) for r in results]
     for member, value in enumerate(digests):
         print(f"member {member:2d}: {value}")
-    print(f"member 0 alone: {digest(alone[0])} "
-          f"({'the same' if digest(alone[0]) == digests[0] else 'DIFFERENT'})")  # fmt: skip
+    lone = digest(alone[0])
+    print(f"member 0 alone: {lone} ({'the same' if lone == digests[0] else 'DIFFERENT'})")
     print(f"all: {hashlib.sha256(''.join(digests).encode()).hexdigest()}")
     return 0
 
