@@ -226,9 +226,9 @@ def _row_argmax(values: np.ndarray) -> int:
 # (NumPy's OpenBLAS): the same kernel for these shapes, so the sums come out as
 # numpy's, bit for bit (``tests/test_dqn_math.py`` holds them to the numpy passes in
 # ``agents.nets``). One call replaces some forty numpy and compiled-pass calls of a
-# gradient step; measured on the idle machine that saved about 9% of a K=1 run and
-# nothing measurable on the K=32 mix, where the matmuls and the replay sample are
-# the step (docs/PERFORMANCE.md, "A third pass").
+# gradient step; measured on the idle machine, no run got measurably faster (K=1
+# 1.09x [0.99, 1.19], the K=32 mix 1.01x [0.85, 1.16]): the matmuls and the replay
+# sample are the step (docs/PERFORMANCE.md, "A third pass").
 
 
 @compiled
