@@ -17,7 +17,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import gymnasium as gym
@@ -111,13 +111,24 @@ class EnvSpec:
             return None
         return DEFAULT_EPISODE_CAP
 
-    def make(self, **extra: Any) -> gym.Env:
-        """A fresh environment. ``extra`` is for things like ``render_mode``."""
+    def make(self, *, checks: bool = True, **extra: Any) -> gym.Env:
+        """A fresh environment. ``extra`` is for things like ``render_mode``.
+
+        ``checks=False`` leaves out the two wrappers ``gym.make`` adds that only
+        check how the env is used (``OrderEnforcing``: no step before a reset;
+        ``PassiveEnvChecker``: the first reset's and step's outputs against the
+        spaces): the same env, the same values, about 1 us less a step. For the
+        trainers' own envs, which always reset first; the population engine
+        keeps the checks on its first member's env, so a plugin env's warnings
+        still come once."""
         registered = self.registered()
         kwargs = dict(self.kwargs)
         cap = self.episode_cap(registered)
         if cap is not None:  # kwargs' own max_episode_steps is none: the cap takes its place
             kwargs["max_episode_steps"] = cap
+        if not checks:
+            registered = replace(registered, order_enforce=False)
+            extra = {**extra, "disable_env_checker": True}
         instance = gym.make(registered, **kwargs, **extra)
         space = instance.unwrapped.action_space
         if type(space) is gym.spaces.Discrete:

@@ -23,7 +23,7 @@ def evaluate(policy: Policy, env: EnvSpec, episodes: int, seed: int) -> np.ndarr
     """
     if episodes <= 0:
         return np.zeros(0)
-    envs = [env.make() for _ in range(episodes)]
+    envs = [env.make(checks=False) for _ in range(episodes)]  # each resets before it steps
     obs = np.stack([e.reset(seed=seed + i)[0] for i, e in enumerate(envs)]).astype(np.float32)
     returns = np.zeros(episodes)
     live = np.arange(episodes)

@@ -215,7 +215,7 @@ class Population:
             raise ValueError("a schedule needs a learner whose members' configs can change "
                              "(inherit)")  # fmt: skip
         # ids are the rows of obs: a member whose env fails before its row is added takes none
-        env = self.env.make()
+        env = self.env.make(checks=self.next_id == 0)  # Gymnasium's checks once (EnvSpec.make)
         first = np.asarray(env.reset(seed=int(seed))[0], dtype=np.float32)
         if self.obs is None:
             self.obs = np.zeros((0, first.size), dtype=np.float32)

@@ -248,6 +248,44 @@ def test_the_quick_action_check_agrees_with_gymnasiums_and_samples_alike(env_id)
         made.step(int(quick.n))  # an action out of range is still refused
 
 
+def _wrappers(env) -> list[str]:
+    names = []
+    while hasattr(env, "env"):
+        names.append(type(env).__name__)
+        env = env.env
+    return names
+
+
+def test_an_env_made_without_checks_loses_only_the_checking_wrappers_and_plays_alike():
+    from agents.population import Population
+
+    checked, lean = EnvSpec().make(), EnvSpec().make(checks=False)
+    assert _wrappers(checked) == ["TimeLimit", "OrderEnforcing", "PassiveEnvChecker"]
+    assert _wrappers(lean) == ["TimeLimit"]
+    actions = np.random.default_rng(0).integers(0, 4, 1200).tolist()
+    played = []
+    for env in (checked, lean):
+        steps = [env.reset(seed=5)]
+        for action in actions:  # past an episode's end: the time limit cuts both alike
+            steps.append(env.step(action)[:4])
+            if steps[-1][2] or steps[-1][3]:
+                steps.append(env.reset())
+        played.append(steps)
+    assert repr(played[0]) == repr(played[1])
+
+    # the engine keeps the checks on its first member's env only
+    class Admitting:  # all that admit asks of a learner
+        def admit(self, member, config, seed):
+            pass
+
+    population = Population(Admitting(), EnvSpec())  # type: ignore[arg-type]
+    first, second = (population.admit(None, seed, Budget(max_steps=1)) for seed in (0, 1))
+    assert [_wrappers(population.members[k].env) for k in (first, second)] == [
+        _wrappers(checked),
+        ["TimeLimit"],
+    ]
+
+
 def _wind_phases(env_id: str, **kwargs) -> list[tuple[int, int]]:
     """The wind and turbulence indices at the start of three consecutive episodes of
     40 no-op steps each (the lander is still in the air: every step advances them)."""
