@@ -15,7 +15,10 @@ physics:
 - **through the engine**: ``agents.population.Population`` with a learner that
   hands back the recorded actions and learns nothing: the engine's envs plus
   everything it does at a tick around them (the observation rows, the
-  rewards, the episode and budget bookkeeping, the stop checks).
+  rewards, the episode and budget bookkeeping, the stop checks);
+- **the engine alone**: the same, each env's ``step`` replaced by one that
+  returns a fixed observation at once (no episode ends): the engine's own
+  work per agent step, with nothing of the env's.
 
 The differences are what the wrappers and the engine cost per agent env
 step. The ways are timed in turn, in a rotating order, for ``--rounds``
@@ -122,14 +125,19 @@ class _Replaying:
         return None
 
 
-def play_engine(ticks: list[list[int]]) -> float:
-    """Seconds to play the recorded ticks through the population engine."""
+def play_engine(ticks: list[list[int]], stub_envs: bool = False) -> float:
+    """Seconds to play the recorded ticks through the population engine; with
+    ``stub_envs``, on envs whose ``step`` does nothing but return a fixed observation."""
     from agents.base import Budget, EnvSpec
     from agents.population import Population
 
     population = Population(_Replaying(ticks), EnvSpec(), on_finish=lambda k, result: None)
     for seed in range(len(ticks[0])):
         population.admit(None, seed, Budget(max_steps=len(ticks)))
+    if stub_envs:
+        still = (np.zeros(8, dtype=np.float32), 0.0, False, False, {})
+        for member in population.members.values():
+            member.env.step = lambda action: still
     start = time.thread_time()
     population.run()
     return time.thread_time() - start
@@ -150,6 +158,7 @@ def main() -> int:
         "gym.make's env": lambda: play_envs(ticks, "checks"),
         "the engine's env (TimeLimit)": lambda: play_envs(ticks, "lean"),
         "through the engine": lambda: play_engine(ticks),
+        "the engine alone (envs stubbed)": lambda: play_engine(ticks, stub_envs=True),
     }
     names = list(ways)
     spent: dict[str, list[float]] = {name: [] for name in names}
@@ -161,10 +170,10 @@ def main() -> int:
     medians = {name: float(np.median(values)) for name, values in spent.items()}
     for name in names:
         low, high = min(spent[name]), max(spent[name])
-        print(f"  {name:30s} {medians[name]:6.2f}  [{low:.2f}, {high:.2f}]")
-    print(f"  {'gym.make wrappers':30s} {medians[names[1]] - medians[names[0]]:6.2f}")
-    print(f"  {'TimeLimit alone':30s} {medians[names[2]] - medians[names[0]]:6.2f}")
-    print(f"  {'the engine around its envs':30s} {medians[names[3]] - medians[names[2]]:6.2f}")
+        print(f"  {name:32s} {medians[name]:6.2f}  [{low:.2f}, {high:.2f}]")
+    print(f"  {'gym.make wrappers':32s} {medians[names[1]] - medians[names[0]]:6.2f}")
+    print(f"  {'TimeLimit alone':32s} {medians[names[2]] - medians[names[0]]:6.2f}")
+    print(f"  {'the engine around its envs':32s} {medians[names[3]] - medians[names[2]]:6.2f}")
     out = ROOT / "results" / "bench" / "env_overhead.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"steps": args.steps, "rounds": spent}, indent=1))

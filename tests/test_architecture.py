@@ -109,6 +109,17 @@ def test_no_import_cycle():
             visit(module, [])
 
 
+def test_no_script_folder_hides_a_standard_module():
+    """A script runs with its own folder first on sys.path, so a bench/statistics.py
+    made every bench script's ``import statistics`` load it instead of Python's."""
+    import sys
+
+    for folder in ("bench", "tests"):
+        shadowing = sorted(p.stem for p in (ROOT / folder).glob("*.py")
+                           if p.stem in sys.stdlib_module_names)  # fmt: skip
+        assert not shadowing, f"{folder}/ hides standard modules: {shadowing}"
+
+
 def test_every_shipped_space_has_its_recorded_plan():
     assert {p.stem for p in PLANS.glob("*.txt")} == {
         p.stem for p in (ROOT / "search_spaces").glob("*.yaml")

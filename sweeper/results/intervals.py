@@ -48,7 +48,7 @@ STATISTICS: dict[str, Callable[..., np.ndarray]] = {
 }
 # What a leaderboard's CI columns are, as the reports say it.
 DESCRIPTION = f"a {CONFIDENCE:.0%} {METHOD_NAMES[METHOD]} interval of the mean over the runs"
-# How often it holds the truth, measured (docs/STATISTICS.md, bench/statistics.py): its
+# How often it holds the truth, measured (docs/STATISTICS.md, bench/trust.py): its
 # coverage of the 20-seed mean against the whole pool (errs high) and against the
 # held-out seeds (errs low), for 5-seed intervals on pool_dqn.
 COVERAGE = ("at 5 seeds it held the true mean in 88% to 94% of draws from a pool of "

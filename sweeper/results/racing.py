@@ -32,7 +32,7 @@ Everything here is a function of the re-runs' records (``rank``, ``run``,
 ``round``, ``confirm``) alone, so every worker that looks decides the same:
 the next round is queued once, under the sweep lock, by whoever finds the
 last one finished (``sweeper.results.leaderboard.queue_leaderboard_round``).
-The coverage study in ``bench/statistics.py`` calls the same ``decide``.
+The coverage study in ``bench/trust.py`` calls the same ``decide``.
 """
 
 from __future__ import annotations

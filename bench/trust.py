@@ -17,8 +17,8 @@ its runs, without replacement, this measures (docs/STATISTICS.md):
   product's own decision) pick the pool's best configuration, or one the pool
   itself cannot tell from it, and the re-runs each spends.
 
-    .venv/bin/python bench/statistics.py --results results   # the pool's folder
-    .venv/bin/python bench/statistics.py --pool pool.csv     # or its leaderboard.csv
+    .venv/bin/python bench/trust.py --results results   # the pool's folder
+    .venv/bin/python bench/trust.py --pool pool.csv     # or its leaderboard.csv
 
 Every draw comes from ``--seed``, so the same pool gives the same tables.
 """
