@@ -2,8 +2,8 @@
 
 The K=32 mix of ``bench/run.py`` trains for ``--steps`` env steps per agent
 while every tick's actions are recorded. The same actions are then played
-again, from the same env seeds, three ways, so that each does exactly the same
-physics:
+again, from the same env seeds, five ways, the first four doing exactly the
+same physics:
 
 - **LunarLander.step**: the env itself, without Gymnasium's wrappers (an
   episode cut at its 1,000th step, as ``TimeLimit`` would);
