@@ -11,6 +11,7 @@ import signal
 import socket
 import subprocess
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import optuna
@@ -20,7 +21,7 @@ from optuna.trial import TrialState
 
 from sweeper.cli import main
 from sweeper.results import artifacts
-from sweeper.results.folder import prepare_sweep
+from sweeper.results.folder import check_writable, prepare_sweep
 from sweeper.results.history import read_runs
 from sweeper.results.layout import JOURNAL_FILE
 from sweeper.results.study import RERUNS, SEARCH, open_storage
@@ -333,6 +334,15 @@ def test_a_pbt_trial_taken_over_leaves_its_checkpoint_to_its_retry(results, monk
     assert f"(#{lost.number}): settled meanwhile by another worker" in out
     assert "goes on from round 1" in out  # the retry took the round the lost one left
     assert not (folder / "populations" / "0.pt").exists()  # the finished population's is gone
+
+
+def test_workers_probing_one_folder_at_once_do_not_trip_each_other(tmp_path):
+    # Workers started together all check the sweep's folder at the same moment:
+    # one's probe must never be another's to remove.
+    folder = tmp_path / "results" / "together"
+    with ThreadPoolExecutor(8) as pool:
+        list(pool.map(lambda _: check_writable(folder), range(800)))
+    assert list(folder.iterdir()) == []
 
 
 def test_results_under_a_file_are_refused_before_training(tmp_path, capsys):

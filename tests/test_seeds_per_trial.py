@@ -139,9 +139,20 @@ def test_a_killed_sweep_resumes_without_losing_or_repeating_a_seed(write_space, 
         assert [json.loads((f / "config.json").read_text())["seed"] for f in files] == list(
             expected)  # fmt: skip
         assert all(json.loads((f / "result.json").read_text())["steps"] == 4000 for f in files)
-    # A trial killed mid-way left no folder of its own: its retry has the only one.
-    numbers = {t.number for t in trials if t.state == TrialState.COMPLETE}
-    assert {int(p.name) for p in (folder / "trials").iterdir()} == numbers
+    # A trial killed mid-way left no folder of its own. One killed in the moment
+    # between writing its folder (whole, by a rename) and being told kept it whole,
+    # every seed in it, and its retry trained the same seeds again under its own.
+    by_number = {t.number: t for t in trials}
+    retried = {t.user_attrs["retry_of"]: t for t in trials
+               if t.state == TrialState.COMPLETE and "retry_of" in t.user_attrs}  # fmt: skip
+    for top in (folder / "trials").iterdir():
+        trial = by_number[int(top.name)]
+        if trial.state == TrialState.COMPLETE:
+            continue
+        assert trial.state == TrialState.FAIL and trial.number in retried
+        assert retried[trial.number].user_attrs["slot"] == trial.user_attrs["slot"]
+        assert [json.loads((f / "result.json").read_text())["steps"]
+                for f in seed_files(folder, trial.number)] == [4000] * SEEDS  # fmt: skip
 
 
 @pytest.mark.parametrize(

@@ -12,6 +12,7 @@ import os
 import re
 import shutil
 import sys
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -43,9 +44,14 @@ def check_writable(folder: Path) -> None:
     """Fail before any training if ``folder`` cannot be written or is nearly full."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / ".write-test"
-        artifacts.write_file_atomic(probe, b"ok")
-        probe.unlink()
+        # A probe of its own: workers started together probe the same folder at once.
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".write-test-")
+        try:
+            os.write(fd, b"ok")
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+            os.unlink(probe)
     except OSError as error:
         raise ResultsUnwritable(
             f"{folder}: cannot write results there ({error.strerror or error})"
