@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import importlib
 import json
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sweeper.cli import main
+from tests.conftest import SWEEPER, run_env
 
 TINY = [
     "--steps",
@@ -255,3 +258,59 @@ def test_every_flag_error_is_one_line(argv, message, tmp_path, capsys, monkeypat
     assert err.startswith("sweeper: error: ") and err.count("\n") == 1, err
     assert message in err
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(
+    ("variable", "value", "expected"),
+    [
+        ("SWEEPER_GRACE_S", "abc", "expected a number of seconds above 0"),
+        ("SWEEPER_GRACE_S", "nan", "expected a number of seconds above 0"),
+        ("SWEEPER_HEARTBEAT_S", "0", "expected a number of seconds above 0"),
+        ("SWEEPER_PROGRESS_S", "-inf", "expected a number of seconds above 0"),
+        ("SWEEPER_CONNECT_WAIT_S", "-1", "expected a number of seconds of at least 0"),
+        ("SWEEPER_MAX_DEATHS", "2.5", "expected an integer of at least 1"),
+        ("SWEEPER_MAX_DEATHS", "0", "expected an integer of at least 1"),
+        ("SWEEPER_GRACE_S", "9" * 5000, "expected a number of seconds above 0"),
+        ("SWEEPER_GRACE_S", "10", "SWEEPER_GRACE_S (10 s) must be longer than "
+                                  "SWEEPER_HEARTBEAT_S (20 s)"),
+    ],
+)  # fmt: skip
+def test_a_bad_setting_in_the_environment_is_one_line_and_exit_2(monkeypatch, capsys, variable,
+                                                                 value, expected):  # fmt: skip
+    from sweeper import settings
+
+    monkeypatch.setenv(variable, value)
+    try:
+        with pytest.raises(SystemExit) as stopped:
+            importlib.reload(settings)
+    finally:
+        monkeypatch.delenv(variable)
+        importlib.reload(settings)
+    err = capsys.readouterr().err
+    assert stopped.value.code == 2
+    assert err.startswith(f"sweeper: error: {variable}") and err.count("\n") == 1, err
+    assert expected in err and len(err) < 300
+
+
+def test_settings_in_the_environment_are_read_and_an_empty_one_is_the_default(monkeypatch):
+    from sweeper import settings
+
+    monkeypatch.setenv("SWEEPER_MAX_DEATHS", "3")
+    monkeypatch.setenv("SWEEPER_GRACE_S", " ")
+    try:
+        importlib.reload(settings)
+        assert (settings.MAX_DEATHS, settings.GRACE_S) == (3, 120.0)
+    finally:
+        monkeypatch.delenv("SWEEPER_MAX_DEATHS")
+        monkeypatch.delenv("SWEEPER_GRACE_S")
+        importlib.reload(settings)
+    assert settings.MAX_DEATHS == 10
+
+
+def test_a_nan_grace_stops_the_command_before_it_runs(tmp_path):
+    # Read at import: no command of a process that reads it can start.
+    done = subprocess.run([SWEEPER, "plan", "smoke"], env={**run_env(), "SWEEPER_GRACE_S": "nan"},
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr == ("sweeper: error: SWEEPER_GRACE_S='nan': expected a number of seconds "
+                           "above 0\n")  # fmt: skip

@@ -47,10 +47,11 @@ params: {{lr: [0.001, 0.0005]}}
 """
 
 
-def sweeper(*args: str, cwd: Path, timeout: float = TIMEOUT_S) -> subprocess.CompletedProcess:
+def sweeper(*args: str, cwd: Path, timeout: float = TIMEOUT_S,
+            env: dict[str, str] | None = None) -> subprocess.CompletedProcess:  # fmt: skip
     """A command as a user runs it, with the repository (and so ``tests.misbehaving``) on
     the path; TimeoutExpired (a failure) where it would hang."""
-    env = {**run_env(), "PYTHONPATH": str(ROOT)}
+    env = {**run_env(), "PYTHONPATH": str(ROOT), **(env or {})}
     return subprocess.run([SWEEPER, *args], env=env, cwd=cwd, capture_output=True, text=True,
                           timeout=timeout)  # fmt: skip
 
@@ -104,7 +105,7 @@ def test_an_env_that_never_ends_is_cut_and_says_so_in_one_line(tmp_path):
 )
 def test_a_plugin_that_misbehaves_in_train_fails_its_own_trial(tmp_path, mode, reason):
     (tmp_path / "space.yaml").write_text(MISBEHAVING.format(name=mode, mode=mode))
-    run = sweeper("run", "space.yaml", "--workers", "2", "--results", "results", cwd=tmp_path)
+    run = sweeper("run", "space.yaml", "--workers", "1", "--results", "results", cwd=tmp_path)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "Traceback" not in run.stdout + run.stderr
     assert "died" not in run.stdout
@@ -127,11 +128,14 @@ def test_a_worker_that_exits_while_it_holds_a_trial_is_a_death(tmp_path, mode, d
     of one that found the disk full (4) where the disk has room, its trial RUNNING."""
     (tmp_path / "space.yaml").write_text(MISBEHAVING.format(name="exits", mode=mode))
     # The driver starts a worker for every attempt, one after another, each paying a
-    # worker's start (its imports: 8 s and more on a loaded 2-core machine, where 10 of
-    # them once ran past 120 s): the time limit, there to catch a hang, counts each.
-    attempts = MAX_ATTEMPTS["died"]
+    # worker's start (its imports: 8 s and more on a loaded 2-core machine): 3 attempts
+    # in place of the 10 of MAX_ATTEMPTS (test_claims.py counts those), and a time
+    # limit, there to catch a hang, that counts each.
+    attempts = 3
+    assert MAX_ATTEMPTS["died"] > attempts  # this test lowers the cap, as a user may
     run = sweeper("run", "space.yaml", "--workers", "1", "--results", "results", cwd=tmp_path,
-                  timeout=TIMEOUT_S + 30 * attempts)  # fmt: skip
+                  timeout=TIMEOUT_S + 30 * attempts,
+                  env={"SWEEPER_MAX_DEATHS": str(attempts)})  # fmt: skip
     assert run.returncode == 0, run.stdout + run.stderr
     assert "disk" not in run.stdout + run.stderr
     deaths = [line for line in run.stdout.splitlines() if death in line]

@@ -13,17 +13,18 @@ on the Engine class); other errors and other databases are left alone.
 
 from __future__ import annotations
 
-import os
 import random
 import sys
 import time
 
 import sqlalchemy
 
+from sweeper import settings
+
 FULL_STATES = {"53300"}  # too_many_connections
 FULL_WORDS = ("too many clients", "remaining connection slots are reserved")
 FIRST_PAUSE_S, LONGEST_PAUSE_S = 0.5, 10.0
-WAIT_S = float(os.environ.get("SWEEPER_CONNECT_WAIT_S", "600"))
+WAIT_S = settings.CONNECT_WAIT_S
 
 
 def server_full(error: Exception) -> bool:

@@ -35,16 +35,16 @@ import optuna
 from optuna.exceptions import UpdateFinishedTrialError
 from optuna.trial import FrozenTrial, TrialState
 
+from sweeper import settings
 from sweeper.results.standing import counts_towards_plan
 from sweeper.run.phases import Phase, quiet_sampler
 from sweeper.run.trial import TrialSpec
 
 Claim = tuple[optuna.Trial, TrialSpec]
 # How often a worker stamps the trials it runs, and how long a RUNNING trial
-# may go unstamped before it counts as its worker's death. Raise the grace on
-# machines whose clocks drift apart; the tests lower both.
-HEARTBEAT_S = float(os.environ.get("SWEEPER_HEARTBEAT_S", "20"))
-GRACE_S = float(os.environ.get("SWEEPER_GRACE_S", "120"))
+# may go unstamped before it counts as its worker's death (``sweeper.settings``).
+# Raise the grace on machines whose clocks drift apart; the tests lower both.
+HEARTBEAT_S, GRACE_S = settings.HEARTBEAT_S, settings.GRACE_S
 CARRIED = ("slot", "seed", "label", "source_trial", "rank", "run", "retry_of", "attempt")
 
 
@@ -262,7 +262,8 @@ def alive(pid: int) -> bool:
 # the machine's fault, and every trial of its population dies with it, so
 # a death counts for little: the cap only stops a trial that kills every
 # worker it runs in. Retries run alone, so each such attempt is short.
-MAX_ATTEMPTS = {"failed": 2, "died": 10}
+# SWEEPER_MAX_DEATHS sets the cap (``sweeper.settings``); the tests lower it.
+MAX_ATTEMPTS = {"failed": 2, "died": settings.MAX_DEATHS}
 
 
 def settle(

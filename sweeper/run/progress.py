@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from agents import Budget
+from sweeper import settings
 from sweeper.results import artifacts
 from sweeper.results.history import format_duration
 from sweeper.results.layout import LIVE_DIR, WORKER_LOG, live_path
@@ -28,7 +28,7 @@ from sweeper.results.study import SEARCH
 
 LIVE_EVERY_S = 2.0
 STALE_S = 120.0  # a live file not rewritten for this long belongs to a dead worker
-PLAIN_EVERY_S = float(os.environ.get("SWEEPER_PROGRESS_S", "60"))
+PLAIN_EVERY_S = settings.PROGRESS_S
 
 
 class LiveStatus:
