@@ -1,0 +1,207 @@
+"""How far a whole sweep's answer moves with its sweep seed (issue 35, item 3).
+
+Takes sweeps run to the end (their leaderboard re-runs done), such as
+``asha_dqn`` at several sweep seeds and ``asha_dqn_k3`` at two, and prints:
+
+- per sweep: its sweep seed, seeds per trial (k), the env steps its search
+  spent, its winner (the leaderboard's first row) with that row's 5-seed
+  Average, 95% Student's t interval and IQM, and, where ``--pool`` holds the
+  same configuration, the pool's 20-seed mean of it (the truth, near enough);
+- how many configurations of each sweep's top five are in each other sweep's;
+- the rank correlation (Spearman's) between a leaderboard row's search score
+  and its re-runs' Average, with a bootstrap 95% interval over the rows;
+- for each k, the winners' Averages over sweep seeds (mean, t interval, Std),
+  and the difference between two k (Welch's 95% interval; "cannot tell" when
+  it holds 0), with each group's env steps.
+
+Every statistic is ``sweeper/results/intervals.py``'s; the bootstrap is seeded.
+
+    .venv/bin/python bench/sweep_seeds.py RESULTS/asha_dqn RESULTS/asha_dqn_seed2 ...
+        [--pool docs/data/pool_dqn_leaderboard.csv] [--top 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from sweeper.results.intervals import difference_interval, interval, iqm  # noqa: E402
+
+BOOTSTRAP_DRAWS = 10_000
+
+
+@dataclass
+class SweepAnswer:
+    name: str
+    seed: int
+    k: int
+    search_steps: int
+    keys: list[str]  # the searched hyperparameters, in the space's order
+    rows: list[dict]  # the leaderboard's rows, best first
+
+    def config(self, row: dict) -> tuple:
+        return tuple(_plain(row[key]) for key in self.keys)
+
+    def runs(self, row: dict) -> np.ndarray:
+        return np.array([row[c] for c in row if c.startswith("Run ") and _finite(row[c])])
+
+
+def _plain(value):
+    """A hyperparameter's value as the same key in every sweep (numpy and floats' noise)."""
+    if isinstance(value, (float, np.floating)):
+        return float(f"{float(value):.6g}")
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def _finite(value) -> bool:
+    try:
+        return math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
+def read_sweep(folder: Path) -> SweepAnswer:
+    from sweeper import api
+
+    sweep = api.open_sweep(folder.name, folder.parent)
+    if sweep.table_kind != "leaderboard":
+        raise SystemExit(f"sweep_seeds: {folder}: its leaderboard re-runs are not done")
+    trials = sweep.trials()
+    space = sweep.space
+    return SweepAnswer(
+        name=folder.name,
+        seed=space.seed,
+        k=space.seeds_per_trial,
+        search_steps=int(trials["Steps"].sum()),
+        keys=[param.name for param in space.params],
+        rows=sweep.leaderboard().to_dict("records"),
+    )
+
+
+def read_pool(path: Path | None, keys: list[str]) -> dict[tuple, np.ndarray]:
+    if path is None:
+        return {}
+    import pandas as pd
+
+    pool = pd.read_csv(path)
+    if not set(keys) <= set(pool.columns):
+        return {}
+    runs = [c for c in pool.columns if c.startswith("Run ")]
+    return {tuple(_plain(row[k]) for k in keys): row[runs].to_numpy(dtype=float)
+            for _, row in pool.iterrows()}  # fmt: skip
+
+
+def spearman(x: np.ndarray, y: np.ndarray, seed: int = 0) -> tuple[float, float, float]:
+    """Spearman's rho of the pairs and a percentile bootstrap 95% interval (pairs resampled)."""
+    from scipy.stats import spearmanr
+
+    rho = float(spearmanr(x, y).statistic)
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(BOOTSTRAP_DRAWS):
+        pick = rng.integers(0, len(x), len(x))
+        if np.unique(x[pick]).size > 1 and np.unique(y[pick]).size > 1:
+            draws.append(spearmanr(x[pick], y[pick]).statistic)
+    low, high = np.percentile(draws, [2.5, 97.5])
+    return rho, float(low), float(high)
+
+
+def describe(config: tuple, keys: list[str]) -> str:
+    return " / ".join(f"{value:g}" if isinstance(value, float) else str(value)
+                      for value in config) + f" ({' / '.join(keys)})"  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("sweeps", nargs="+", type=Path, help="sweep folders (results/<name>)")
+    parser.add_argument(
+        "--pool",
+        type=Path,
+        default=ROOT / "docs/data/pool_dqn_leaderboard.csv",
+        help="a leaderboard of many seeds a configuration (the truth)",
+    )
+    parser.add_argument("--top", type=int, default=5, help="the top rows compared (default 5)")
+    args = parser.parse_args(argv)
+    answers = [read_sweep(folder) for folder in args.sweeps]
+    keys = answers[0].keys
+    if any(a.keys != keys for a in answers):
+        raise SystemExit("sweep_seeds: the sweeps search different hyperparameters")
+    pool = read_pool(args.pool, keys)
+
+    print("## Each sweep's answer\n")
+    print("| sweep | sweep seed | k | search env steps | winner | its Average [95% t CI] | IQM "
+          "| search score | pool's 20-seed mean |")  # fmt: skip
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for a in answers:
+        first = a.rows[0]
+        runs = a.runs(first)
+        low, high = interval(runs)
+        truth = pool.get(a.config(first))
+        told = f"{truth.mean():.2f} [{interval(truth)[0]:.2f}, {interval(truth)[1]:.2f}]" if (
+            truth is not None) else "not in the pool"  # fmt: skip
+        print(f"| `{a.name}` | {a.seed} | {a.k} | {a.search_steps / 1e6:.1f}M "
+              f"| {describe(a.config(first), keys)} | {runs.mean():.2f} [{low:.2f}, {high:.2f}] "
+              f"| {iqm(runs):.2f} | {first['Search']:.2f} | {told} |")  # fmt: skip
+
+    print(f"\n## Top {args.top} shared (row: of its top {args.top}, how many are in the "
+          f"column's)\n")  # fmt: skip
+    tops = {a.name: {a.config(r) for r in a.rows[: args.top]} for a in answers}
+    print("| | " + " | ".join(f"`{a.name}`" for a in answers) + " |")
+    print("| --- |" + " --- |" * len(answers))
+    for a in answers:
+        cells = ["-" if a is b else str(len(tops[a.name] & tops[b.name])) for b in answers]
+        print(f"| `{a.name}` | " + " | ".join(cells) + " |")
+    everywhere = set.intersection(*tops.values())
+    print(f"\nIn every sweep's top {args.top}: " + (
+        "; ".join(describe(c, keys) for c in sorted(everywhere, key=str)) or "none"))  # fmt: skip
+
+    print("\n## Search score against the re-runs' Average (Spearman's rho, bootstrap 95%)\n")
+    print("| sweep | rows | rho [95%] |")
+    print("| --- | --- | --- |")
+    by_k: dict[int, list[SweepAnswer]] = {}
+    for a in answers:
+        by_k.setdefault(a.k, []).append(a)
+        x = np.array([r["Search"] for r in a.rows], dtype=float)
+        y = np.array([r["Average"] for r in a.rows], dtype=float)
+        rho, low, high = spearman(x, y)
+        print(f"| `{a.name}` | {len(x)} | {rho:.2f} [{low:.2f}, {high:.2f}] |")
+
+    print("\n## The winners over sweep seeds, by k\n")
+    print("| k | sweeps | search env steps, mean | winners' Averages | their mean [95% t CI] "
+          "| Std over sweep seeds |")  # fmt: skip
+    print("| --- | --- | --- | --- | --- | --- |")
+    winners = {}
+    for k, group in sorted(by_k.items()):
+        values = np.array([a.runs(a.rows[0]).mean() for a in group])
+        winners[k] = values
+        low, high = interval(values) if len(values) > 1 else (math.nan, math.nan)
+        spread = values.std(ddof=1) if len(values) > 1 else math.nan
+        steps = np.mean([a.search_steps for a in group]) / 1e6
+        print(f"| {k} | {len(group)} | {steps:.1f}M | "
+              + ", ".join(f"{v:.2f}" for v in values)
+              + f" | {values.mean():.2f} [{low:.2f}, {high:.2f}] | {spread:.2f} |")  # fmt: skip
+    for first, second in itertools.combinations(sorted(winners), 2):
+        low, high = difference_interval(winners[second], winners[first])
+        if math.isnan(low):
+            verdict = "cannot tell (fewer than two sweeps a side)"
+        else:
+            verdict = "cannot tell" if low <= 0 <= high else "separated"
+        print(f"\nk={second} minus k={first}, the winners' Averages: "
+              f"{winners[second].mean() - winners[first].mean():+.2f} "
+              f"[{low:.2f}, {high:.2f}] (Welch): {verdict}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
