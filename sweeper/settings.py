@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from typing import NoReturn
 
 from agents.validation import show
 
@@ -39,7 +40,7 @@ def environment_number(name: str, default: float, *, minimum: float, strict: boo
     return value
 
 
-def refuse(message: str) -> None:
+def refuse(message: str) -> NoReturn:
     print(f"sweeper: error: {message}", file=sys.stderr)
     raise SystemExit(2)
 
