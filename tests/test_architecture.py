@@ -14,12 +14,15 @@ from sweeper.space import available_spaces
 ROOT = Path(__file__).resolve().parent.parent
 PLANS = Path(__file__).parent / "plans"
 
-# Each package of the sweeper and what it may import (besides itself and agents):
+# Each package of the sweeper and what it may import (besides itself, agents and
+# sweeper.settings, the environment's numbers, which import none of the sweeper):
 # the input at the bottom, the results folder above it, running and reading
 # side by side above that (neither needs the other), the Python API on them,
 # the command line on top.
 BELOW_API = {"sweeper.space", "sweeper.results", "sweeper.run", "sweeper.reports"}
+BENEATH_ALL = ("agents", "sweeper", "sweeper.settings")
 MAY_IMPORT = {
+    "sweeper.settings": set(),
     "sweeper.space": set(),
     "sweeper.results": {"sweeper.space"},
     "sweeper.run": {"sweeper.space", "sweeper.results"},
@@ -75,7 +78,7 @@ def test_each_layer_imports_only_the_layers_below_it():
             continue
         for dep in deps:
             target = package_of(dep)
-            if target not in ("agents", layer, "sweeper") and target not in MAY_IMPORT[layer]:
+            if target not in (*BENEATH_ALL, layer) and target not in MAY_IMPORT[layer]:
                 wrong.append(f"{module} imports {dep}")
     assert wrong == []
 
