@@ -265,8 +265,9 @@ def test_every_flag_error_is_one_line(argv, message, tmp_path, capsys, monkeypat
     [
         ("SWEEPER_GRACE_S", "abc", "expected a number of seconds above 0"),
         ("SWEEPER_GRACE_S", "nan", "expected a number of seconds above 0"),
-        ("SWEEPER_HEARTBEAT_S", "0", "expected a number of seconds above 0"),
-        ("SWEEPER_PROGRESS_S", "-inf", "expected a number of seconds above 0"),
+        ("SWEEPER_HEARTBEAT_S", "0", "expected a number of seconds of at least 0.1"),
+        ("SWEEPER_HEARTBEAT_S", "1e-300", "expected a number of seconds of at least 0.1"),
+        ("SWEEPER_PROGRESS_S", "-inf", "expected a number of seconds of at least 0.1"),
         ("SWEEPER_CONNECT_WAIT_S", "-1", "expected a number of seconds of at least 0"),
         ("SWEEPER_MAX_DEATHS", "2.5", "expected an integer of at least 1"),
         ("SWEEPER_MAX_DEATHS", "0", "expected an integer of at least 1"),
