@@ -34,7 +34,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from sweeper.results.intervals import difference_interval, interval, iqm  # noqa: E402
+from sweeper.results.intervals import difference_interval, finite, interval, iqm  # noqa: E402
 
 BOOTSTRAP_DRAWS = 10_000
 
@@ -52,7 +52,7 @@ class SweepAnswer:
         return tuple(_plain(row[key]) for key in self.keys)
 
     def runs(self, row: dict) -> np.ndarray:
-        return np.array([row[c] for c in row if c.startswith("Run ") and _finite(row[c])])
+        return finite([row[c] for c in row if c.startswith("Run ")])
 
 
 def _plain(value):
@@ -62,13 +62,6 @@ def _plain(value):
     if isinstance(value, np.integer):
         return int(value)
     return value
-
-
-def _finite(value) -> bool:
-    try:
-        return math.isfinite(float(value))
-    except (TypeError, ValueError):
-        return False
 
 
 def read_sweep(folder: Path) -> SweepAnswer:
