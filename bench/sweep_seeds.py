@@ -15,15 +15,21 @@ Takes sweeps run to the end (their leaderboard re-runs done), such as
   it holds 0), with each group's env steps.
 
 Every statistic is ``sweeper/results/intervals.py``'s; the bootstrap is seeded.
+``--save DIR`` writes what is read of each sweep (its seed, k, search env
+steps and leaderboard rows) as ``DIR/<sweep>.json``; such a file can be given
+in place of its folder, so the tables can be printed again without the
+sweeps' results (docs/data/sweep_seeds/ holds those of docs/STATISTICS.md).
 
     .venv/bin/python bench/sweep_seeds.py RESULTS/asha_dqn RESULTS/asha_dqn_seed2 ...
-        [--pool docs/data/pool_dqn_leaderboard.csv] [--top 5]
+        [--pool docs/data/pool_dqn_leaderboard.csv] [--top 5] [--save DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
+import json
 import math
 import sys
 from dataclasses import dataclass
@@ -64,19 +70,49 @@ def _plain(value):
     return value
 
 
-def read_sweep(folder: Path) -> SweepAnswer:
+def read_sweep(path: Path) -> SweepAnswer:
+    """A sweep's answer from its results folder, or from a record ``--save`` wrote."""
+    if path.suffix == ".json":
+        return SweepAnswer(**json.loads(path.read_text()))
+    return read_folder(path)
+
+
+def save_answer(answer: SweepAnswer, folder: Path) -> Path:
+    """``answer`` as ``folder/<sweep>.json`` (a NaN, such as a diverged run's score, as null)."""
+
+    def plain(value):
+        if isinstance(value, (np.integer, np.bool_)):
+            return value.item()
+        if isinstance(value, (float, np.floating)):
+            return float(value) if math.isfinite(value) else None
+        return value
+
+    record = dataclasses.asdict(answer)
+    record["rows"] = [{key: plain(value) for key, value in row.items()} for row in answer.rows]
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{answer.name}.json"
+    path.write_text(json.dumps(record, indent=1) + "\n")
+    return path
+
+
+def read_folder(folder: Path) -> SweepAnswer:
+    from optuna.trial import TrialState
+
     from sweeper import api
 
     sweep = api.open_sweep(folder.name, folder.parent)
     if sweep.table_kind != "leaderboard":
         raise SystemExit(f"sweep_seeds: {folder}: its leaderboard re-runs are not done")
-    trials = sweep.trials()
     space = sweep.space
+    # every finished search trial's env steps, the pruned ones' too (all k seeds'
+    # of a trial of several); a trial cut off by a kill and retried counts once
+    finished = [t for t in sweep.view.search
+                if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]  # fmt: skip
     return SweepAnswer(
         name=folder.name,
         seed=space.seed,
         k=space.seeds_per_trial,
-        search_steps=int(trials["Steps"].sum()),
+        search_steps=sum(int(t.user_attrs.get("steps") or 0) for t in finished),
         keys=[param.name for param in space.params],
         rows=sweep.leaderboard().to_dict("records"),
     )
@@ -117,7 +153,8 @@ def describe(config: tuple, keys: list[str]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweeps", nargs="+", type=Path, help="sweep folders (results/<name>)")
+    parser.add_argument("sweeps", nargs="+", type=Path,
+                        help="sweep folders (results/<name>), or records --save wrote")  # fmt: skip
     parser.add_argument(
         "--pool",
         type=Path,
@@ -125,8 +162,12 @@ def main(argv: list[str] | None = None) -> int:
         help="a leaderboard of many seeds a configuration (the truth)",
     )
     parser.add_argument("--top", type=int, default=5, help="the top rows compared (default 5)")
+    parser.add_argument("--save", type=Path, help="write each sweep's answer here as <sweep>.json")
     args = parser.parse_args(argv)
-    answers = [read_sweep(folder) for folder in args.sweeps]
+    answers = [read_sweep(path) for path in args.sweeps]
+    if args.save is not None:
+        for answer in answers:
+            print(f"saved {save_answer(answer, args.save)}", file=sys.stderr)
     keys = answers[0].keys
     if any(a.keys != keys for a in answers):
         raise SystemExit("sweep_seeds: the sweeps search different hyperparameters")
@@ -178,12 +219,14 @@ def main(argv: list[str] | None = None) -> int:
     for k, group in sorted(by_k.items()):
         values = np.array([a.runs(a.rows[0]).mean() for a in group])
         winners[k] = values
-        low, high = interval(values) if len(values) > 1 else (math.nan, math.nan)
-        spread = values.std(ddof=1) if len(values) > 1 else math.nan
         steps = np.mean([a.search_steps for a in group]) / 1e6
+        if len(values) > 1:
+            low, high = interval(values)
+            told = f"{values.mean():.2f} [{low:.2f}, {high:.2f}] | {values.std(ddof=1):.2f}"
+        else:
+            told = f"{values.mean():.2f} (one sweep: no interval) | -"
         print(f"| {k} | {len(group)} | {steps:.1f}M | "
-              + ", ".join(f"{v:.2f}" for v in values)
-              + f" | {values.mean():.2f} [{low:.2f}, {high:.2f}] | {spread:.2f} |")  # fmt: skip
+              + ", ".join(f"{v:.2f}" for v in values) + f" | {told} |")  # fmt: skip
     for first, second in itertools.combinations(sorted(winners), 2):
         low, high = difference_interval(winners[second], winners[first])
         if math.isnan(low):
