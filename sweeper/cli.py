@@ -219,6 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
         + " sampling; 1 trains one at a time)",
     )
     run.add_argument("--name", help="sweep name (default: the space's name)")
+    _sweep_seed_flag(run)
     _time_limit_flag(run, "this run")
     _results_flags(run, storage=True)
     run.set_defaults(handler=cmd_run)
@@ -233,6 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     create.add_argument("space", help="a space name from search_spaces/ or a path to a YAML file")
     create.add_argument("--name", help="sweep name (default: the space's name)")
+    _sweep_seed_flag(create)
     create.add_argument(
         "--results",
         type=folder,
@@ -249,6 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
         "number of trials; runs nothing.",
     )
     plan.add_argument("space", help="a space name from search_spaces/ or a path to a YAML file")
+    _sweep_seed_flag(plan)
     plan.set_defaults(handler=cmd_plan)
 
     report = commands.add_parser(
@@ -385,6 +388,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _sweep_seed_flag(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--seed",
+        type=int,
+        help="the sweep seed, in place of the space's seed (its sampler's draws and every "
+        "trial's seeds follow from it); the sweep is then named <space name>_seed<N> "
+        "unless --name says otherwise, so runs at several sweep seeds sit side by side",
+    )
+
+
 def _time_limit_flag(parser: argparse.ArgumentParser, who: str) -> None:
     parser.add_argument(
         "--time-limit",
@@ -443,11 +456,21 @@ def _storage_flag(parser: argparse.ArgumentParser, otherwise: str | None) -> Non
         parser.set_defaults(storage_required=True)
 
 
+def seeded_space(args: argparse.Namespace) -> Space:
+    """The space of ``run``, ``create`` or ``plan``, at ``--seed`` if given."""
+    seed = flag(Seed, args.seed, "--seed")
+    return load_space(args.space, workers=getattr(args, "workers", None), seed=seed)
+
+
 def named_space(args: argparse.Namespace) -> Space:
-    """The space of ``run`` or ``create``, under ``--name`` if given."""
-    space = load_space(args.space, workers=getattr(args, "workers", None))
+    """The space of ``run`` or ``create``, under ``--name`` if given; at ``--seed N``
+    without ``--name``, named ``<space name>_seed<N>``."""
+    space = seeded_space(args)
     if args.name is not None:
         space = dataclasses.replace(space, name=flag(SweepName, args.name, "--name"))
+    elif args.seed is not None:
+        name = flag(SweepName, f"{space.name}_seed{space.seed}", "--seed (the sweep's name)")
+        space = dataclasses.replace(space, name=name)
     try:
         sweep_dir(args.results, space.name)
     except ValueError as error:
@@ -481,7 +504,7 @@ def flag(kind: Any, value: Any, name: str) -> Any:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    space = load_space(args.space)
+    space = seeded_space(args)
     print(yaml.safe_dump(space.to_dict(), sort_keys=False).rstrip())
     print(f"trials: {space.trials}")
     if space.seeds_per_trial > 1:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from sweeper.cli import main
+from sweeper.space import load_space
 from tests.conftest import SWEEPER, run_env
 
 TINY = [
@@ -233,6 +234,9 @@ def test_train_never_replaces_what_is_at_its_out_path(kind, tmp_path, capsys):
             ["replay", "smoke", "--trial", "0", "--seed", "-1"],
             "--seed: expected a non-negative integer",
         ),
+        (["run", "smoke", "--seed", "-1"], "--seed: expected a non-negative integer"),
+        (["run", "smoke", "--seed", str(2**70)], "--seed: expected at most 4294967295"),
+        (["plan", "smoke", "--seed", "abc"], "plan: argument --seed: invalid int value"),
         (["bogus"], "argument COMMAND: invalid choice: 'bogus'"),
         ([], "the following arguments are required: COMMAND"),
         (["report", "--results", "r" * 300], "a path with a name of 300 bytes (at most 255)"),
@@ -315,3 +319,25 @@ def test_a_nan_grace_stops_the_command_before_it_runs(tmp_path):
     assert done.returncode == 2 and done.stdout == ""
     assert done.stderr == ("sweeper: error: SWEEPER_GRACE_S='nan': expected a number of seconds "
                            "above 0\n")  # fmt: skip
+
+
+def test_seed_flag_runs_a_space_at_another_sweep_seed_under_its_own_name(tmp_path, capsys):
+    """`--seed N` puts N in place of the space's seed (plan shows it) and names the
+    sweep <space>_seed<N>, beside the space's own sweep; --name still wins."""
+    own = load_space("smoke").seed
+    assert own not in (3, 4)
+    assert main(["plan", "smoke", "--seed", "3"]) == 0
+    assert "\nseed: 3\n" in capsys.readouterr().out
+    results = tmp_path / "results"
+    where = ["--results", str(results), "--storage", f"sqlite:///{tmp_path / 'sweeps.db'}"]
+    assert main(["create", "smoke", "--seed", "3", *where]) == 0
+    assert main(["create", "smoke", *where]) == 0
+    assert main(["create", "smoke", "--seed", "4", "--name", "mine", *where]) == 0
+    capsys.readouterr()
+    seeds = {p.parent.name: json.loads(p.read_text())["space"]["seed"]
+             for p in results.glob("*/sweep.json")}  # fmt: skip
+    assert seeds == {"smoke_seed3": 3, "smoke": own, "mine": 4}
+    # the same command again is the same sweep, changed in nothing
+    assert main(["create", "smoke", "--seed", "3", *where]) == 0
+    assert "sweep smoke_seed3 in sqlite" in capsys.readouterr().out
+    assert sorted(p.name for p in results.iterdir()) == ["mine", "smoke", "smoke_seed3"]
