@@ -457,20 +457,21 @@ def _storage_flag(parser: argparse.ArgumentParser, otherwise: str | None) -> Non
 
 
 def seeded_space(args: argparse.Namespace) -> Space:
-    """The space of ``run``, ``create`` or ``plan``, at ``--seed`` if given."""
+    """The space of ``run``, ``create`` or ``plan``; at ``--seed N``, with N in place of
+    its seed and named ``<space name>_seed<N>``."""
     seed = flag(Seed, args.seed, "--seed")
-    return load_space(args.space, workers=getattr(args, "workers", None), seed=seed)
+    space = load_space(args.space, workers=getattr(args, "workers", None), seed=seed)
+    if seed is None:
+        return space
+    name = flag(SweepName, f"{space.name}_seed{seed}", "--seed (the sweep's name)")
+    return dataclasses.replace(space, name=name)
 
 
 def named_space(args: argparse.Namespace) -> Space:
-    """The space of ``run`` or ``create``, under ``--name`` if given; at ``--seed N``
-    without ``--name``, named ``<space name>_seed<N>``."""
+    """The space of ``run`` or ``create`` (``seeded_space``), under ``--name`` if given."""
     space = seeded_space(args)
     if args.name is not None:
         space = dataclasses.replace(space, name=flag(SweepName, args.name, "--name"))
-    elif args.seed is not None:
-        name = flag(SweepName, f"{space.name}_seed{space.seed}", "--seed (the sweep's name)")
-        space = dataclasses.replace(space, name=name)
     try:
         sweep_dir(args.results, space.name)
     except ValueError as error:

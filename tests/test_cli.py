@@ -327,7 +327,8 @@ def test_seed_flag_runs_a_space_at_another_sweep_seed_under_its_own_name(tmp_pat
     own = load_space("smoke").seed
     assert own not in (3, 4)
     assert main(["plan", "smoke", "--seed", "3"]) == 0
-    assert "\nseed: 3\n" in capsys.readouterr().out
+    planned = capsys.readouterr().out
+    assert planned.startswith("name: smoke_seed3\n") and "\nseed: 3\n" in planned
     results = tmp_path / "results"
     where = ["--results", str(results), "--storage", f"sqlite:///{tmp_path / 'sweeps.db'}"]
     assert main(["create", "smoke", "--seed", "3", *where]) == 0
