@@ -8,6 +8,8 @@ Takes sweeps run to the end (their leaderboard re-runs done), such as
   Average, 95% Student's t interval and IQM, and, where ``--pool`` holds the
   same configuration, the pool's 20-seed mean of it (the truth, near enough);
 - how many configurations of each sweep's top five are in each other sweep's;
+- where each sweep's winner went in the others: its rank there, or how often
+  their search drew it and at which rung the pruner stopped it;
 - the rank correlation (Spearman's) between a leaderboard row's search score
   and its re-runs' Average, with a bootstrap 95% interval over the rows;
 - for each k, the winners' Averages over sweep seeds (mean, t interval, Std),
@@ -32,7 +34,7 @@ import itertools
 import json
 import math
 import sys
-from dataclasses import dataclass
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -45,7 +47,7 @@ from sweeper.results.intervals import difference_interval, finite, interval, iqm
 BOOTSTRAP_DRAWS = 10_000
 
 
-@dataclass
+@dataclasses.dataclass
 class SweepAnswer:
     name: str
     seed: int
@@ -53,6 +55,9 @@ class SweepAnswer:
     search_steps: int
     keys: list[str]  # the searched hyperparameters, in the space's order
     rows: list[dict]  # the leaderboard's rows, best first
+    # each finished search trial: its values of ``keys``, "pruned" or "complete",
+    # and the env steps of each of its seeds (where a pruned one stopped)
+    search: list[dict] = dataclasses.field(default_factory=list)
 
     def config(self, row: dict) -> tuple:
         return tuple(_plain(row[key]) for key in self.keys)
@@ -99,23 +104,45 @@ def read_folder(folder: Path) -> SweepAnswer:
     from optuna.trial import TrialState
 
     from sweeper import api
+    from sweeper.results.standing import run_steps
 
     sweep = api.open_sweep(folder.name, folder.parent)
     if sweep.table_kind != "leaderboard":
         raise SystemExit(f"sweep_seeds: {folder}: its leaderboard re-runs are not done")
     space = sweep.space
+    keys = [param.name for param in space.params]
     # every finished search trial's env steps, the pruned ones' too (all k seeds'
     # of a trial of several); a trial cut off by a kill and retried counts once
     finished = [t for t in sweep.view.search
                 if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]  # fmt: skip
+    search = [{**{key: t.params[key] for key in keys}, "state": t.state.name.lower(),
+               "steps": run_steps(t)} for t in finished]  # fmt: skip
     return SweepAnswer(
         name=folder.name,
         seed=space.seed,
         k=space.seeds_per_trial,
         search_steps=sum(int(t.user_attrs.get("steps") or 0) for t in finished),
-        keys=[param.name for param in space.params],
+        keys=keys,
         rows=sweep.leaderboard().to_dict("records"),
+        search=search,
     )
+
+
+def fates(answer: SweepAnswer, config: tuple) -> str:
+    """What ``answer``'s sweep did with ``config``: its leaderboard rank, else how
+    often its search drew it and where the pruner stopped each draw."""
+    for rank, row in enumerate(answer.rows, 1):
+        if answer.config(row) == config:
+            return f"rank {rank}, {answer.runs(row).mean():.2f}"
+    drawn = [t for t in answer.search if answer.config(t) == config]
+    if not drawn:
+        return "not drawn"
+    stops = Counter(t["steps"] for t in drawn if t["state"] == "pruned")
+    told = ", ".join(f"{count} at {steps / 1000:g}k" for steps, count in sorted(stops.items()))
+    finished = len(drawn) - sum(stops.values())
+    if finished:
+        told += (", " if told else "") + f"{finished} finished outside the top {len(answer.rows)}"
+    return f"drawn {len(drawn)}: pruned {told}" if stops else f"drawn {len(drawn)}: {told}"
 
 
 def read_pool(path: Path | None, keys: list[str]) -> dict[tuple, np.ndarray]:
@@ -199,6 +226,14 @@ def main(argv: list[str] | None = None) -> int:
     everywhere = set.intersection(*tops.values())
     print(f"\nIn every sweep's top {args.top}: " + (
         "; ".join(describe(c, keys) for c in sorted(everywhere, key=str)) or "none"))  # fmt: skip
+
+    print("\n## Where each sweep's winner went in the others\n")
+    print("| winner of | configuration | " + " | ".join(f"`{a.name}`" for a in answers) + " |")
+    print("| --- | --- |" + " --- |" * len(answers))
+    for a in answers:
+        config = a.config(a.rows[0])
+        print(f"| `{a.name}` | {describe(config, keys)} | "
+              + " | ".join(fates(b, config) for b in answers) + " |")  # fmt: skip
 
     print("\n## Search score against the re-runs' Average (Spearman's rho, bootstrap 95%)\n")
     print("| sweep | rows | rho [95%] |")
