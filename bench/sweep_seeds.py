@@ -11,7 +11,8 @@ Takes sweeps run to the end (their leaderboard re-runs done), such as
 - where each sweep's winner went in the others: its rank there, or how often
   their search drew it and at which rung the pruner stopped it;
 - the rank correlation (Spearman's) between a leaderboard row's search score
-  and its re-runs' Average, with a bootstrap 95% interval over the rows;
+  and its re-runs' Average, with a bootstrap 95% interval over the rows, and
+  each row the pool also has, beside the pool's mean of it;
 - for each k, the winners' Averages over sweep seeds (mean, t interval, Std),
   and the difference between two k (Welch's 95% interval; "cannot tell" when
   it holds 0), with each group's env steps.
@@ -245,6 +246,18 @@ def main(argv: list[str] | None = None) -> int:
         y = np.array([r["Average"] for r in a.rows], dtype=float)
         rho, low, high = spearman(x, y)
         print(f"| `{a.name}` | {len(x)} | {rho:.2f} [{low:.2f}, {high:.2f}] |")
+
+    print("\n## The rows the pool also has: search score, re-runs' Average, the pool's mean\n")
+    print("| sweep | rank | configuration | search | Average | pool's 20-seed mean [95% t CI] |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for a in answers:
+        for rank, row in enumerate(a.rows, 1):
+            truth = pool.get(a.config(row))
+            if truth is not None:
+                low, high = interval(truth)
+                print(f"| `{a.name}` | {rank} | {describe(a.config(row), keys)} "
+                      f"| {row['Search']:.2f} | {a.runs(row).mean():.2f} "
+                      f"| {truth.mean():.2f} [{low:.2f}, {high:.2f}] |")  # fmt: skip
 
     print("\n## The winners over sweep seeds, by k\n")
     print("| k | sweeps | search env steps, mean | winners' Averages | their mean [95% t CI] "
