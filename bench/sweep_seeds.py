@@ -278,12 +278,12 @@ def main(argv: list[str] | None = None) -> int:
     for first, second in itertools.combinations(sorted(winners), 2):
         low, high = difference_interval(winners[second], winners[first])
         if math.isnan(low):
-            verdict = "cannot tell (fewer than two sweeps a side)"
+            told = "no interval, so cannot tell (fewer than two sweeps a side)"
         else:
-            verdict = "cannot tell" if low <= 0 <= high else "separated"
+            told = f"[{low:.2f}, {high:.2f}] (Welch): " + (
+                "cannot tell" if low <= 0 <= high else "separated")  # fmt: skip
         print(f"\nk={second} minus k={first}, the winners' Averages: "
-              f"{winners[second].mean() - winners[first].mean():+.2f} "
-              f"[{low:.2f}, {high:.2f}] (Welch): {verdict}")  # fmt: skip
+              f"{winners[second].mean() - winners[first].mean():+.2f} {told}")
     return 0
 
 
