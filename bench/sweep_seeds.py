@@ -282,8 +282,10 @@ def main(argv: list[str] | None = None) -> int:
         else:
             told = f"[{low:.2f}, {high:.2f}] (Welch): " + (
                 "cannot tell" if low <= 0 <= high else "separated")  # fmt: skip
-        print(f"\nk={second} minus k={first}, the winners' Averages: "
-              f"{winners[second].mean() - winners[first].mean():+.2f} {told}")
+        print(
+            f"\nk={second} minus k={first}, the winners' Averages: "
+            f"{winners[second].mean() - winners[first].mean():+.2f} {told}"
+        )
     return 0
 
 
