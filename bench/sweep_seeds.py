@@ -11,8 +11,9 @@ Takes sweeps run to the end (their leaderboard re-runs done), such as
 - where each sweep's winner went in the others: its rank there, or how often
   their search drew it and at which rung the pruner stopped it;
 - the rank correlation (Spearman's) between a leaderboard row's search score
-  and its re-runs' Average, with a bootstrap 95% interval over the rows, and
-  each row the pool also has, beside the pool's mean of it;
+  and its re-runs' Average, with a bootstrap 95% interval over the rows, how
+  far the search scores overstate the re-runs on average, and each row the
+  pool also has, beside the pool's mean of it;
 - for each k, the winners' Averages over sweep seeds (mean, t interval, Std),
   and the difference between two k (Welch's 95% interval; "cannot tell" when
   it holds 0), with each group's env steps.
@@ -237,15 +238,18 @@ def main(argv: list[str] | None = None) -> int:
               + " | ".join(fates(b, config) for b in answers) + " |")  # fmt: skip
 
     print("\n## Search score against the re-runs' Average (Spearman's rho, bootstrap 95%)\n")
-    print("| sweep | rows | rho [95%] |")
-    print("| --- | --- | --- |")
+    print("| sweep | rows | rho [95%] | search minus Average, mean over the rows [95% t CI] |")
+    print("| --- | --- | --- | --- |")
     by_k: dict[int, list[SweepAnswer]] = {}
     for a in answers:
         by_k.setdefault(a.k, []).append(a)
         x = np.array([r["Search"] for r in a.rows], dtype=float)
         y = np.array([r["Average"] for r in a.rows], dtype=float)
         rho, low, high = spearman(x, y)
-        print(f"| `{a.name}` | {len(x)} | {rho:.2f} [{low:.2f}, {high:.2f}] |")
+        over = x - y  # how far a row's search score overstated its fresh seeds
+        over_low, over_high = interval(over)
+        print(f"| `{a.name}` | {len(x)} | {rho:.2f} [{low:.2f}, {high:.2f}] "
+              f"| {over.mean():+.2f} [{over_low:.2f}, {over_high:.2f}] |")  # fmt: skip
 
     print("\n## The rows the pool also has: search score, re-runs' Average, the pool's mean\n")
     print("| sweep | rank | configuration | search | Average | pool's 20-seed mean [95% t CI] |")
