@@ -58,7 +58,8 @@ class SweepAnswer:
     keys: list[str]  # the searched hyperparameters, in the space's order
     rows: list[dict]  # the leaderboard's rows, best first
     # each finished search trial: its values of ``keys``, "pruned" or "complete",
-    # and the env steps of each of its seeds (where a pruned one stopped)
+    # the env steps of each of its seeds and, of a pruned one, why it stopped
+    # ("at 37,500 steps", "diverged": ``standing.stopped``)
     search: list[dict] = dataclasses.field(default_factory=list)
 
     def config(self, row: dict) -> tuple:
@@ -106,7 +107,7 @@ def read_folder(folder: Path) -> SweepAnswer:
     from optuna.trial import TrialState
 
     from sweeper import api
-    from sweeper.results.standing import run_steps
+    from sweeper.results.standing import run_steps, stopped
 
     sweep = api.open_sweep(folder.name, folder.parent)
     if sweep.table_kind != "leaderboard":
@@ -118,7 +119,9 @@ def read_folder(folder: Path) -> SweepAnswer:
     finished = [t for t in sweep.view.search
                 if t.state in (TrialState.COMPLETE, TrialState.PRUNED)]  # fmt: skip
     search = [{**{key: t.params[key] for key in keys}, "state": t.state.name.lower(),
-               "steps": run_steps(t)} for t in finished]  # fmt: skip
+               "steps": run_steps(t),
+               "stopped": stopped(t) if t.state == TrialState.PRUNED else None}
+              for t in finished]  # fmt: skip
     return SweepAnswer(
         name=folder.name,
         seed=space.seed,
@@ -139,8 +142,9 @@ def fates(answer: SweepAnswer, config: tuple) -> str:
     drawn = [t for t in answer.search if answer.config(t) == config]
     if not drawn:
         return "not drawn"
-    stops = Counter(t["steps"] for t in drawn if t["state"] == "pruned")
-    told = ", ".join(f"{count} at {steps / 1000:g}k" for steps, count in sorted(stops.items()))
+    pruned = sorted((t for t in drawn if t["state"] == "pruned"), key=lambda t: t["steps"] or 0)
+    stops = Counter(t["stopped"] for t in pruned)  # in the order of the rungs
+    told = ", ".join(f"{count} {why}" for why, count in stops.items())
     finished = len(drawn) - sum(stops.values())
     if finished:
         told += (", " if told else "") + f"{finished} finished outside the top {len(answer.rows)}"
