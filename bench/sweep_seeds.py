@@ -20,7 +20,8 @@ Takes sweeps run to the end (their leaderboard re-runs done), such as
 
 Every statistic is ``sweeper/results/intervals.py``'s; the bootstrap is seeded.
 ``--save DIR`` writes what is read of each sweep (its seed, k, search env
-steps and leaderboard rows) as ``DIR/<sweep>.json``; such a file can be given
+steps, leaderboard rows and search trials) as ``DIR/<sweep>.json``; such a
+file can be given
 in place of its folder, so the tables can be printed again without the
 sweeps' results (docs/data/sweep_seeds/ holds those of docs/STATISTICS.md).
 
@@ -86,20 +87,12 @@ def read_sweep(path: Path) -> SweepAnswer:
 
 
 def save_answer(answer: SweepAnswer, folder: Path) -> Path:
-    """``answer`` as ``folder/<sweep>.json`` (a NaN, such as a diverged run's score, as null)."""
+    """``answer`` as ``folder/<sweep>.json``, written atomically."""
+    from sweeper.results.artifacts import write_json_atomic
 
-    def plain(value):
-        if isinstance(value, (np.integer, np.bool_)):
-            return value.item()
-        if isinstance(value, (float, np.floating)):
-            return float(value) if math.isfinite(value) else None
-        return value
-
-    record = dataclasses.asdict(answer)
-    record["rows"] = [{key: plain(value) for key, value in row.items()} for row in answer.rows]
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{answer.name}.json"
-    path.write_text(json.dumps(record, indent=1) + "\n")
+    write_json_atomic(path, dataclasses.asdict(answer))
     return path
 
 
@@ -107,6 +100,7 @@ def read_folder(folder: Path) -> SweepAnswer:
     from optuna.trial import TrialState
 
     from sweeper import api
+    from sweeper.reports.export import to_json
     from sweeper.results.standing import run_steps, stopped
 
     sweep = api.open_sweep(folder.name, folder.parent)
@@ -128,7 +122,8 @@ def read_folder(folder: Path) -> SweepAnswer:
         k=space.seeds_per_trial,
         search_steps=sum(int(t.user_attrs.get("steps") or 0) for t in finished),
         keys=keys,
-        rows=sweep.leaderboard().to_dict("records"),
+        # as `sweeper report --format json` gives them (a NaN, a diverged run's score, as null)
+        rows=json.loads(to_json(sweep.leaderboard()))["rows"],
         search=search,
     )
 
@@ -143,12 +138,13 @@ def fates(answer: SweepAnswer, config: tuple) -> str:
     if not drawn:
         return "not drawn"
     pruned = sorted((t for t in drawn if t["state"] == "pruned"), key=lambda t: t["steps"] or 0)
-    stops = Counter(t["stopped"] for t in pruned)  # in the order of the rungs
-    told = ", ".join(f"{count} {why}" for why, count in stops.items())
-    finished = len(drawn) - sum(stops.values())
-    if finished:
-        told += (", " if told else "") + f"{finished} finished outside the top {len(answer.rows)}"
-    return f"drawn {len(drawn)}: pruned {told}" if stops else f"drawn {len(drawn)}: {told}"
+    parts = []
+    if pruned:  # counted in the order of the rungs
+        stops = Counter(t["stopped"] for t in pruned)
+        parts.append("pruned " + ", ".join(f"{count} {why}" for why, count in stops.items()))
+    if len(drawn) > len(pruned):
+        parts.append(f"{len(drawn) - len(pruned)} finished outside the top {len(answer.rows)}")
+    return f"drawn {len(drawn)}: " + ", ".join(parts)
 
 
 def read_pool(path: Path | None, keys: list[str]) -> dict[tuple, np.ndarray]:
