@@ -33,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 CONFIG = {"lr": 5e-4, "gamma": 0.99, "batch_size": 128, "hidden_size": 128,
           "buffer_size": 100_000, "learning_starts": 1000, "train_every": 4,
           "target_update_interval": 4, "tau": 1e-3}  # fmt: skip
+WARM_UP_STEPS = 1_200  # past learning_starts: every kernel a row calls has run once
 ROWS: dict[str, dict[str, Any]] = {
     "sb3": {"what": "Stable-Baselines3 DQN, hidden 128, batch 128", "agents": 1},
     "k1": {"what": "this project, K=1, hidden 128, batch 128", "agents": 1, "hidden": 128},
@@ -151,6 +152,15 @@ def run_row(row: str, steps: int) -> dict[str, Any]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
+def warm_up() -> None:
+    """Compile the trainer's numba kernels once, into numba's on-disk cache, before
+    anything is timed: in a fresh clone the first row to learn compiled them inside
+    its timing (on 2026-12-24, round 1's k1 took 15.6 s against 5.6 and 7.5 s in the
+    next two rounds). A row's process then loads them from the cache, as a sweep's
+    workers do."""
+    run_row("k1", WARM_UP_STEPS)
+
+
 def measure_rounds(rows: list[str], steps: int, rounds: int) -> dict[str, dict[str, Any]]:
     """Each row measured ``rounds`` times, the rows in order in the first round, in
     reverse order in the second and so on, so that no row always runs early or late
@@ -159,6 +169,7 @@ def measure_rounds(rows: list[str], steps: int, rounds: int) -> dict[str, dict[s
     to the SB3 row of the same round, the spread a reader needs to judge one run."""
     import statistics
 
+    warm_up()
     rates: dict[str, list[float]] = {row: [] for row in rows}
     env_steps: dict[str, int] = {}
     for number in range(rounds):
@@ -186,6 +197,7 @@ def split(row: str, steps: int) -> dict[str, float]:
     import agents.population as population
     from agents.replay import ReplayRing
 
+    warm_up()
     spent: collections.Counter[str] = collections.Counter()
 
     def timed(owner: Any, method: str, part: str) -> None:
@@ -214,6 +226,7 @@ def split(row: str, steps: int) -> dict[str, float]:
 
 
 def profile(row: str, steps: int) -> None:
+    warm_up()
     profiler = cProfile.Profile()
     profiler.enable()
     measure(row, steps)
