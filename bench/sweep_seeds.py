@@ -21,9 +21,9 @@ Takes sweeps run to the end (their leaderboard re-runs done), such as
 Every statistic is ``sweeper/results/intervals.py``'s; the bootstrap is seeded.
 ``--save DIR`` writes what is read of each sweep (its seed, k, search env
 steps, leaderboard rows and search trials) as ``DIR/<sweep>.json``; such a
-file can be given
-in place of its folder, so the tables can be printed again without the
-sweeps' results (docs/data/sweep_seeds/ holds those of docs/STATISTICS.md).
+file can be given in place of its folder, so the tables can be printed again
+without the sweeps' results (docs/data/sweep_seeds/ holds those of
+docs/STATISTICS.md).
 
     .venv/bin/python bench/sweep_seeds.py RESULTS/asha_dqn RESULTS/asha_dqn_seed2 ...
         [--pool docs/data/pool_dqn_leaderboard.csv] [--top 5] [--save DIR]
