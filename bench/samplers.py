@@ -18,15 +18,25 @@ benchmark can be stopped and run again). For each sampler, over its sweep seeds:
 It draws the best search score so far against env steps, the median over sweep
 seeds with the range between the lowest and highest as a band.
 
+Each finished sweep's figures are kept as ``<records>/<sampler>_<seed>.json``
+(default docs/data/samplers, committed), and a sweep with a record is not run
+again: the 15 sweeps can be spread over several sittings, even on machines
+that do not keep ``results/``. A quick check (``--trials``) keeps its records
+under its results folder instead.
+
     python bench/samplers.py [--samplers random,tpe,cmaes,gp,qmc] [--seeds 1,2,3]
         [--side-by-side 4] [--workers 2] [--results results/bench/samplers]
-        [--out docs/images/samplers.png] [--trials 3 --steps 2000: a quick check]
+        [--records docs/data/samplers] [--out docs/images/samplers.png]
+        [--trials 3 --steps 2000: a quick check]
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import platform
+import subprocess
 import sys
 import time
 import warnings
@@ -39,6 +49,7 @@ sys.path.insert(0, str(ROOT))
 
 from sweeper import api  # noqa: E402
 from sweeper.results import intervals  # noqa: E402
+from sweeper.results.artifacts import DamagedFile, read_json, write_json_atomic  # noqa: E402
 from sweeper.space import read_document  # noqa: E402
 
 SPACE = ROOT / "bench" / "samplers_cartpole.yaml"
@@ -56,7 +67,7 @@ def sweep_of(sampler: str, seed: int, args: argparse.Namespace) -> api.Sweep:
                    side_by_side=args.side_by_side, plots=False)  # fmt: skip
 
 
-def search_path(sweep: api.Sweep) -> tuple[list[tuple[float, float]], float | None]:
+def search_path(sweep: api.Sweep) -> tuple[list[tuple[float, float | None]], float | None]:
     """The best search score so far after each finished trial, against the env steps
     spent, and the env steps spent when a trial first scored the threshold."""
     from optuna.trial import TrialState
@@ -71,8 +82,37 @@ def search_path(sweep: api.Sweep) -> tuple[list[tuple[float, float]], float | No
             best = max(best, trial.value)
             if reached is None and threshold is not None and trial.value >= threshold:
                 reached = steps
-        path.append((steps, best))
+        path.append((steps, best if best > -math.inf else None))  # None: no score yet
     return path, reached
+
+
+def found_by(sampler: str, seed: int, args: argparse.Namespace) -> dict:
+    """The figures of ``sampler``'s sweep at ``seed``: its record if one is kept, else
+    from the sweep, run or resumed, and then recorded (``seconds``: the sitting that
+    finished it)."""
+    record = args.records / f"{sampler}_{seed}.json"
+    if record.exists():
+        number, maybe = (int, float), (int, float, type(None))
+        return read_json(record, (dict, {"answer": number, "path": (list,), "reached": maybe,
+                                         "seconds": number}))  # fmt: skip
+    start = time.perf_counter()
+    sweep = sweep_of(sampler, seed, args)
+    path, reached = search_path(sweep)
+    answer = float(sweep.leaderboard()["Average"].iloc[0])
+    figures = {"sampler": sampler, "seed": seed, "answer": answer, "path": path,
+               "reached": reached, "seconds": time.perf_counter() - start,
+               "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+               "machine": f"{platform.node()}, {os.cpu_count()} cores",
+               "commit": _commit()}  # fmt: skip
+    write_json_atomic(record, figures)
+    return figures
+
+
+def _commit() -> str | None:
+    """The checkout's commit, None outside a git checkout."""
+    done = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
+                          text=True, check=False)  # fmt: skip
+    return done.stdout.strip() or None
 
 
 def main() -> int:
@@ -82,26 +122,34 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--side-by-side", type=int, default=4)
     parser.add_argument("--results", type=Path, default=ROOT / "results" / "bench" / "samplers")
+    parser.add_argument("--records", type=Path,
+                        help="where each finished sweep's figures are kept (default "
+                             "docs/data/samplers; a quick check's: <results>/records)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "images" / "samplers.png")
     parser.add_argument("--trials", type=int, help="a quick check: this many trials a sweep")
     parser.add_argument("--steps", type=int, default=2000, help="with --trials: steps a trial")
     args = parser.parse_args()
+    if args.records is None:
+        quick = args.trials is not None
+        args.records = args.results / "records" if quick else ROOT / "docs" / "data" / "samplers"
     samplers = args.samplers.split(",")
     seeds = [int(s) for s in args.seeds.split(",")]
     found: dict[str, list[dict]] = {}
     for sampler in samplers:
         for seed in seeds:
-            start = time.perf_counter()
-            sweep = sweep_of(sampler, seed, args)
-            path, reached = search_path(sweep)
-            board = sweep.leaderboard()
-            found.setdefault(sampler, []).append({
-                "seed": seed, "answer": float(board["Average"].iloc[0]), "path": path,
-                "reached": reached, "seconds": time.perf_counter() - start})  # fmt: skip
+            try:
+                run = found_by(sampler, seed, args)
+            except DamagedFile as error:
+                print(f"samplers: error: {error}", file=sys.stderr)
+                return 2
+            found.setdefault(sampler, []).append(run)
+            reached = run["reached"]
             when = "never" if reached is None else f"after {reached:,.0f} env steps"
-            print(f"{sampler} seed {seed}: its first's 5-seed average "
-                  f"{board['Average'].iloc[0]:.2f}, a trial at the threshold {when}, "
-                  f"{time.perf_counter() - start:.0f} s", flush=True)  # fmt: skip
+            print(
+                f"{sampler} seed {seed}: its first's 5-seed average {run['answer']:.2f}, "
+                f"a trial at the threshold {when}, {run['seconds']:.0f} s",
+                flush=True,
+            )
     report(found, seeds)
     plot(found, args.out)
     return 0
