@@ -99,6 +99,19 @@ def test_replay_needs_a_trial_number_for_a_sweep(smoke, capsys):
     assert "--trial" in capsys.readouterr().err
 
 
+def test_report_takes_the_space_file_a_sweep_was_run_from(smoke, tmp_path, capsys):
+    # `sweeper run my_space.yaml` then `sweeper report my_space.yaml`: the file names its sweep
+    space = ROOT / "search_spaces" / "smoke.yaml"
+    assert main(["report", str(space), "--results", str(smoke.parent)]) == 0
+    assert capsys.readouterr().out.startswith("sweep smoke (dqn")
+    renamed = tmp_path / "elsewhere.yaml"  # a space file whose sweep was never run
+    renamed.write_text(space.read_text())
+    assert main(["report", str(renamed), "--results", str(smoke.parent)]) == 2
+    assert "unknown sweep 'elsewhere' in" in capsys.readouterr().err
+    assert main(["report", str(tmp_path / "missing.yaml"), "--results", str(smoke.parent)]) == 2
+    assert "missing.yaml: file: no such search space file" in capsys.readouterr().err
+
+
 def report(smoke: Path, capsys, *args: str) -> str:
     assert main(["report", "smoke", "--results", str(smoke.parent), *args]) == 0
     return capsys.readouterr().out

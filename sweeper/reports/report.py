@@ -25,7 +25,7 @@ from sweeper.results.study import (
     resolve_storage,
     study_name,
 )
-from sweeper.space import Space, parse_space
+from sweeper.space import Space, parse_space, read_document, resolve_space_path
 from sweeper.space.schema import is_sweep_name
 
 
@@ -52,8 +52,12 @@ def resolve_sweep(results_root: Path, name: str | None) -> Path:
     would have ``report --html``, ``plot`` and ``replay --video`` write outside
     the results folder (``--results`` reads another one). So the folder is
     always a direct child of ``results_root``, which ``artifacts.sweep_path``
-    relies on."""
+    relies on. A space file's name (``my_space.yaml``, as given to ``sweeper run``)
+    stands for the sweep it makes (:func:`sweep_named_by`)."""
     sweeps = find_sweeps(results_root)
+    space_file = name is not None and name.endswith((".yaml", ".yml"))
+    if space_file and not (results_root / name / layout.SWEEP_RECORD).is_file():
+        name = sweep_named_by(name)
     if name is None:
         if not sweeps:
             raise ValueError(f"no sweeps in {results_root}; run one with `sweeper run SPACE`")
@@ -66,6 +70,13 @@ def resolve_sweep(results_root: Path, name: str | None) -> Path:
         known = ", ".join(p.name for p in sweeps) or "none"
         raise ValueError(f"unknown sweep {name!r} in {results_root}; existing sweeps: {known}")
     return folder
+
+
+def sweep_named_by(space_file: str) -> str:
+    """The sweep ``sweeper run SPACE_FILE`` makes (without ``--seed`` or ``--name``): the
+    file's ``name:``, else its stem. SpaceError if it is not a readable space file."""
+    path = resolve_space_path(space_file)
+    return parse_space(read_document(path), source=str(path), default_name=path.stem).name
 
 
 def load_sweep(folder: Path, storage_url: str | None = None) -> SweepView:
