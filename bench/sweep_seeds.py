@@ -245,10 +245,13 @@ def main(argv: list[str] | None = None) -> int:
         by_k.setdefault(a.k, []).append(a)
         x = np.array([r["Search"] for r in a.rows], dtype=float)
         y = np.array([r["Average"] for r in a.rows], dtype=float)
+        scored = np.isfinite(x) & np.isfinite(y)  # a row whose re-runs all diverged has none
+        left_out = f" ({(~scored).sum()} without a score left out)" if not scored.all() else ""
+        x, y = x[scored], y[scored]
         rho, low, high = spearman(x, y)
         over = x - y  # how far a row's search score overstated its fresh seeds
         over_low, over_high = interval(over)
-        print(f"| `{a.name}` | {len(x)} | {rho:.2f} [{low:.2f}, {high:.2f}] "
+        print(f"| `{a.name}` | {len(x)}{left_out} | {rho:.2f} [{low:.2f}, {high:.2f}] "
               f"| {over.mean():+.2f} [{over_low:.2f}, {over_high:.2f}] |")  # fmt: skip
 
     print("\n## The rows the pool also has: search score, re-runs' Average, the pool's mean\n")
