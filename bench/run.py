@@ -51,11 +51,13 @@ ROWS: dict[str, dict[str, Any]] = {
 
 
 def measure(row: str, steps: int) -> dict[str, Any]:
-    """Train one row's agents for ``steps`` env steps each; runs in its own process."""
+    """Train one row's agents for ``steps`` env steps each; runs in its own process,
+    after ``warm_up`` (untimed)."""
     from agents.base import use_one_core
 
     use_one_core()
     spec = ROWS[row]
+    warm_up(row)
     if row == "sb3":
         return _measure_sb3(steps)
     from agents import Budget, EnvSpec, make_config
@@ -119,7 +121,7 @@ def _row_values(spec: dict[str, Any]) -> list[dict[str, Any]]:
     return [{**CONFIG, "hidden_size": hidden, "batch_size": hidden}] * spec["agents"]
 
 
-def _measure_sb3(steps: int) -> dict[str, Any]:
+def _sb3_model(seed: int = 0) -> Any:
     import gymnasium as gym
     from stable_baselines3 import DQN
     from stable_baselines3.common.logger import Logger
@@ -130,11 +132,16 @@ def _measure_sb3(steps: int) -> dict[str, Any]:
         batch_size=CONFIG["batch_size"], buffer_size=CONFIG["buffer_size"],
         learning_starts=CONFIG["learning_starts"], train_freq=CONFIG["train_every"],
         gradient_steps=1, target_update_interval=CONFIG["target_update_interval"],
-        tau=CONFIG["tau"], policy_kwargs={"net_arch": [128, 128]}, device="cpu", seed=0,
+        tau=CONFIG["tau"], policy_kwargs={"net_arch": [128, 128]}, device="cpu", seed=seed,
         verbose=0,
     )  # fmt: skip
     # A logger with no outputs: SB3's default one makes an empty SB3-<date> folder in /tmp.
     model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
+
+
+def _measure_sb3(steps: int) -> dict[str, Any]:
+    model = _sb3_model()
     start = time.perf_counter()
     model.learn(total_timesteps=steps)
     return {"env_steps": steps, "seconds": time.perf_counter() - start}
@@ -152,13 +159,29 @@ def run_row(row: str, steps: int) -> dict[str, Any]:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def warm_up() -> None:
-    """Compile the trainer's numba kernels once, into numba's on-disk cache, before
-    anything is timed: in a fresh clone the first row to learn compiled them inside
-    its timing (on 2026-12-24, round 1's k1 took 15.6 s against 5.6 and 7.5 s in the
-    next two rounds). A row's process then loads them from the cache, as a sweep's
-    workers do."""
-    run_row("k1", WARM_UP_STEPS)
+_WARMED: set[str] = set()
+
+
+def warm_up(row: str) -> None:
+    """Train a throwaway agent of ``row``'s kind (SB3's, or this project's with the
+    row's first configuration) for ``WARM_UP_STEPS`` in this process, once, before
+    anything of the row is timed, as a worker has done by its second trial: what a
+    process pays once is then outside every row's clock alike (SB3's imports and
+    model were already; this project's numba import and kernel loads, about 0.5 s of
+    a 5 s K=1 row on 2026-12-24, and in a fresh clone their compiling, 15.6 s against
+    5.6 in round 1 that day, were inside it)."""
+    kind = "sb3" if row == "sb3" else "ours"
+    if kind in _WARMED:
+        return
+    _WARMED.add(kind)
+    if kind == "sb3":
+        _sb3_model(seed=1).learn(total_timesteps=WARM_UP_STEPS)
+        return
+    from agents import Budget, EnvSpec, make_config
+    from agents.dqn import train_population
+
+    config = make_config("dqn", _row_values(ROWS[row])[0])
+    train_population([config], [1], EnvSpec(), Budget(max_steps=WARM_UP_STEPS))
 
 
 def measure_rounds(rows: list[str], steps: int, rounds: int) -> dict[str, dict[str, Any]]:
@@ -169,7 +192,6 @@ def measure_rounds(rows: list[str], steps: int, rounds: int) -> dict[str, dict[s
     to the SB3 row of the same round, the spread a reader needs to judge one run."""
     import statistics
 
-    warm_up()
     rates: dict[str, list[float]] = {row: [] for row in rows}
     env_steps: dict[str, int] = {}
     for number in range(rounds):
@@ -197,7 +219,7 @@ def split(row: str, steps: int) -> dict[str, float]:
     import agents.population as population
     from agents.replay import ReplayRing
 
-    warm_up()
+    warm_up(row)  # before the timers: they would count it
     spent: collections.Counter[str] = collections.Counter()
 
     def timed(owner: Any, method: str, part: str) -> None:
@@ -226,7 +248,7 @@ def split(row: str, steps: int) -> dict[str, float]:
 
 
 def profile(row: str, steps: int) -> None:
-    warm_up()
+    warm_up(row)  # before the profiler: a process's one-off costs are not the row's
     profiler = cProfile.Profile()
     profiler.enable()
     measure(row, steps)
