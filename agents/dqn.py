@@ -715,10 +715,14 @@ class DQNLearner:
     def act(self, members: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Epsilon-greedy actions (``members`` ascending); one batched forward pass per group."""
         torch.set_flush_denormal(True)  # this tick's arithmetic flushes (see above)
-        actions = np.zeros(len(members), dtype=np.int64)
-        for group in self.groups.values():
-            rows = np.searchsorted(members, group.members)
-            actions[rows] = group.greedy(obs[rows])
+        groups = list(self.groups.values())
+        if len(groups) == 1 and len(groups[0].members) == len(members):
+            actions = groups[0].greedy(obs)  # every member acts: rows are in member order
+        else:
+            actions = np.zeros(len(members), dtype=np.int64)
+            for group in groups:
+                rows = np.searchsorted(members, group.members)
+                actions[rows] = group.greedy(obs[rows])
         for k in members[self.linear[members]].tolist():
             self.epsilon[k] = self.schedules[k].value(int(self.episodes[k]), int(self.steps[k]))
         # Each member's own generator, one draw a step (two when it explores):
@@ -732,14 +736,18 @@ class DQNLearner:
 
     def observe(self, members, obs, actions, rewards, next_obs, terminated) -> None:
         """Store the tick's transitions, then the gradient steps and target updates due."""
+        from agents.kernels import count_step
+
         self.replay.add(members, obs, actions, rewards, next_obs, terminated)
-        self.steps[members] += 1
-        steps = self.steps[members]
-        due = members[
-            (steps % self.train_every[members] == 0)
-            & (self.replay.size[members] >= self.learn_from[members])
-        ]
-        refresh = members[steps % self.target_every[members] == 0]
+        due, refresh = count_step(members, self.steps, self.train_every, self.target_every,
+                                  self.replay.size, self.learn_from)  # fmt: skip
+        if len(self.groups) == 1:  # then every member is in it
+            (group,) = self.groups.values()
+            if due.size:
+                self._record_losses(due, group.learn(due, self.replay, self.rngs))
+            if refresh.size:
+                group.update_target(refresh)
+            return
         due_in, refresh_in = self.in_group[due], self.in_group[refresh]
         for number, group in self.groups.items():
             mine = due[due_in == number]

@@ -301,3 +301,29 @@ def learn_step(layers, online, target, grad, exp_avg, exp_avg_sq, rows, batch, o
                 _relu_grad_rows(g, outputs[j])  # through the ReLU of layer j - 1
         _adam_row(online[k], grad[k], exp_avg[k], exp_avg_sq[k], step_size[i], bias2_sqrt[i],
                   weight1, beta2, weight2, eps)  # fmt: skip
+
+
+@compiled
+def count_step(members: np.ndarray, steps: np.ndarray, train_every: np.ndarray,
+               target_every: np.ndarray, stored: np.ndarray,
+               learn_from: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """One env step counted for each of ``members`` (ascending ids, each once), in place
+    in ``steps``; returns the members due a gradient step (their count a multiple of
+    their ``train_every`` and at least ``learn_from`` transitions ``stored``) and those
+    due a target update (a multiple of ``target_every``), both ascending. The columns
+    are indexed by member id. One call in place of the dozen numpy calls of
+    ``steps[members] += 1`` and the masks, which cost about 11 us a tick at K=1."""
+    due = np.empty(members.size, dtype=np.int64)
+    refresh = np.empty(members.size, dtype=np.int64)
+    n_due = n_refresh = 0
+    for i in range(members.size):
+        k = members[i]
+        count = steps[k] + 1
+        steps[k] = count
+        if count % train_every[k] == 0 and stored[k] >= learn_from[k]:
+            due[n_due] = k
+            n_due += 1
+        if count % target_every[k] == 0:
+            refresh[n_refresh] = k
+            n_refresh += 1
+    return due[:n_due], refresh[:n_refresh]
