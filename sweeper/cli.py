@@ -261,7 +261,8 @@ def build_parser() -> argparse.ArgumentParser:
         "Gülsøy's Table I (or its single-seed search scores before "
         "the re-runs exist).",
     )
-    report.add_argument("sweep", nargs="?", help="sweep name (default: the most recent)")
+    report.add_argument("sweep", nargs="?", help="sweep name, or the space file it was run "
+                        "from (default: the most recent)")  # fmt: skip
     report.add_argument("--top", type=int, help="rows to show (default: the space's top N)")
     report.add_argument(
         "--format",
@@ -288,7 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
         "learning curves, the leaderboard, the best curves overlaid, hyperparameter "
         "effects, Optuna's history and parameter importances.",
     )
-    plot.add_argument("sweep", nargs="?", help="sweep name (default: the most recent)")
+    plot.add_argument("sweep", nargs="?", help="sweep name, or the space file it was run "
+                      "from (default: the most recent)")  # fmt: skip
     _results_flags(plot, storage=True)
     plot.set_defaults(handler=cmd_plot)
 
