@@ -25,7 +25,7 @@ from sweeper.results.study import (
     resolve_storage,
     study_name,
 )
-from sweeper.space import Space, parse_space, read_document, resolve_space_path
+from sweeper.space import Space, load_space, parse_space
 from sweeper.space.schema import is_sweep_name
 
 
@@ -75,8 +75,7 @@ def resolve_sweep(results_root: Path, name: str | None) -> Path:
 def sweep_named_by(space_file: str) -> str:
     """The sweep ``sweeper run SPACE_FILE`` makes (without ``--seed`` or ``--name``): the
     file's ``name:``, else its stem. SpaceError if it is not a readable space file."""
-    path = resolve_space_path(space_file)
-    return parse_space(read_document(path), source=str(path), default_name=path.stem).name
+    return load_space(space_file, check_memory=False).name
 
 
 def load_sweep(folder: Path, storage_url: str | None = None) -> SweepView:

@@ -85,17 +85,18 @@ from sweeper.space.schema import (
 DEFAULT_TOP = 10  # best configurations re-run, unless the space says (a comparison: all)
 
 
-def load_space(name_or_path: str, *, workers: int | None = None,
-               seed: int | None = None) -> Space:  # fmt: skip
+def load_space(name_or_path: str, *, workers: int | None = None, seed: int | None = None,
+               check_memory: bool = True) -> Space:  # fmt: skip
     """Read and validate a search space, to plan or run it with ``workers`` worker
     processes (``parse_space``); ``seed`` in place of the file's ``seed:`` (``sweeper
-    run --seed``), checked with the rest. Raises ``SpaceError``."""
+    run --seed``), checked with the rest; ``check_memory`` False to read one without
+    planning it on this machine. Raises ``SpaceError``."""
     path = resolve_space_path(name_or_path)
     data = read_document(path)
     if seed is not None and isinstance(data, dict):
         data = {**data, "seed": seed}
-    return parse_space(data, source=str(path), default_name=path.stem, check_memory=True,
-                       workers=workers)  # fmt: skip
+    return parse_space(data, source=str(path), default_name=path.stem,
+                       check_memory=check_memory, workers=workers)  # fmt: skip
 
 
 def parse_space(data: Any, *, source: str, default_name: str, check_memory: bool = False,
