@@ -741,21 +741,17 @@ class DQNLearner:
         self.replay.add(members, obs, actions, rewards, next_obs, terminated)
         due, refresh = count_step(members, self.steps, self.train_every, self.target_every,
                                   self.replay.size, self.learn_from)  # fmt: skip
-        if len(self.groups) == 1:  # then every member is in it
-            (group,) = self.groups.values()
-            if due.size:
-                self._record_losses(due, group.learn(due, self.replay, self.rngs))
-            if refresh.size:
-                group.update_target(refresh)
-            return
-        due_in, refresh_in = self.in_group[due], self.in_group[refresh]
-        for number, group in self.groups.items():
-            mine = due[due_in == number]
-            if mine.size:
-                self._record_losses(mine, group.learn(mine, self.replay, self.rngs))
-            mine = refresh[refresh_in == number]
-            if mine.size:
-                group.update_target(mine)
+        if len(self.groups) == 1:  # every member is in it: no picking
+            parts = [(group, due, refresh) for group in self.groups.values()]
+        else:
+            due_in, refresh_in = self.in_group[due], self.in_group[refresh]
+            parts = [(group, due[due_in == number], refresh[refresh_in == number])
+                     for number, group in self.groups.items()]  # fmt: skip
+        for group, learners, refreshed in parts:
+            if learners.size:
+                self._record_losses(learners, group.learn(learners, self.replay, self.rngs))
+            if refreshed.size:
+                group.update_target(refreshed)
 
     def _record_losses(self, due: np.ndarray, values: np.ndarray) -> None:
         finite = np.isfinite(values)
