@@ -439,6 +439,47 @@ def test_a_full_disk_stops_the_sweep_without_corrupting_it(mounts, write_space):
     shutil.rmtree(results)
 
 
+def test_a_full_disk_met_by_a_claim_queues_the_trials_held_again_as_they_were(
+    write_space, results, monkeypatch
+):
+    """The disk fills between a worker's ticks and its next claim's journal append
+    is the first write to meet it, not a trial's files: the trial it holds is
+    queued again as it was (no attempt spent) and the error stops the worker, as
+    one met in training does. (Met here, it once crashed the worker, whose trials
+    were then retried as died.)"""
+    import sweeper.run.worker as worker
+    from sweeper.run.claims import claim_batch
+    from sweeper.run.progress import LiveStatus
+    from sweeper.run.worker import Heartbeat, work_phase
+
+    space = load_space(str(write_space(SPACE, name="claim_full")))
+    folder, _ = prepare_sweep(space, results, None)
+    search, reruns = Phase(SEARCH, space, folder), Phase(RERUNS, space, folder)
+    create_studies([search, reruns])
+    calls = []
+
+    def one_then_full(study, phase, size, *args, **kwargs):
+        calls.append(size)
+        if len(calls) > 1:  # the first tick is over: the disk is full now
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return claim_batch(study, phase, 1, *args, **kwargs)  # room left: claims again
+
+    monkeypatch.setattr(worker, "claim_batch", one_then_full)
+    heartbeat = Heartbeat(interval=0.05)
+    job = WorkerJob(search, reruns, side_by_side=4)
+    with pytest.raises(OSError, match="No space left"):
+        work_phase(search, job, heartbeat, LiveStatus(folder, "test"), quota=None)
+    heartbeat.stop()
+    assert len(calls) == 2
+    held, queued = search.open_study().get_trials()
+    assert held.state == TrialState.FAIL and "No space left" in held.user_attrs["error"]
+    assert held.user_attrs["counted"] is False
+    assert queued.state == TrialState.WAITING
+    assert queued.user_attrs["slot"] == held.user_attrs["slot"]
+    assert "retry_of" not in queued.user_attrs and "attempt" not in queued.user_attrs
+    assert queued.system_attrs["fixed_params"] == held.params
+
+
 def test_a_journal_append_that_fails_half_way_is_taken_back(tmp_path, monkeypatch):
     storage = open_storage(None, tmp_path)
     study = optuna.create_study(study_name="s", storage=storage)

@@ -18,11 +18,13 @@ disk or a results folder it cannot write stops it the same way, with
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
 import time
 import traceback
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -91,10 +93,6 @@ class TimeLimitReached(Exception):
     """The job's deadline passed, the worker holds nothing, and its phase has work left."""
 
 
-class DiskError(Exception):
-    """Artifacts could not be written: the results folder is full or not writable."""
-
-
 @dataclass(frozen=True)
 class WorkerJob:
     """What one worker does: the sweep's phases, up to ``side_by_side`` trials at once.
@@ -161,7 +159,7 @@ class StopFlag:
 
     def __init__(self) -> None:
         self.set = False
-        self.why = "interrupted (Ctrl-C)"
+        self.why = "interrupted (SIGTERM: Ctrl-C, or the sweep stopping)"
         self.driver: int | None = None
 
     def install(self, driver: int | None = None) -> None:
@@ -267,8 +265,10 @@ def work_sweep(job: WorkerJob) -> int:
         return EXIT_INTERRUPTED
     except TimeLimitReached:
         return EXIT_TIME_LIMIT
-    except DiskError as error:
-        print(f"[{job.search.space.name}] stopped: {error}", flush=True)
+    except OSError as error:  # a full disk, met in training (its trials queued again
+        if not is_disk_error(error):  # by ``Running.stopped_by_disk``) or between phases
+            raise
+        print(f"[{job.search.space.name}] stopped: cannot write results ({error})", flush=True)
         return EXIT_DISK
     finally:
         heartbeat.stop()
@@ -298,38 +298,42 @@ def work_phase(phase: Phase, job: WorkerJob, heartbeat: Heartbeat, live: LiveSta
     running = Running(study, phase, heartbeat, live)
     claimed = 0
     look_again = 0.0  # when to claim again after a claim that found nothing
-    while True:
-        if STOP.requested:
-            running.settle_all(STOP.why, kind="interrupted")
-            raise Interrupted
-        share = quota_left(quota, claimed)
-        # Past its share, a worker takes more only once its population is empty:
-        # while it trains, what is free belongs to the shares of the others.
-        past_share = quota is not None and share is None and len(running) > 0
-        closed = running.holds_retry or past_share or job.past_deadline
-        room = 0 if closed else capacity - len(running)
-        if room > 0 and (running.left or time.monotonic() >= look_again):
-            running.left = False
-            memory_left = job.memory_limit - running.memory
-            claims = []
-            if memory_left > 0 or not len(running):
-                claims = claim_batch(study, phase, room, share, memory_left,
-                                     holding_nothing=not len(running))  # fmt: skip
-            if claims:
-                running.admit(claims)
-                claimed += len(claims)
-            else:
-                look_again = time.monotonic() + POLL_S
-        if len(running):
-            running.step()
-            continue
-        if job.past_deadline:
-            if remaining_work(phase) or unfinished(study, phase):
-                raise TimeLimitReached
-            return claimed
-        if not unfinished(study, phase):
-            return claimed
-        time.sleep(max(0.0, min(POLL_S, look_again - time.monotonic())))
+    # A full disk can meet the worker anywhere in this loop (a claim's or a tell's
+    # journal append, not only a trial's files): wherever it does, it stops the
+    # worker with what it holds queued again as it was.
+    with running.stopped_by_disk():
+        while True:
+            if STOP.requested:
+                running.settle_all(STOP.why, kind="interrupted")
+                raise Interrupted
+            share = quota_left(quota, claimed)
+            # Past its share, a worker takes more only once its population is empty:
+            # while it trains, what is free belongs to the shares of the others.
+            past_share = quota is not None and share is None and len(running) > 0
+            closed = running.holds_retry or past_share or job.past_deadline
+            room = 0 if closed else capacity - len(running)
+            if room > 0 and (running.left or time.monotonic() >= look_again):
+                running.left = False
+                memory_left = job.memory_limit - running.memory
+                claims = []
+                if memory_left > 0 or not len(running):
+                    claims = claim_batch(study, phase, room, share, memory_left,
+                                         holding_nothing=not len(running))  # fmt: skip
+                if claims:
+                    running.admit(claims)
+                    claimed += len(claims)
+                else:
+                    look_again = time.monotonic() + POLL_S
+            if len(running):
+                running.step()
+                continue
+            if job.past_deadline:
+                if remaining_work(phase) or unfinished(study, phase):
+                    raise TimeLimitReached
+                return claimed
+            if not unfinished(study, phase):
+                return claimed
+            time.sleep(max(0.0, min(POLL_S, look_again - time.monotonic())))
 
 
 def remaining_work(phase: Phase) -> int:
@@ -468,12 +472,24 @@ class Running:
                 self.fail([self.held.pop(number)], error)
         except Exception as error:
             if is_disk_error(error):
-                journal.release_reserve(self.phase.sweep_dir)  # room for the journal's records
-                self.settle_all(f"not written: {error}", kind="interrupted")
-                raise DiskError(f"cannot write results ({error})") from None
+                raise  # no trial's fault: ``stopped_by_disk``
             self.fail(self._drop_all(), error)
         except BaseException as error:  # sys.exit, KeyboardInterrupt...: an agent's or env's
             self.fail(self._drop_all(), error)
+
+    @contextlib.contextmanager
+    def stopped_by_disk(self) -> Iterator[None]:
+        """A full or unwritable results disk met inside, wherever (a trial's files, a
+        claim's or a tell's journal append): every trial held is queued again as it
+        was, no attempt spent, and the error goes on to stop the worker (``work_sweep``)."""
+        try:
+            yield
+        except OSError as error:
+            if not is_disk_error(error):
+                raise
+            journal.release_reserve(self.phase.sweep_dir)  # room for the journal's records
+            self.settle_all(f"not written: {error}", kind="interrupted")
+            raise
 
     def settle_all(self, reason: str, *, kind: str) -> None:
         held = self._drop_all()
