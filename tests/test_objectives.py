@@ -149,8 +149,12 @@ def test_a_multi_objective_sweep_through_a_kill(write_space, results, capsys):
     assert "never" in out
     assert "seed_std mean" in out  # the leaderboard's column
     assert (folder / "plots" / "pareto.png").stat().st_size > 0
-    table = api.open_sweep("front", results).front()
+    sweep = api.open_sweep("front", results)
+    table = sweep.front()
     assert sorted(table["#"]) == sorted(t.number for t in on_front)
+    board = sweep.leaderboard()  # no run reached 200: no steps mean, and it says of how many
+    assert list(board["steps_to_threshold reached"]) == [0] * len(board)
+    assert board["steps_to_threshold mean"].isna().all()
     assert main(["report", "front", "--results", str(results), "--html"]) == 0
     page = (folder / "report.html").read_text()
     pareto_rows = page[page.index('<table id="pareto">') :].split("</table>")[0]

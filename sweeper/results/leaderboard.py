@@ -252,17 +252,23 @@ OBJECTIVE_RUNS = "objective runs"  # a row's runs' objective vectors, while it i
 
 def _objective_means(frame: pd.DataFrame, space: Space) -> list[str]:
     """A multi-objective search's leaderboard: each objective's mean over a row's runs
-    that measured it (steps_to_threshold: those that reached the threshold)."""
+    that measured it. steps_to_threshold's is over those that reached the threshold,
+    so ``steps_to_threshold reached`` beside it says how many of the row's runs did
+    (a mean of 1 run of 5 reads otherwise like one of 5)."""
     rows = list(frame[OBJECTIVE_RUNS]) if OBJECTIVE_RUNS in frame else [None] * len(frame)
     columns = []
     for k, (name, _) in enumerate(space.objectives):
-        means = []
+        means, counts = [], []
         for vectors in rows:
             got = [v[k] for v in (vectors if isinstance(vectors, list) else [])
                    if v and v[k] is not None]  # fmt: skip
             means.append(float(np.mean(got)) if got else math.nan)
+            counts.append(len(got))
         frame[f"{name} mean"] = means
         columns.append(f"{name} mean")
+        if name == "steps_to_threshold":
+            frame[f"{name} reached"] = counts
+            columns.append(f"{name} reached")
     return columns
 
 
