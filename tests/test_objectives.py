@@ -6,9 +6,11 @@ kill."""
 from __future__ import annotations
 
 import subprocess
+from types import SimpleNamespace
 
 import numpy as np
 import optuna
+import pandas as pd
 import pytest
 from optuna.distributions import FloatDistribution
 from optuna.trial import TrialState, create_trial
@@ -19,6 +21,7 @@ from agents.validation import ConfigError
 from sweeper import api
 from sweeper.cli import main
 from sweeper.results import pareto
+from sweeper.results.leaderboard import OBJECTIVE_RUNS, _objective_means
 from sweeper.results.study import read_storage
 from sweeper.space import _objectives as space_objectives
 from tests.conftest import SWEEPER, run_env
@@ -49,6 +52,23 @@ def test_the_front_is_what_no_trial_beats_on_every_objective():
         finished(6, 200.0, [200.0, 150_000]),  # the same as 1
     ]
     assert [t.number for t in pareto.front(trials, TWO)] == [0, 1, 3, 6]
+
+
+def test_the_leaderboard_says_how_many_runs_reached_the_threshold():
+    """steps_to_threshold's mean is over the runs that reached the threshold, and the
+    count beside it says how many did; a row whose runs are not yet in has neither."""
+    frame = pd.DataFrame({OBJECTIVE_RUNS: [
+        [[250.0, 400_000], [240.0, None], [230.0, 200_000], [220.0, None], [210.0, None]],
+        [[190.0, None], [180.0, None]],
+        None,
+    ]})  # fmt: skip
+    columns = _objective_means(frame, SimpleNamespace(objectives=TWO))
+    assert columns == ["eval mean", "steps_to_threshold mean", "steps_to_threshold reached"]
+    assert list(frame["eval mean"])[:2] == [230.0, 185.0]
+    assert frame["steps_to_threshold mean"][0] == 300_000  # of the 2 that got there
+    assert np.isnan(frame["steps_to_threshold mean"][1])
+    assert list(frame["steps_to_threshold reached"]) == [2, 0, 0]
+    assert np.isnan(frame["eval mean"][2]) and np.isnan(frame["steps_to_threshold mean"][2])
 
 
 def test_nsga2_picks_its_parents_by_the_objectives_not_by_the_score():
