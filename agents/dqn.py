@@ -35,7 +35,7 @@ from agents.base import Budget, EnvSpec, Reporter, RunResult
 from agents.config import build_config, check_range, config_to_dict
 from agents.nets import StackedAdam, StackedMLP
 from agents.population import FinishCallback, train_together
-from agents.replay import ReplayRing, Ring, replay_bytes
+from agents.replay import Generators, ReplayRing, Ring, generator_addresses, replay_bytes
 from agents.schedules import EpsilonSchedule
 from agents.validation import ConfigError, is_integer, is_number, show
 
@@ -295,7 +295,7 @@ class _Group:
 
         return greedy_actions(self.net.table, self.online, np.ascontiguousarray(obs))
 
-    def learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
+    def learn(self, due: np.ndarray, replay: ReplayRing, generators: Generators) -> np.ndarray:
         """One gradient step for each agent in ``due``; returns their TD losses.
 
         One compiled pass for the group (``agents.kernels.learn_step``): each due
@@ -305,7 +305,7 @@ class _Group:
         what stops it (``record_losses``)."""
         from agents.kernels import learn_step
 
-        batch = replay.sample(due, self.batch_size, rngs)
+        batch = replay.sample(due, self.batch_size, generators)
         rows = np.arange(len(self.members)) if len(due) == len(self.members) else self.rows(due)
         error = np.empty((len(due), self.batch_size), dtype=np.float32)
         opt = self.optimizer
@@ -315,15 +315,17 @@ class _Group:
         with np.errstate(over="ignore", invalid="ignore"):
             return td_losses(error, self.huber[rows])
 
-    def reference_learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
+    def reference_learn(self, due: np.ndarray, replay: ReplayRing,
+                        generators: Generators) -> np.ndarray:  # fmt: skip
         """:meth:`learn` written as numpy passes, one step after another (``StackedMLP``'s
         forward and backward, :func:`next_state_value`, :func:`td_loss`, ``StackedAdam``):
         the arithmetic the compiled pass is held to, bit for bit, by the tests."""
         with np.errstate(over="ignore", invalid="ignore"):
-            return self._reference_learn(due, replay, rngs)
+            return self._reference_learn(due, replay, generators)
 
-    def _reference_learn(self, due: np.ndarray, replay: ReplayRing, rngs) -> np.ndarray:
-        batch = replay.sample(due, self.batch_size, rngs)
+    def _reference_learn(self, due: np.ndarray, replay: ReplayRing,
+                         generators: Generators) -> np.ndarray:  # fmt: skip
+        batch = replay.sample(due, self.batch_size, generators)
         whole = len(due) == len(self.members)
         rows = slice(None) if whole else self.rows(due)
         if whole:
@@ -549,6 +551,10 @@ _COLUMNS = {
     "loss_count": np.int64,
     "is_diverged": bool,
     "in_group": np.int64,  # its group's number
+    # where compiled draws find its generator (agents.replay.Generators)
+    "rng_state": np.uint64,
+    "rng_next_double": np.uint64,
+    "rng_next_uint32": np.uint64,
 }
 
 
@@ -586,9 +592,11 @@ class DQNLearner:
             space, obs_space = probe.action_space, probe.observation_space
         finally:
             probe.close()
-        if not isinstance(space, gym.spaces.Discrete) or len(obs_space.shape or ()) != 1:
+        # at most 2**32 actions: the compiled draws' bound (agents.kernels.explore)
+        if (not isinstance(space, gym.spaces.Discrete) or len(obs_space.shape or ()) != 1
+                or space.n > 2**32):  # fmt: skip
             raise ValueError(
-                f"DQN needs a flat observation and discrete actions; {env.id} has "
+                f"DQN needs a flat observation and at most 2**32 discrete actions; {env.id} has "
                 f"{obs_space} and {space}"
             )
         self.n_actions, self.obs_dim = int(space.n), int(obs_space.shape[0])
@@ -676,10 +684,12 @@ class DQNLearner:
             grow = max(member + 1, 2 * len(self.steps)) - len(self.steps)
             for name, dtype in _COLUMNS.items():
                 setattr(self, name, np.concatenate([getattr(self, name), np.zeros(grow, dtype)]))
+        state, next_double, next_uint32 = generator_addresses(rng)
         settings = dict(train_every=config.train_every,
                         target_every=config.target_update_interval,
                         learn_from=max(config.learning_starts, config.batch_size),
-                        linear=config.epsilon_schedule == "linear")  # fmt: skip
+                        linear=config.epsilon_schedule == "linear", rng_state=state,
+                        rng_next_double=next_double, rng_next_uint32=next_uint32)  # fmt: skip
         for name in _COLUMNS:
             getattr(self, name)[member] = {**settings, **counters}.get(name, 0)
         self.in_group[member] = number
@@ -696,6 +706,8 @@ class DQNLearner:
             self.replay.leave(k)
             for table in (self.configs, self.rngs, self.schedules):
                 del table[k]
+        for name in ("rng_state", "rng_next_double", "rng_next_uint32"):
+            getattr(self, name)[members] = 0  # its generator is gone
         self._flush_while_members()
 
     def _flush_while_members(self, holding: bool | None = None) -> None:
@@ -714,6 +726,8 @@ class DQNLearner:
 
     def act(self, members: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Epsilon-greedy actions (``members`` ascending); one batched forward pass per group."""
+        from agents.kernels import explore
+
         torch.set_flush_denormal(True)  # this tick's arithmetic flushes (see above)
         groups = list(self.groups.values())
         if len(groups) == 1 and len(groups[0].members) == len(members):
@@ -725,14 +739,16 @@ class DQNLearner:
                 actions[rows] = group.greedy(obs[rows])
         for k in members[self.linear[members]].tolist():
             self.epsilon[k] = self.schedules[k].value(int(self.episodes[k]), int(self.steps[k]))
-        # Each member's own generator, one draw a step (two when it explores):
-        # plain Python floats and ints here, as numpy scalars cost more than the draw.
-        epsilon = self.epsilon[members].tolist()
-        for row, k in enumerate(members.tolist()):
-            rng = self.rngs[k]
-            if rng.random() < epsilon[row]:
-                actions[row] = rng.integers(self.n_actions)
+        # Each member's own generator, one draw a step (two when it explores).
+        explore(members, self.rng_state, self.rng_next_double, self.rng_next_uint32,
+                self.epsilon, self.n_actions, actions)  # fmt: skip
         return actions
+
+    @property
+    def generators(self) -> Generators:
+        """The members' generators, by member id, for the compiled draws (``self.rngs``
+        keeps them alive)."""
+        return Generators(self.rng_state, self.rng_next_double, self.rng_next_uint32)
 
     def observe(self, members, obs, actions, rewards, next_obs, terminated) -> None:
         """Store the tick's transitions, then the gradient steps and target updates due."""
@@ -749,7 +765,7 @@ class DQNLearner:
                      for number, group in self.groups.items()]  # fmt: skip
         for group, learners, refreshed in parts:
             if learners.size:
-                self._record_losses(learners, group.learn(learners, self.replay, self.rngs))
+                self._record_losses(learners, group.learn(learners, self.replay, self.generators))
             if refreshed.size:
                 group.update_target(refreshed)
 

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 # error_model="numpy": a float division by zero gives inf, as in numpy, instead
 # of a check per element that raises; without it the loop is not vectorised
@@ -136,12 +139,14 @@ def add_bias(h: np.ndarray, bias: np.ndarray, relu: bool) -> None:
 
 @compiled
 def _relu_grad_rows(grad: np.ndarray, activation: np.ndarray) -> None:
-    zero = np.float32(0.0)
+    # A product by one or zero for every element, not a store only where the unit
+    # was off: the branch does not vectorise and mispredicts on about half the
+    # units (6x slower at [128, 128]); g * 1 is g, bit for bit, NaN included.
+    zero, one = np.float32(0.0), np.float32(1.0)
     for n in range(grad.shape[0]):
         g, a = grad[n], activation[n]
         for j in range(grad.shape[1]):
-            if not a[j] > zero:
-                g[j] = g[j] * zero
+            g[j] = g[j] * (one if a[j] > zero else zero)
 
 
 @compiled
@@ -327,3 +332,100 @@ def count_step(members: np.ndarray, steps: np.ndarray, train_every: np.ndarray,
             refresh[n_refresh] = k
             n_refresh += 1
     return due[:n_due], refresh[:n_refresh]
+
+
+# -- draws from the members' own numpy generators, in compiled code --------------------
+#
+# A member's ``np.random.Generator`` is reached through its bit generator's C
+# interface (numpy's documented ``BitGenerator.ctypes``: the address of its state
+# and of its ``next_double`` and ``next_uint32``), so a draw here advances the very
+# state the Python object holds and gives the value ``Generator.random()`` or
+# ``Generator.integers`` gives (``tests/test_schedules_replay.py`` holds them to
+# numpy's, draw for draw). One call per tick or group in place of a Python loop
+# over the members, where each ``integers`` call cost about 3 us. The addresses
+# come from ``agents.replay.Generators``; the caller keeps the Generator objects,
+# and the arrays whose addresses it hands over, alive and in place.
+
+
+def _c_call(result, llvm_result):
+    """An intrinsic ``call(function, state)``: the C function at address ``function``
+    called on the state at address ``state`` (both uint64), returning ``result``."""
+
+    @intrinsic
+    def call(typingctx, function, state):
+        def codegen(context, builder, signature, args):
+            byte_pointer = ir.IntType(8).as_pointer()
+            callee = ir.FunctionType(llvm_result, [byte_pointer]).as_pointer()
+            return builder.call(builder.inttoptr(args[0], callee),
+                                [builder.inttoptr(args[1], byte_pointer)])  # fmt: skip
+
+        return result(types.uint64, types.uint64), codegen
+
+    return call
+
+
+_next_double = _c_call(types.float64, ir.DoubleType())
+_next_uint32 = _c_call(types.uint32, ir.IntType(32))
+
+
+@intrinsic
+def _float32_pointer(typingctx, address):
+    """The float32 pointer at address ``address`` (uint64), for ``numba.carray``."""
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+    return types.CPointer(types.float32)(types.uint64), codegen
+
+
+@compiled
+def _bounded(next_uint32, state, high):
+    """``Generator.integers(high)`` (int64, ``0 <= high - 1 <= 2**32 - 1``): numpy's
+    Lemire draw with rejection from 32-bit words, no word drawn where ``high`` is 1."""
+    span = np.uint64(high - 1)
+    if span == 0:
+        return 0
+    if span == np.uint64(0xFFFFFFFF):
+        return np.int64(_next_uint32(next_uint32, state))
+    excl = span + np.uint64(1)
+    low32 = np.uint64(0xFFFFFFFF)
+    m = np.uint64(_next_uint32(next_uint32, state)) * excl
+    leftover = m & low32
+    if leftover < excl:
+        threshold = (low32 - span) % excl
+        while leftover < threshold:
+            m = np.uint64(_next_uint32(next_uint32, state)) * excl
+            leftover = m & low32
+    return np.int64(m >> np.uint64(32))
+
+
+@compiled
+def explore(members: np.ndarray, states: np.ndarray, next_double: np.ndarray,
+            next_uint32: np.ndarray, epsilon: np.ndarray, n_actions: int,
+            actions: np.ndarray) -> None:  # fmt: skip
+    """Epsilon-greedy, in place: for member k = ``members[i]``, a uniform draw from its
+    generator and, where it falls below ``epsilon[k]``, ``actions[i]`` replaced by a
+    uniform action from the same generator (``if rng.random() < eps: a =
+    rng.integers(n_actions)``). The other arrays are indexed by member id."""
+    for i in range(members.size):
+        k = members[i]
+        if _next_double(next_double[k], states[k]) < epsilon[k]:
+            actions[i] = _bounded(next_uint32[k], states[k], n_actions)
+
+
+@compiled
+def sample_rows(agents: np.ndarray, states: np.ndarray, next_uint32: np.ndarray,
+                ring_rows: np.ndarray, capacities: np.ndarray, sizes: np.ndarray,
+                out: np.ndarray) -> None:  # fmt: skip
+    """For each listed agent k (row i of ``out [len(agents), B, width]``), ``B`` uniform
+    draws with replacement from its ``sizes[k]`` stored rows, by its own generator:
+    ``np.take(rows, rng.integers(0, size, size=B), axis=0, out=out[i])``. Agent k's
+    ring is ``capacities[k]`` rows of ``width`` float32 at address ``ring_rows[k]``;
+    ``states`` and ``next_uint32`` are indexed by agent too."""
+    batch, width = out.shape[1], out.shape[2]
+    for i in range(agents.size):
+        k = agents[i]
+        rows = numba.carray(_float32_pointer(ring_rows[k]), (capacities[k], width))
+        target = out[i]
+        for b in range(batch):
+            target[b] = rows[_bounded(next_uint32[k], states[k], sizes[k])]

@@ -7,12 +7,15 @@ transition ``(s, a, r, s', terminated)`` is one float32 row of the ring
 integers, exact in float32), so storing one is one row write per member and
 sampling a minibatch is one gather per member into a shared batch array.
 Each member samples with its own generator: what one draws never depends on
-its neighbours.
+its neighbours. The draws and the gather are one compiled pass per call
+(``agents.kernels.sample_rows``), which reaches each member's generator and
+ring by their addresses (``Generators``, ``ReplayRing.address``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import ctypes
+from collections.abc import Iterable, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -30,6 +33,33 @@ class Batch(NamedTuple):
     next_obs: np.ndarray  # float32 [K, B, obs_dim]
     terminated: np.ndarray  # float32 [K, B]: 1.0 where the episode truly ended
     rows: np.ndarray  # float32 [K, B, 2 obs_dim + 3]: the rows as stored, which the above view
+
+
+class Generators(NamedTuple):
+    """Members' numpy generators as compiled code draws from them, by member id: the
+    address of each one's bit-generator state and of its ``next_double`` and
+    ``next_uint32`` functions (numpy's ``BitGenerator.ctypes``; uint64 each, 0 where
+    no member). A draw through them is the Generator's own draw and advances its
+    state; whoever builds one keeps the Generator objects alive while it is used."""
+
+    state: np.ndarray
+    next_double: np.ndarray
+    next_uint32: np.ndarray
+
+    @classmethod
+    def of(cls, rngs: Iterable[np.random.Generator]) -> Generators:
+        """The table of these generators, member i the i-th."""
+        rows = [generator_addresses(rng) for rng in rngs]
+        columns = np.array(rows, dtype=np.uint64).reshape(len(rows), 3).T
+        return cls(*(np.ascontiguousarray(column) for column in columns))
+
+
+def generator_addresses(rng: np.random.Generator) -> tuple[int, int, int]:
+    """``(state, next_double, next_uint32)``: where compiled code finds ``rng``'s bit generator."""
+    interface = rng.bit_generator.ctypes
+    functions = (ctypes.cast(f, ctypes.c_void_p).value for f in
+                 (interface.next_double, interface.next_uint32))  # fmt: skip
+    return (interface.state_address, *functions)  # type: ignore[return-value]
 
 
 def replay_bytes(capacities: Sequence[int], obs_dim: int) -> int:
@@ -75,27 +105,40 @@ class ReplayRing:
     and ``leave`` add and free one. ``size[k]`` is member k's stored count
     (0 once it has left). ``terminated`` is stored, not ``done``: a time-limit
     truncation is not a terminal state, so the TD target still bootstraps from
-    ``s'`` there.
+    ``s'`` there. ``address[k]`` and ``capacity[k]`` are where member k's rows
+    are and how many, for the compiled sample: set when it joins, 0 once it has
+    left (a ring's rows array is made once and never replaced).
     """
 
-    def __init__(self, capacities: Sequence[int], obs_dim: int) -> None:
+    def __init__(self, capacities: Iterable[int], obs_dim: int) -> None:
         self.obs_dim = obs_dim
         self.rings: dict[int, Ring] = {}
         self.size = np.zeros(0, dtype=np.int64)
+        self.capacity = np.zeros(0, dtype=np.int64)
+        self.address = np.zeros(0, dtype=np.uint64)
         for member, capacity in enumerate(capacities):
             self.join(member, int(capacity))
 
     def join(self, member: int, capacity: int, ring: Ring | None = None) -> None:
         """Member ``member`` gets a ring: an empty one of ``capacity`` rows, or ``ring``."""
         ring = ring if ring is not None else Ring(capacity, self.obs_dim)
+        rows = ring.rows
+        if (rows.dtype != np.float32 or not rows.flags.c_contiguous
+                or rows.shape[1:] != (2 * self.obs_dim + 3,) or len(rows) > 2**32):  # fmt: skip
+            raise ValueError(f"member {member}'s ring is not {2 * self.obs_dim + 3} float32 "
+                             f"columns in one block of at most 2**32 rows")  # fmt: skip
         if member >= len(self.size):
-            self.size = np.concatenate([self.size, np.zeros(member + 1 - len(self.size), np.int64)])
+            grow = member + 1 - len(self.size)
+            for name in ("size", "capacity", "address"):
+                column = getattr(self, name)
+                setattr(self, name, np.concatenate([column, np.zeros(grow, column.dtype)]))
         self.rings[member] = ring
-        self.size[member] = ring.size
+        self.size[member], self.capacity[member] = ring.size, len(rows)
+        self.address[member] = rows.ctypes.data
 
     def leave(self, member: int) -> None:
         del self.rings[member]
-        self.size[member] = 0
+        self.size[member] = self.capacity[member] = self.address[member] = 0
 
     def member(self, member: int) -> Ring:
         return self.rings[member]
@@ -125,24 +168,21 @@ class ReplayRing:
             sizes.append(ring.size)
         self.size[agents] = sizes
 
-    def sample(
-        self,
-        agents: np.ndarray,
-        batch_size: int,
-        rngs: Sequence[np.random.Generator] | Mapping[int, np.random.Generator],
-    ) -> Batch:
-        """``batch_size`` uniform draws (with replacement) from each listed member's ring.
+    def sample(self, agents: np.ndarray, batch_size: int, generators: Generators) -> Batch:
+        """``batch_size`` uniform draws (with replacement) from each listed member's ring,
+        by its own generator (``generators``, by member id): for each, what
+        ``np.take(rows, rng.integers(0, size, size=batch_size), axis=0)`` gives. Only
+        the listed members' generators advance."""
+        from agents.kernels import sample_rows
 
-        ``rngs`` is indexed by member, so only the listed members' generators advance.
-        """
+        agents = np.asarray(agents, dtype=np.int64)
+        stored = self.size[agents]
+        if not stored.all():
+            raise ValueError(f"agent {agents[stored == 0][0]} has an empty replay buffer")
         d = self.obs_dim
         rows = np.empty((len(agents), batch_size, 2 * d + 3), dtype=np.float32)
-        for row, agent in enumerate(agents.tolist()):
-            ring = self.rings[agent]
-            if ring.size == 0:
-                raise ValueError(f"agent {agent} has an empty replay buffer")
-            index = rngs[agent].integers(0, ring.size, size=batch_size)
-            np.take(ring.rows, index, axis=0, out=rows[row])
+        sample_rows(agents, generators.state, generators.next_uint32, self.address,
+                    self.capacity, self.size, rows)  # fmt: skip
         return Batch(
             obs=rows[:, :, :d],
             actions=rows[:, :, 2 * d],

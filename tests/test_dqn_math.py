@@ -15,6 +15,7 @@ from agents import Budget, EnvSpec, make_config
 from agents.dqn import DQNLearner, flushing_denormals, next_state_value, td_loss, train
 from agents.nets import StackedAdam, StackedMLP
 from agents.population import Population
+from agents.replay import Generators
 
 
 def _f32(rows) -> np.ndarray:
@@ -214,7 +215,7 @@ def _twin_groups(sizes, batch_size, configs):
                    rng.standard_normal(len(configs)) * 10, obs + 0.1,
                    rng.random(len(configs)) < 0.1)  # fmt: skip
     rngs = [[np.random.default_rng(100 + k) for k in members] for _ in groups]
-    return groups, replay, rngs
+    return groups, replay, rngs  # kept alive by the caller while Generators.of(them) is used
 
 
 @pytest.mark.parametrize("sizes, batch", [((8, 32, 32, 4), 32), ((8, 48, 40, 24, 4), 16),
@@ -234,8 +235,8 @@ def test_the_compiled_gradient_step_is_the_numpy_passes_bit_for_bit(sizes, batch
         group.online[3, :40] = 3e38  # member 3 overflows to inf and NaN
     for step, due in enumerate(([0, 1, 2, 3], [1, 3], [0, 1, 2, 3], [2], [0, 2, 3]) * 2):
         due = np.array(due)
-        losses = fused.learn(due, replay, rngs_fused)
-        expected = reference.reference_learn(due, replay, rngs_reference)
+        losses = fused.learn(due, replay, Generators.of(rngs_fused))
+        expected = reference.reference_learn(due, replay, Generators.of(rngs_reference))
         assert losses.tobytes() == expected.tobytes(), f"losses at step {step}"
         for name in ("params", "exp_avg", "exp_avg_sq"):
             ours = getattr(fused.optimizer, name).numpy()
@@ -254,6 +255,34 @@ def test_the_compiled_greedy_pass_is_numpys_forward_and_argmax():
         expected = group.net.forward(group.online_layers, tick[:, None, :]).argmax(-1)[:, 0]
         assert group.greedy(tick).tolist() == expected.tolist()
     assert group.greedy(obs[0])[2] == 0
+
+
+@pytest.mark.parametrize("n_actions", [1, 2, 3, 4, 7, 2**31 + 1, 3_000_000_000, 2**32])
+def test_compiled_exploration_draws_what_the_generators_own_calls_draw(n_actions):
+    # agents.kernels.explore against ``if rng.random() < eps: a = rng.integers(n)``,
+    # member by member, from the same Generator objects' states: every branch of
+    # numpy's bounded draw (none for one action, a word taken whole at 2**32, and
+    # Lemire's rejection, frequent at 3e9), Python draws of 32-bit words in between
+    # (the bit generator's half-word buffer is shared), and members left out of a
+    # tick whose generators must not move.
+    from agents.kernels import explore
+
+    members = np.array([0, 2, 3])
+    rngs = [np.random.default_rng(40 + k) for k in range(4)]
+    twins = [np.random.default_rng(40 + k) for k in range(4)]
+    table = Generators.of(rngs)
+    epsilon = np.array([1.0, 0.0, 0.5, 0.25])
+    for tick in range(200):
+        actions = np.full(len(members), -1, dtype=np.int64)
+        explore(members, *table, epsilon, n_actions, actions)
+        expected = [twins[k].integers(n_actions) if twins[k].random() < epsilon[k] else -1
+                    for k in members.tolist()]  # fmt: skip
+        assert actions.tolist() == expected, f"tick {tick}"
+        if tick % 3 == 0:
+            assert rngs[3].integers(1 << 16) == twins[3].integers(1 << 16)
+    for rng, twin in zip(rngs, twins, strict=True):
+        assert rng.bit_generator.state == twin.bit_generator.state
+    assert rngs[1].bit_generator.state == np.random.default_rng(41).bit_generator.state
 
 
 def _adam(net: StackedMLP, initial: torch.Tensor, lrs: list[float]) -> StackedAdam:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.replay import ReplayRing
+from agents.replay import Generators, ReplayRing
 from agents.schedules import EpsilonSchedule
 
 
@@ -65,7 +65,7 @@ def test_sampling_draws_only_stored_transitions_with_each_agents_generator():
     for value in range(3):
         _add(ring, [1], float(100 + value))
     rngs = [np.random.default_rng(0), np.random.default_rng(1)]
-    batch = ring.sample(np.array([0, 1]), 64, rngs)
+    batch = ring.sample(np.array([0, 1]), 64, Generators.of(rngs))
     assert batch.obs.shape == (2, 64, 2) and batch.actions.shape == (2, 64)
     assert set(batch.rewards[0].tolist()) <= set(map(float, range(10)))
     assert set(batch.rewards[1].tolist()) <= {100.0, 101.0, 102.0}
@@ -74,11 +74,31 @@ def test_sampling_draws_only_stored_transitions_with_each_agents_generator():
     # sampling agent 0 alone leaves agent 1's generator where it was
     untouched = np.random.default_rng(1)
     untouched.integers(0, 3, size=64)
-    ring.sample(np.array([0]), 64, rngs)
+    ring.sample(np.array([0]), 64, Generators.of(rngs))
     assert rngs[1].integers(1 << 30) == untouched.integers(1 << 30)
+
+
+@pytest.mark.parametrize("stored", [1, 2, 7, 300])
+def test_a_sample_is_numpys_take_of_the_generators_own_integers(stored):
+    # The compiled sample draws what rng.integers(0, size, size=B) draws, from the
+    # Generator's own state: a twin generator doing it in numpy, with Python draws
+    # of 32-bit words in between (which share the bit generator's half-word
+    # buffer), stays in step; a ring of one row draws nothing.
+    ring = ReplayRing([300, 300], obs_dim=2)
+    for value in range(stored):
+        _add(ring, [0, 1], float(value))
+    rows = ring.member(1).rows[:stored]
+    rngs, twin = [np.random.default_rng(5), np.random.default_rng(6)], np.random.default_rng(6)
+    for draw in range(20):
+        batch = ring.sample(np.array([1]), 33, Generators.of(rngs))
+        expected = np.take(rows, twin.integers(0, stored, size=33), axis=0)
+        assert batch.rows[0].tobytes() == expected.tobytes(), f"draw {draw}"
+        assert rngs[1].integers(1 << 20) == twin.integers(1 << 20)
+    assert rngs[1].bit_generator.state == twin.bit_generator.state
+    assert rngs[0].bit_generator.state == np.random.default_rng(5).bit_generator.state
 
 
 def test_sampling_an_empty_ring_is_an_error():
     ring = ReplayRing([5], obs_dim=1)
     with pytest.raises(ValueError, match="empty replay buffer"):
-        ring.sample(np.array([0]), 4, [np.random.default_rng(0)])
+        ring.sample(np.array([0]), 4, Generators.of([np.random.default_rng(0)]))
