@@ -429,3 +429,24 @@ def sample_rows(agents: np.ndarray, states: np.ndarray, next_uint32: np.ndarray,
         target = out[i]
         for b in range(batch):
             target[b] = rows[_bounded(next_uint32[k], states[k], sizes[k])]
+
+
+@compiled
+def add_rows(agents: np.ndarray, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
+             next_obs: np.ndarray, terminated: np.ndarray, ring_rows: np.ndarray,
+             capacities: np.ndarray, positions: np.ndarray, sizes: np.ndarray) -> None:  # fmt: skip
+    """One transition stored for each listed agent k (row i of the float32 inputs):
+    ``(s, s', a, r, terminated)`` written at ``positions[k]`` of its ring (laid out
+    as in :func:`sample_rows`), which then moves on by one, back to 0 at
+    ``capacities[k]``; ``sizes[k]`` grows up to the capacity."""
+    d = obs.shape[1]
+    for i in range(agents.size):
+        k = agents[i]
+        capacity = capacities[k]
+        ring = numba.carray(_float32_pointer(ring_rows[k]), (capacity, 2 * d + 3))
+        row = ring[positions[k]]
+        row[:d] = obs[i]
+        row[d : 2 * d] = next_obs[i]
+        row[2 * d], row[2 * d + 1], row[2 * d + 2] = actions[i], rewards[i], terminated[i]
+        positions[k] = (positions[k] + 1) % capacity
+        sizes[k] = min(sizes[k] + 1, capacity)

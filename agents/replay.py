@@ -102,12 +102,13 @@ class ReplayRing:
     """The rings of a population's members, by member id.
 
     ``ReplayRing(capacities, obs_dim)`` starts with members 0..n-1; ``join``
-    and ``leave`` add and free one. ``size[k]`` is member k's stored count
-    (0 once it has left). ``terminated`` is stored, not ``done``: a time-limit
-    truncation is not a terminal state, so the TD target still bootstraps from
-    ``s'`` there. ``address[k]`` and ``capacity[k]`` are where member k's rows
-    are and how many, for the compiled sample: set when it joins, 0 once it has
-    left (a ring's rows array is made once and never replaced).
+    and ``leave`` add and free one. ``size[k]`` is member k's stored count (0
+    once it has left) and ``position[k]`` the row it writes next. ``terminated``
+    is stored, not ``done``: a time-limit truncation is not a terminal state, so
+    the TD target still bootstraps from ``s'`` there. ``address[k]`` and
+    ``capacity[k]`` are where member k's rows are and how many, for the compiled
+    passes: set when it joins, 0 once it has left (a ring's rows array is made
+    once and never replaced).
     """
 
     def __init__(self, capacities: Iterable[int], obs_dim: int) -> None:
@@ -115,6 +116,7 @@ class ReplayRing:
         self.rings: dict[int, Ring] = {}
         self.size = np.zeros(0, dtype=np.int64)
         self.capacity = np.zeros(0, dtype=np.int64)
+        self.position = np.zeros(0, dtype=np.int64)
         self.address = np.zeros(0, dtype=np.uint64)
         for member, capacity in enumerate(capacities):
             self.join(member, int(capacity))
@@ -129,19 +131,24 @@ class ReplayRing:
                              f"columns in one block of at most 2**32 rows")  # fmt: skip
         if member >= len(self.size):
             grow = member + 1 - len(self.size)
-            for name in ("size", "capacity", "address"):
+            for name in ("size", "capacity", "position", "address"):
                 column = getattr(self, name)
                 setattr(self, name, np.concatenate([column, np.zeros(grow, column.dtype)]))
         self.rings[member] = ring
         self.size[member], self.capacity[member] = ring.size, len(rows)
-        self.address[member] = rows.ctypes.data
+        self.position[member], self.address[member] = ring.position, rows.ctypes.data
 
     def leave(self, member: int) -> None:
         del self.rings[member]
-        self.size[member] = self.capacity[member] = self.address[member] = 0
+        for column in (self.size, self.capacity, self.position, self.address):
+            column[member] = 0
 
     def member(self, member: int) -> Ring:
-        return self.rings[member]
+        """Member ``member``'s ring, its position and size brought up to date (while a
+        member is in, ``position`` and ``size`` here are what ``add`` moves)."""
+        ring = self.rings[member]
+        ring.position, ring.size = int(self.position[member]), int(self.size[member])
+        return ring
 
     def add(
         self,
@@ -152,21 +159,18 @@ class ReplayRing:
         next_obs: np.ndarray,
         terminated: np.ndarray,
     ) -> None:
-        """Store one transition for each member in ``agents`` (rows aligned)."""
+        """Store one transition for each member in ``agents`` (rows aligned), in one
+        compiled pass (``agents.kernels.add_rows``)."""
+        from agents.kernels import add_rows
+
+        def column(values: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+            return np.ascontiguousarray(np.broadcast_to(values, shape), dtype=np.float32)
+
         count = len(agents)
-        rows = np.empty((count, 2 * self.obs_dim + 3), dtype=np.float32)
-        d = self.obs_dim
-        rows[:, :d], rows[:, d : 2 * d] = obs, next_obs
-        rows[:, 2 * d], rows[:, 2 * d + 1], rows[:, 2 * d + 2] = actions, rewards, terminated
-        sizes = []
-        for row, agent in enumerate(agents.tolist()):
-            ring = self.rings[agent]
-            capacity = ring.capacity
-            ring.rows[ring.position] = rows[row]
-            ring.position = (ring.position + 1) % capacity
-            ring.size = min(ring.size + 1, capacity)
-            sizes.append(ring.size)
-        self.size[agents] = sizes
+        add_rows(np.asarray(agents, dtype=np.int64), column(obs, (count, self.obs_dim)),
+                 column(actions, (count,)), column(rewards, (count,)),
+                 column(next_obs, (count, self.obs_dim)), column(terminated, (count,)),
+                 self.address, self.capacity, self.position, self.size)  # fmt: skip
 
     def sample(self, agents: np.ndarray, batch_size: int, generators: Generators) -> Batch:
         """``batch_size`` uniform draws (with replacement) from each listed member's ring,
