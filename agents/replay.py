@@ -163,14 +163,16 @@ class ReplayRing:
         compiled pass (``agents.kernels.add_rows``)."""
         from agents.kernels import add_rows
 
-        def column(values: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-            return np.ascontiguousarray(np.broadcast_to(values, shape), dtype=np.float32)
-
-        count = len(agents)
-        add_rows(np.asarray(agents, dtype=np.int64), column(obs, (count, self.obs_dim)),
-                 column(actions, (count,)), column(rewards, (count,)),
-                 column(next_obs, (count, self.obs_dim)), column(terminated, (count,)),
-                 self.address, self.capacity, self.position, self.size)  # fmt: skip
+        agents = np.asarray(agents, dtype=np.int64)
+        count, d = len(agents), self.obs_dim
+        columns = [np.ascontiguousarray(values, dtype=np.float32)
+                   for values in (obs, actions, rewards, next_obs, terminated)]  # fmt: skip
+        for values, shape in zip(columns, ((count, d), (count,), (count,), (count, d), (count,)),
+                                 strict=True):  # fmt: skip
+            if values.shape != shape:
+                raise ValueError(f"replay add: expected an array of shape {shape}, got "
+                                 f"{values.shape}")  # fmt: skip
+        add_rows(agents, *columns, self.address, self.capacity, self.position, self.size)
 
     def sample(self, agents: np.ndarray, batch_size: int, generators: Generators) -> Batch:
         """``batch_size`` uniform draws (with replacement) from each listed member's ring,
@@ -183,6 +185,9 @@ class ReplayRing:
         stored = self.size[agents]
         if not stored.all():
             raise ValueError(f"agent {agents[stored == 0][0]} has an empty replay buffer")
+        if len(agents) and not 0 <= agents.min() <= agents.max() < len(generators.state):
+            raise ValueError(f"replay sample: agents {agents.tolist()} are not all in the "
+                             f"{len(generators.state)} generators given")  # fmt: skip
         d = self.obs_dim
         rows = np.empty((len(agents), batch_size, 2 * d + 3), dtype=np.float32)
         sample_rows(agents, generators.state, generators.next_uint32, self.address,
