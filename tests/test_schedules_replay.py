@@ -102,3 +102,16 @@ def test_sampling_an_empty_ring_is_an_error():
     ring = ReplayRing([5], obs_dim=1)
     with pytest.raises(ValueError, match="empty replay buffer"):
         ring.sample(np.array([0]), 4, Generators.of([np.random.default_rng(0)]))
+
+
+def test_the_compiled_replay_passes_refuse_what_they_would_read_out_of_bounds():
+    # add_rows and sample_rows index without bounds checks: the Python side refuses
+    # inputs of the wrong shape and agents the generator table does not cover.
+    ring = ReplayRing([4, 4], obs_dim=2)
+    with pytest.raises(ValueError, match=r"expected an array of shape \(2, 2\), got \(1, 2\)"):
+        ring.add(np.array([0, 1]), np.zeros((1, 2)), np.zeros(2), np.zeros(2), np.zeros((2, 2)),
+                 np.zeros(2))  # fmt: skip
+    assert ring.size.tolist() == [0, 0]  # nothing stored
+    _add(ring, [0, 1], 1.0)
+    with pytest.raises(ValueError, match="not all in the 1 generators given"):
+        ring.sample(np.array([0, 1]), 4, Generators.of([np.random.default_rng(0)]))
