@@ -611,6 +611,11 @@ class DQNLearner:
             setattr(self, name, np.zeros(0, dtype=dtype))
         self.mode_found: bool | None = None  # the thread's flush mode before its first member
 
+    def __getstate__(self) -> None:
+        raise TypeError("a DQNLearner holds its members' generator and ring addresses and "
+                        "cannot be pickled or copied; export_member() gives a member's "
+                        "state")  # fmt: skip
+
     # -- members joining and leaving -------------------------------------------------
 
     def admit(self, member: int, config: DQNConfig, seed: int) -> None:

@@ -121,6 +121,10 @@ class ReplayRing:
         for member, capacity in enumerate(capacities):
             self.join(member, int(capacity))
 
+    def __getstate__(self) -> None:
+        raise TypeError("a ReplayRing holds its rings' addresses and cannot be pickled or "
+                        "copied; copy a member's ring (member(k).copy()) instead")  # fmt: skip
+
     def join(self, member: int, capacity: int, ring: Ring | None = None) -> None:
         """Member ``member`` gets a ring: an empty one of ``capacity`` rows, or ``ring``."""
         ring = ring if ring is not None else Ring(capacity, self.obs_dim)

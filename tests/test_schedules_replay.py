@@ -115,3 +115,14 @@ def test_the_compiled_replay_passes_refuse_what_they_would_read_out_of_bounds():
     _add(ring, [0, 1], 1.0)
     with pytest.raises(ValueError, match="not all in the 1 generators given"):
         ring.sample(np.array([0, 1]), 4, Generators.of([np.random.default_rng(0)]))
+
+
+def test_a_replay_ring_refuses_to_be_copied_with_its_addresses():
+    # A copy would draw into the original's rings through the addresses it holds.
+    import copy
+    import pickle
+
+    ring = ReplayRing([4], obs_dim=2)
+    for attempt in (copy.deepcopy, copy.copy, pickle.dumps):
+        with pytest.raises(TypeError, match="cannot be pickled or copied"):
+            attempt(ring)
