@@ -289,12 +289,6 @@ class _Group:
     def rows(self, agents: np.ndarray) -> np.ndarray:
         return np.searchsorted(self.members, agents)
 
-    def greedy(self, obs: np.ndarray) -> np.ndarray:
-        """Greedy actions of all members, ``obs`` in member order: one compiled pass."""
-        from agents.kernels import greedy_actions
-
-        return greedy_actions(self.net.table, self.online, np.ascontiguousarray(obs))
-
     def learn(self, due: np.ndarray, replay: ReplayRing, generators: Generators) -> np.ndarray:
         """One gradient step for each agent in ``due``; returns their TD losses.
 
@@ -551,6 +545,10 @@ _COLUMNS = {
     "loss_count": np.int64,
     "is_diverged": bool,
     "in_group": np.int64,  # its group's number
+    "joined": bool,  # a member now
+    # its group's place in DQNLearner.acting and its row there (agents.kernels.greedy_actions)
+    "group_slot": np.int64,
+    "group_row": np.int64,
     # where compiled draws find its generator (agents.replay.Generators)
     "rng_state": np.uint64,
     "rng_next_double": np.uint64,
@@ -610,6 +608,7 @@ class DQNLearner:
         for name, dtype in _COLUMNS.items():
             setattr(self, name, np.zeros(0, dtype=dtype))
         self.mode_found: bool | None = None  # the thread's flush mode before its first member
+        self._index_groups()
 
     def __getstate__(self) -> None:
         raise TypeError("a DQNLearner holds its members' generator and ring addresses and "
@@ -693,11 +692,12 @@ class DQNLearner:
         settings = dict(train_every=config.train_every,
                         target_every=config.target_update_interval,
                         learn_from=max(config.learning_starts, config.batch_size),
-                        linear=config.epsilon_schedule == "linear", rng_state=state,
+                        linear=config.epsilon_schedule == "linear", joined=True, rng_state=state,
                         rng_next_double=next_double, rng_next_uint32=next_uint32)  # fmt: skip
         for name in _COLUMNS:
             getattr(self, name)[member] = {**settings, **counters}.get(name, 0)
         self.in_group[member] = number
+        self._index_groups()
         self._flush_while_members()
 
     def release(self, members: np.ndarray) -> None:
@@ -711,9 +711,25 @@ class DQNLearner:
             self.replay.leave(k)
             for table in (self.configs, self.rngs, self.schedules):
                 del table[k]
-        for name in ("rng_state", "rng_next_double", "rng_next_uint32"):
+        for name in ("rng_state", "rng_next_double", "rng_next_uint32", "joined"):
             getattr(self, name)[members] = 0  # its generator is gone
+        self._index_groups()
         self._flush_while_members()
+
+    def _index_groups(self) -> None:
+        """``acting``, the table of the groups for the compiled greedy pass, and each
+        member's place in it: remade whenever a membership changes, as a group's
+        arrays are then made anew."""
+        groups, tables, start = [], [], 0
+        for slot, group in enumerate(self.groups.values()):
+            groups.append((group.online.ctypes.data, *group.online.shape, start,
+                           len(group.net.table)))  # fmt: skip
+            tables.append(group.net.table)
+            start += len(group.net.table)
+            self.group_slot[group.members] = slot
+            self.group_row[group.members] = np.arange(len(group.members))
+        layers = np.concatenate(tables) if tables else np.zeros((0, 4), np.int64)
+        self.acting = (np.array(groups, dtype=np.int64).reshape(len(groups), 5), layers)
 
     def _flush_while_members(self, holding: bool | None = None) -> None:
         """Denormals flushed while this learner has members, the thread's mode put
@@ -731,23 +747,30 @@ class DQNLearner:
 
     def act(self, members: np.ndarray, obs: np.ndarray) -> np.ndarray:
         """Epsilon-greedy actions (``members`` ascending); one batched forward pass per group."""
-        from agents.kernels import explore
+        from agents.kernels import explore, greedy_actions
 
         torch.set_flush_denormal(True)  # this tick's arithmetic flushes (see above)
-        groups = list(self.groups.values())
-        if len(groups) == 1 and len(groups[0].members) == len(members):
-            actions = groups[0].greedy(obs)  # every member acts: rows are in member order
-        else:
-            actions = np.zeros(len(members), dtype=np.int64)
-            for group in groups:
-                rows = np.searchsorted(members, group.members)
-                actions[rows] = group.greedy(obs[rows])
+        members, obs = self._checked(members, obs)
+        actions = np.empty(len(members), dtype=np.int64)
+        greedy_actions(members, self.joined, self.group_slot, self.group_row, *self.acting, obs,
+                       actions)  # fmt: skip
         for k in members[self.linear[members]].tolist():
             self.epsilon[k] = self.schedules[k].value(int(self.episodes[k]), int(self.steps[k]))
         # Each member's own generator, one draw a step (two when it explores).
         explore(members, self.rng_state, self.rng_next_double, self.rng_next_uint32,
                 self.epsilon, self.n_actions, actions)  # fmt: skip
         return actions
+
+    def _checked(self, members: np.ndarray, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``members`` and ``obs`` as the compiled passes read them (int64, and float32
+        ``[len(members), obs_dim]``, contiguous), or ValueError: those passes index
+        rows without bounds checks (whether each is a member, they check)."""
+        members = np.asarray(members, dtype=np.int64)
+        obs = np.ascontiguousarray(obs, dtype=np.float32)
+        if obs.shape != (len(members), self.obs_dim):
+            raise ValueError(f"expected observations of shape {(len(members), self.obs_dim)}, "
+                             f"got {obs.shape}")  # fmt: skip
+        return members, obs
 
     @property
     def generators(self) -> Generators:

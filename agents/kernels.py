@@ -251,14 +251,28 @@ def _forward_row(layers: np.ndarray, params: np.ndarray, x: np.ndarray) -> list:
 
 
 @compiled
-def greedy_actions(layers: np.ndarray, params: np.ndarray, obs: np.ndarray) -> np.ndarray:
-    """The greedy action of each agent of a ``[K, P]`` group for its observation
-    ``obs [K, obs_dim]`` (contiguous float32): ``StackedMLP.forward`` and argmax."""
-    actions = np.empty(obs.shape[0], dtype=np.int64)
-    for k in range(obs.shape[0]):
-        q = _forward_row(layers, params[k], obs[k : k + 1])[-1]
-        actions[k] = _row_argmax(q[0])
-    return actions
+def greedy_actions(members: np.ndarray, joined: np.ndarray, slots: np.ndarray,
+                   rows: np.ndarray, groups: np.ndarray, layers: np.ndarray, obs: np.ndarray,
+                   actions: np.ndarray) -> None:  # fmt: skip
+    """The greedy action of each listed member for its observation, into ``actions[i]``
+    (``obs [len(members), obs_dim]``, contiguous float32): ``StackedMLP.forward`` and
+    argmax over the member's own parameter row, every shape group in one call.
+
+    Member k is row ``rows[k]`` of group ``slots[k]``; ``groups[g]`` is (the address
+    of group g's ``[K, P]`` float32 parameters, K, P, the first of its layers in
+    ``layers``, how many), and ``layers`` the groups' ``StackedMLP.table`` one
+    after another. ValueError, before any is computed, if one is not ``joined``."""
+    for i in range(members.size):
+        k = members[i]
+        if k < 0 or k >= joined.size or not joined[k]:
+            raise ValueError("greedy_actions: a member listed is not in the population")
+    for i in range(members.size):
+        k = members[i]
+        group = groups[slots[k]]
+        params = numba.carray(_float32_pointer(np.uint64(group[0])), (group[1], group[2]))
+        table = layers[group[3] : group[3] + group[4]]
+        q = _forward_row(table, params[rows[k]], obs[i : i + 1])[-1]
+        actions[i] = _row_argmax(q[0])
 
 
 @compiled
@@ -440,6 +454,10 @@ def add_rows(agents: np.ndarray, obs: np.ndarray, actions: np.ndarray, rewards: 
     as in :func:`sample_rows`), which then moves on by one, back to 0 at
     ``capacities[k]``; ``sizes[k]`` grows up to the capacity."""
     d = obs.shape[1]
+    for i in range(agents.size):
+        k = agents[i]
+        if k < 0 or k >= ring_rows.size or ring_rows[k] == 0:
+            raise ValueError("add_rows: an agent listed has no ring")
     for i in range(agents.size):
         k = agents[i]
         capacity = capacities[k]

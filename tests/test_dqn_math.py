@@ -247,14 +247,37 @@ def test_the_compiled_gradient_step_is_the_numpy_passes_bit_for_bit(sizes, batch
 
 
 def test_the_compiled_greedy_pass_is_numpys_forward_and_argmax():
-    configs = [make_config("dqn", {}) for _ in range(3)]
-    (group, _), _, _ = _twin_groups((8, 64, 64, 4), 64, configs)
-    group.online[2, -4:] = np.nan  # a diverged member: numpy's argmax takes the first NaN
-    obs = np.random.default_rng(1).standard_normal((50, 3, 8)).astype(np.float32)
-    for tick in obs:
-        expected = group.net.forward(group.online_layers, tick[:, None, :]).argmax(-1)[:, 0]
-        assert group.greedy(tick).tolist() == expected.tolist()
-    assert group.greedy(obs[0])[2] == 0
+    # One call for every shape group: members of two shapes interleaved by id, one
+    # gone, one diverged (numpy's argmax takes the first NaN), ticks where all and
+    # where some act; against each member's own row through StackedMLP.forward.
+    learner = DQNLearner(EnvSpec())
+    shapes = [{"hidden_size": 64}, {"hidden_size": 32, "batch_size": 32}]
+    for k in range(6):
+        learner.admit(k, make_config("dqn", shapes[k % 2]), seed=k)
+    learner.release(np.array([2]))
+    learner.epsilon[:] = 0.0  # greedy: explore draws, but never below 0
+
+    def place(k: int):
+        group = learner.groups[int(learner.in_group[k])]
+        return group, int(np.searchsorted(group.members, k))
+
+    group, row = place(4)
+    group.online[row, -4:] = np.nan
+    rng = np.random.default_rng(1)
+    for members in ([0, 1, 3, 4, 5], [1, 4], [5]) * 5:
+        obs = rng.standard_normal((len(members), 8)).astype(np.float32)
+        expected = []
+        for k, observation in zip(members, obs, strict=True):
+            group, row = place(k)
+            x = np.zeros((len(group.members), 1, 8), dtype=np.float32)
+            x[row, 0] = observation
+            expected.append(int(group.net.forward(group.online_layers, x)[row, 0].argmax()))
+        assert learner.act(np.array(members), obs).tolist() == expected
+    assert learner.act(np.array([4]), obs)[0] == 0  # the diverged member: NaN first
+    with pytest.raises(ValueError, match="not in the population"):
+        learner.act(np.array([1, 2]), np.zeros((2, 8), dtype=np.float32))
+    with pytest.raises(ValueError, match=r"expected observations of shape \(2, 8\)"):
+        learner.act(np.array([1, 3]), np.zeros((2, 7), dtype=np.float32))
 
 
 @pytest.mark.parametrize("n_actions", [1, 2, 3, 4, 7, 2**31 + 1, 3_000_000_000, 2**32])
