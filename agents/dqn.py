@@ -785,6 +785,8 @@ class DQNLearner:
         self.replay.add(members, obs, actions, rewards, next_obs, terminated)
         due, refresh = count_step(members, self.steps, self.train_every, self.target_every,
                                   self.replay.size, self.learn_from)  # fmt: skip
+        if not (due.size or refresh.size):  # most ticks: nothing is due
+            return
         if len(self.groups) == 1:  # every member is in it: no picking
             parts = [(group, due, refresh) for group in self.groups.values()]
         else:
@@ -799,6 +801,10 @@ class DQNLearner:
 
     def _record_losses(self, due: np.ndarray, values: np.ndarray) -> None:
         finite = np.isfinite(values)
+        if finite.all():
+            self.loss_sum[due] += values
+            self.loss_count[due] += 1
+            return
         self.is_diverged[due[~finite]] = True
         self.loss_sum[due[finite]] += values[finite]
         self.loss_count[due[finite]] += 1
@@ -881,9 +887,16 @@ def td_loss(q: np.ndarray, actions: np.ndarray, rewards: np.ndarray, terminated:
 def td_losses(error: np.ndarray, huber: np.ndarray) -> np.ndarray:
     """Each agent's mean loss over its TD errors ``error [K, B]``: squared, or Huber
     (smooth L1, beta 1) where ``huber [K]``."""
-    squared = (error * error).mean(-1)
+    squared = _mean_over_last(error * error)
     if not huber.any():
         return squared
     absolute = np.abs(error)
-    smooth = np.where(absolute < 1.0, 0.5 * error * error, absolute - 0.5).mean(-1)
+    smooth = _mean_over_last(np.where(absolute < 1.0, 0.5 * error * error, absolute - 0.5))
     return np.where(huber, smooth, squared)
+
+
+def _mean_over_last(values: np.ndarray) -> np.ndarray:
+    """``values.mean(-1)``, bit for bit: numpy's own two ufunc calls (the sum, then the
+    division by the count as an ``intp``), without the cost of ``mean``'s wrapper."""
+    total = np.add.reduce(values, axis=-1)
+    return np.true_divide(total, np.intp(values.shape[-1]), out=total, casting="unsafe")

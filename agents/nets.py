@@ -185,6 +185,7 @@ class StackedAdam:
         self.exp_avg = torch.zeros_like(self.params)
         self.exp_avg_sq = torch.zeros_like(self.params)
         self.steps = np.zeros(len(self.lr), dtype=np.int64)
+        self._scalars: tuple[np.float32, np.float32, np.float32, np.float32] | None = None
 
     def keep(self, rows: np.ndarray, params: torch.Tensor, grad: torch.Tensor) -> StackedAdam:
         """This optimizer's state for the agents in ``rows`` only, now driving ``params``
@@ -219,8 +220,10 @@ class StackedAdam:
 
     def scalars(self) -> tuple[np.float32, np.float32, np.float32, np.float32]:
         """1 - beta1, beta2, 1 - beta2 and eps, rounded to float32 as torch's scalars are."""
-        return (np.float32(1 - self.beta1), np.float32(self.beta2),
-                np.float32(1 - self.beta2), np.float32(self.eps))  # fmt: skip
+        if self._scalars is None:  # made once: a gradient step asks for them every time
+            self._scalars = (np.float32(1 - self.beta1), np.float32(self.beta2),
+                             np.float32(1 - self.beta2), np.float32(self.eps))  # fmt: skip
+        return self._scalars
 
     def step(self, active: np.ndarray | None = None) -> None:
         """One Adam update for the agents where ``active`` (bool ``[K]``) is true; all if None.

@@ -111,6 +111,17 @@ def test_td_loss_is_numpys_arithmetic_bit_for_bit():
     assert np.isfinite(loss[:4]).all() and not np.isfinite(loss[4])  # what stops a diverging agent
 
 
+@pytest.mark.parametrize("width", [1, 7, 48, 100, 129, 256])
+def test_the_losses_mean_is_numpys_mean_bit_for_bit(width):
+    from agents.dqn import _mean_over_last
+
+    rng = np.random.default_rng(width)
+    values = rng.standard_normal((6, width)) * 10.0 ** rng.integers(-3, 9, (6, 1))
+    values = values.astype(np.float32)
+    values[5, 0] = np.inf
+    assert _mean_over_last(values).tobytes() == values.mean(-1).tobytes()
+
+
 def _torch_mlp(net: StackedMLP, params: np.ndarray, agent: int) -> torch.nn.Sequential:
     sizes = net.sizes
     layers: list[torch.nn.Module] = []
