@@ -746,7 +746,8 @@ class DQNLearner:
     # -- acting and learning ---------------------------------------------------------
 
     def act(self, members: np.ndarray, obs: np.ndarray) -> np.ndarray:
-        """Epsilon-greedy actions (``members`` ascending); one batched forward pass per group."""
+        """Epsilon-greedy actions (``members`` ascending): one compiled greedy pass over
+        every group's members, then one of the epsilon draws."""
         from agents.kernels import explore, greedy_actions
 
         torch.set_flush_denormal(True)  # this tick's arithmetic flushes (see above)
