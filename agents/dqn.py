@@ -240,7 +240,7 @@ class _Group:
         self.optimizer = StackedAdam(empty, torch.zeros_like(empty), [])
         self.target = empty.clone()
         self.gamma = np.zeros(0, dtype=np.float32)
-        self.tau = torch.zeros((0, 1))
+        self.tau = np.zeros(0, dtype=np.float32)
         self.huber = np.zeros(0, dtype=bool)
         self.double = np.zeros((0, 1), dtype=bool)
         self._bind()
@@ -266,11 +266,11 @@ class _Group:
                                                state.exp_avg, state.exp_avg_sq,
                                                state.adam_steps)  # fmt: skip
         self.target = torch.cat([self.target, state.target])
-        self.tau = torch.cat([self.tau, torch.tensor([[config.tau]], dtype=torch.float32)])
         for name, value, dtype in (("gamma", config.gamma, np.float32),
+                                   ("tau", config.tau, np.float32),
                                    ("huber", config.loss == "huber", bool),
                                    ("double", config.double, bool)):  # fmt: skip
-            column = getattr(self, name)  # gamma and huber [K], double [K, 1]
+            column = getattr(self, name)  # gamma, tau and huber [K], double [K, 1]
             setattr(self, name, np.append(column, np.full((1,) * column.ndim, value, dtype), 0))
         if len(self.members) > 1 and member < self.members[-2]:
             self._take(np.argsort(self.members, kind="stable"))
@@ -347,15 +347,14 @@ class _Group:
             self.optimizer.step(np.isin(self.members, due))
         return per_agent
 
-    @torch.no_grad()
     def update_target(self, agents: np.ndarray) -> None:
-        """Polyak step ``target <- target + tau * (online - target)`` for these agents."""
-        online = self.optimizer.params
-        if len(agents) == len(self.members):
-            self.target.lerp_(online, self.tau)
-            return
-        index = torch.as_tensor(self.rows(agents))
-        self.target[index] = torch.lerp(self.target[index], online[index], self.tau[index])
+        """Polyak step ``target <- target + tau * (online - target)`` for these agents: one
+        compiled pass (``agents.kernels.polyak_rows``), torch's ``lerp_`` bit for bit."""
+        from agents.kernels import polyak_rows
+
+        whole = len(agents) == len(self.members)
+        rows = np.arange(len(self.members)) if whole else self.rows(agents)
+        polyak_rows(self.target_array, self.online, rows, self.tau)
 
     def snapshot(self, agent: int) -> tuple[np.ndarray, dict[str, torch.Tensor]]:
         """Agent ``agent``'s online weights: a ``[1, P]`` copy and a state_dict."""
@@ -373,8 +372,7 @@ class _Group:
         params = self.optimizer.params[keep]
         self.optimizer = self.optimizer.keep(rows, params, torch.zeros_like(params))
         self.target = self.target[keep]
-        self.tau = self.tau[keep]
-        for name in ("gamma", "huber", "double"):
+        for name in ("gamma", "tau", "huber", "double"):
             setattr(self, name, getattr(self, name)[rows])
         self._bind()
 

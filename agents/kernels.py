@@ -468,3 +468,39 @@ def add_rows(agents: np.ndarray, obs: np.ndarray, actions: np.ndarray, rewards: 
         row[2 * d], row[2 * d + 1], row[2 * d + 2] = actions[i], rewards[i], terminated[i]
         positions[k] = (positions[k] + 1) % capacity
         sizes[k] = min(sizes[k] + 1, capacity)
+
+
+@intrinsic
+def _fused_multiply_add(typingctx, a, b, c):
+    """``a * b + c`` in float32, rounded once (LLVM's ``llvm.fma``: the CPU's own
+    fused multiply-add where it has one, an exact emulation where not)."""
+
+    def codegen(context, builder, signature, args):
+        single = ir.FloatType()
+        fma = builder.module.declare_intrinsic("llvm.fma", [single],
+                                               ir.FunctionType(single, [single] * 3))  # fmt: skip
+        return builder.call(fma, args)
+
+    return types.float32(types.float32, types.float32, types.float32), codegen
+
+
+@compiled
+def polyak_rows(target: np.ndarray, online: np.ndarray, rows: np.ndarray,
+                tau: np.ndarray) -> None:  # fmt: skip
+    """``target[k] <- lerp(target[k], online[k], tau[k])`` for each k in ``rows``, in
+    place, as ``torch.Tensor.lerp_`` computes it on the CPU: with ``d = online -
+    target`` in float32, ``fma(tau, d, target)`` where ``|tau| < 0.5``, else
+    ``fma(tau - 1, d, online)``, each rounded once (``tests/test_dqn_math.py``
+    holds it to torch's, bit for bit). ``target`` and ``online`` are ``[K, P]``
+    float32, ``tau`` ``[K]``."""
+    half, one = np.float32(0.5), np.float32(1.0)
+    for i in range(rows.size):
+        k = rows[i]
+        weight, start, end = tau[k], target[k], online[k]
+        if abs(weight) < half:
+            for j in range(start.size):
+                start[j] = _fused_multiply_add(weight, end[j] - start[j], start[j])
+        else:
+            weight = weight - one
+            for j in range(start.size):
+                start[j] = _fused_multiply_add(weight, end[j] - start[j], end[j])

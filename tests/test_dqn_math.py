@@ -319,6 +319,34 @@ def test_compiled_exploration_draws_what_the_generators_own_calls_draw(n_actions
     assert rngs[1].bit_generator.state == np.random.default_rng(41).bit_generator.state
 
 
+@pytest.mark.parametrize("agents, params", [(5, 1476), (3, 4933), (2, 37)])
+def test_the_compiled_polyak_step_is_torchs_lerp_bit_for_bit(agents, params):
+    # agents.kernels.polyak_rows against Tensor.lerp_ (which fuses its multiply-add)
+    # over whole groups and against torch.lerp over some rows, for weights below
+    # 0.5 and at or above it (torch's other formula), the hard copy included.
+    from agents.kernels import polyak_rows
+
+    rng = np.random.default_rng(agents)
+    target = torch.from_numpy(rng.standard_normal((agents, params), dtype=np.float32) * 30)
+    online = torch.from_numpy(rng.standard_normal((agents, params), dtype=np.float32))
+    for taus in ([1e-3, 5e-3, 0.3, 0.5, 0.7], [1.0, 1e-3, 0.05, 0.49, 0.999]):
+        tau = np.array(taus[:agents], dtype=np.float32)
+        expected = target.clone()
+        expected.lerp_(online, torch.from_numpy(tau[:, None]))
+        mine = target.numpy().copy()
+        polyak_rows(mine, online.numpy(), np.arange(agents), tau)
+        assert mine.tobytes() == expected.numpy().tobytes()
+        some = np.arange(0, agents, 2)
+        index = torch.as_tensor(some)
+        expected = target.clone()
+        expected[index] = torch.lerp(
+            target[index], online[index], torch.from_numpy(tau[some, None])
+        )
+        mine = target.numpy().copy()
+        polyak_rows(mine, online.numpy(), some, tau)
+        assert mine.tobytes() == expected.numpy().tobytes()
+
+
 def _adam(net: StackedMLP, initial: torch.Tensor, lrs: list[float]) -> StackedAdam:
     params = initial.clone()
     return StackedAdam(params, torch.zeros_like(params), lrs)
