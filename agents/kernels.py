@@ -354,8 +354,9 @@ def count_step(members: np.ndarray, steps: np.ndarray, train_every: np.ndarray,
 # interface (numpy's documented ``BitGenerator.ctypes``: the address of its state
 # and of its ``next_double`` and ``next_uint32``), so a draw here advances the very
 # state the Python object holds and gives the value ``Generator.random()`` or
-# ``Generator.integers`` gives (``tests/test_schedules_replay.py`` holds them to
-# numpy's, draw for draw). One call per tick or group in place of a Python loop
+# ``Generator.integers`` gives (``tests/test_dqn_math.py`` and
+# ``tests/test_schedules_replay.py`` hold them to numpy's, draw for draw). One
+# call per tick or group in place of a Python loop
 # over the members, where each ``integers`` call cost about 3 us. The addresses
 # come from ``agents.replay.Generators``; the caller keeps the Generator objects,
 # and the arrays whose addresses it hands over, alive and in place.
