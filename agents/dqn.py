@@ -287,6 +287,9 @@ class _Group:
                          int(opt.steps[row]))  # fmt: skip
 
     def rows(self, agents: np.ndarray) -> np.ndarray:
+        """The rows of these members (ascending, each once): all of them where as many."""
+        if len(agents) == len(self.members):
+            return np.arange(len(self.members))
         return np.searchsorted(self.members, agents)
 
     def learn(self, due: np.ndarray, replay: ReplayRing, generators: Generators) -> np.ndarray:
@@ -300,7 +303,7 @@ class _Group:
         from agents.kernels import learn_step
 
         batch = replay.sample(due, self.batch_size, generators)
-        rows = np.arange(len(self.members)) if len(due) == len(self.members) else self.rows(due)
+        rows = self.rows(due)
         error = np.empty((len(due), self.batch_size), dtype=np.float32)
         opt = self.optimizer
         learn_step(self.net.table, self.online, self.target_array, self.grad, *self.moments,
@@ -352,9 +355,7 @@ class _Group:
         compiled pass (``agents.kernels.polyak_rows``), torch's ``lerp_`` bit for bit."""
         from agents.kernels import polyak_rows
 
-        whole = len(agents) == len(self.members)
-        rows = np.arange(len(self.members)) if whole else self.rows(agents)
-        polyak_rows(self.target_array, self.online, rows, self.tau)
+        polyak_rows(self.target_array, self.online, self.rows(agents), self.tau)
 
     def snapshot(self, agent: int) -> tuple[np.ndarray, dict[str, torch.Tensor]]:
         """Agent ``agent``'s online weights: a ``[1, P]`` copy and a state_dict."""
@@ -792,9 +793,10 @@ class DQNLearner:
             due_in, refresh_in = self.in_group[due], self.in_group[refresh]
             parts = [(group, due[due_in == number], refresh[refresh_in == number])
                      for number, group in self.groups.items()]  # fmt: skip
+        generators = self.generators
         for group, learners, refreshed in parts:
             if learners.size:
-                self._record_losses(learners, group.learn(learners, self.replay, self.generators))
+                self._record_losses(learners, group.learn(learners, self.replay, generators))
             if refreshed.size:
                 group.update_target(refreshed)
 

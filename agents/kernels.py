@@ -356,10 +356,10 @@ def count_step(members: np.ndarray, steps: np.ndarray, train_every: np.ndarray,
 # state the Python object holds and gives the value ``Generator.random()`` or
 # ``Generator.integers`` gives (``tests/test_dqn_math.py`` and
 # ``tests/test_schedules_replay.py`` hold them to numpy's, draw for draw). One
-# call per tick or group in place of a Python loop
-# over the members, where each ``integers`` call cost about 3 us. The addresses
-# come from ``agents.replay.Generators``; the caller keeps the Generator objects,
-# and the arrays whose addresses it hands over, alive and in place.
+# call per tick or group in place of a Python loop over the members, where each
+# ``integers`` call cost about 3 us. The addresses come from
+# ``agents.replay.Generators``; the caller keeps the Generator objects, and the
+# arrays whose addresses it hands over, alive and in place.
 
 
 def _c_call(result, llvm_result):
