@@ -43,7 +43,7 @@ ROWS: dict[str, dict[str, Any]] = {
     "k32-h128": {"what": "K=32, hidden 128, batch 128", "agents": 32, "hidden": 128},
     "k32-mix": {"what": "K=32, Gülsøy's space mix (random_dqn slots 0-31)", "agents": 32,
                 "mix": True},
-    "k128-mix": {"what": "K=128, the mix at random_dqn's default population", "agents": 128,
+    "k128-mix": {"what": "K=128, the mix at four times a sweep's population of 32", "agents": 128,
                  "mix": True},
     "k32-mix-tb": {"what": "k32-mix, each agent writing its TensorBoard run as a sweep's do",
                    "agents": 32, "mix": True, "tensorboard": True},
