@@ -235,6 +235,7 @@ def split(row: str, steps: int) -> dict[str, float]:
         setattr(owner, method, wrapper)
 
     timed(wrappers.TimeLimit, "step", "env step (Gymnasium)")
+    timed(wrappers.TimeLimit, "reset", "env reset (Gymnasium)")
     timed(dqn.DQNLearner, "act", "acting (forward + epsilon)")
     timed(ReplayRing, "add", "replay add")
     timed(ReplayRing, "sample", "replay sample")
