@@ -208,19 +208,36 @@ def measure_rounds(rows: list[str], steps: int, rounds: int) -> dict[str, dict[s
             for row, rate in rates.items()}  # fmt: skip
 
 
-def split(row: str, steps: int) -> dict[str, float]:
+def split(row: str, steps: int, stub_env: bool = False) -> dict[str, float]:
     """Microseconds per agent env step spent in each part of a training tick,
-    by wrapping the methods that do each part with timers."""
+    by wrapping the methods that do each part with timers. With ``stub_env``, each
+    env's step hands back a stored observation at once and no episode ends: the
+    learner's parts with no Box2D between them, which shows what the env and the
+    learner cost each other in the caches (the learning's arithmetic is the same:
+    a gradient step every 4 env steps from the same step on)."""
     import collections
+    import itertools
 
     import gymnasium.wrappers.common as wrappers
+    import numpy as np
 
     import agents.dqn as dqn
     import agents.population as population
+    from agents import EnvSpec
     from agents.replay import ReplayRing
 
     warm_up(row)  # before the timers: they would count it
     spent: collections.Counter[str] = collections.Counter()
+    if stub_env:
+        obs_dim = EnvSpec().dims()[0]
+        stored = np.random.default_rng(0).standard_normal((4096, obs_dim)).astype(np.float32)
+        ticks = itertools.count()
+
+        def stub_step(self: Any, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
+            observation = stored[next(ticks) % len(stored)]
+            return observation.copy(), float(observation[0]), False, False, {}
+
+        wrappers.TimeLimit.step = stub_step
 
     def timed(owner: Any, method: str, part: str) -> None:
         inner = getattr(owner, method)
@@ -267,8 +284,14 @@ def main() -> int:
     parser.add_argument("--measure", help=argparse.SUPPRESS)
     parser.add_argument("--profile", metavar="ROW", help="cProfile one row instead")
     parser.add_argument("--split", metavar="ROW", help="time each part of one row instead")
+    parser.add_argument("--stub-env", action="store_true",
+                        help="with --split: each env's step returns a stored observation at "
+                             "once (the learner's parts without the env between them)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=ROOT / "results" / "bench" / "bench.json")
     args = parser.parse_args()
+    if args.stub_env and not args.split:
+        print("bench: error: --stub-env: only with --split ROW", file=sys.stderr)
+        return 2
     if args.measure:
         print(json.dumps(measure(args.measure, args.steps)))
         return 0
@@ -276,9 +299,10 @@ def main() -> int:
         profile(args.profile, args.steps)
         return 0
     if args.split:
-        parts = split(args.split, args.steps)
+        parts = split(args.split, args.steps, args.stub_env)
         whole = parts["whole run"]
-        print(f"\n{args.split}, {args.steps} env steps per agent: us per agent env step\n")
+        stubbed = ", envs stubbed" if args.stub_env else ""
+        print(f"\n{args.split}, {args.steps} env steps per agent{stubbed}: us per agent env step\n")
         print(f"| {'part':<32} | {'us':>6} | {'share':>5} |")
         print(f"|{'-' * 34}|{'-' * 8}|{'-' * 7}|")
         for part, us in sorted(parts.items(), key=lambda item: -item[1]):
