@@ -6,8 +6,8 @@ process (one core), and reports env steps per second summed over the
 population, with its ratio to Stable-Baselines3's DQN at identical
 hyperparameters. Results also go to ``results/bench/bench.json``.
 
-    python bench/run.py [--steps 20000] [--rows sb3,k1,...] [--rounds 1] [--split ROW]
-                        [--profile ROW]
+    python bench/run.py [--steps 20000] [--rows sb3,k1,...] [--rounds 1]
+                        [--split ROW [--stub-env]] [--profile ROW]
 """
 
 from __future__ import annotations
