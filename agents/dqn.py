@@ -293,24 +293,27 @@ class _Group:
         return np.searchsorted(self.members, agents)
 
     def learn(self, due: np.ndarray, replay: ReplayRing, generators: Generators) -> np.ndarray:
-        """One gradient step for each agent in ``due``; returns their TD losses.
+        """One gradient step for each agent in ``due`` (int64, ascending); returns their
+        TD losses.
 
-        One compiled pass for the group (``agents.kernels.learn_step``): each due
-        agent's forward passes, TD errors, backward pass and Adam step, the same
-        arithmetic as :meth:`reference_learn`'s numpy passes. A diverging agent
-        overflows to inf and NaN here without a warning: its non-finite loss is
-        what stops it (``record_losses``)."""
-        from agents.kernels import learn_step
+        One compiled call for the group (``agents.kernels.learn_group``): each due
+        agent's minibatch, Adam step count, forward passes, TD errors, backward pass,
+        Adam step and loss, the same arithmetic as :meth:`reference_learn`'s numpy
+        passes. A diverging agent overflows to inf and NaN here without a warning:
+        its non-finite loss is what stops it (``record_losses``)."""
+        from agents.kernels import learn_group
 
-        batch = replay.sample(due, self.batch_size, generators)
-        rows = self.rows(due)
-        error = np.empty((len(due), self.batch_size), dtype=np.float32)
+        losses = np.empty(len(due), dtype=np.float32)
         opt = self.optimizer
-        learn_step(self.net.table, self.online, self.target_array, self.grad, *self.moments,
-                   rows, batch.rows, batch.obs.shape[-1], self.gamma, self.huber,
-                   self.double[:, 0], *opt.advance(rows), *opt.scalars(), error)  # fmt: skip
-        with np.errstate(over="ignore", invalid="ignore"):
-            return td_losses(error, self.huber[rows])
+        unsampled = learn_group(self.members, due, generators.state, generators.next_uint32,
+                                replay.address, replay.capacity, replay.size, self.net.table,
+                                self.online, self.target_array, self.grad, *self.moments,
+                                self.batch_size, replay.obs_dim, self.gamma, self.huber,
+                                self.double[:, 0], opt.lr, opt.steps, *opt.corrections(),
+                                *opt.scalars(), losses)  # fmt: skip
+        if unsampled >= 0:
+            raise ValueError(replay.sample_problem(due, generators))
+        return losses
 
     def reference_learn(self, due: np.ndarray, replay: ReplayRing,
                         generators: Generators) -> np.ndarray:  # fmt: skip
@@ -780,7 +783,7 @@ class DQNLearner:
 
     def observe(self, members, obs, actions, rewards, next_obs, terminated) -> None:
         """Store the tick's transitions, then the gradient steps and target updates due."""
-        from agents.kernels import count_step
+        from agents.kernels import count_step, record_losses
 
         self.replay.add(members, obs, actions, rewards, next_obs, terminated)
         due, refresh = count_step(members, self.steps, self.train_every, self.target_every,
@@ -796,19 +799,10 @@ class DQNLearner:
         generators = self.generators
         for group, learners, refreshed in parts:
             if learners.size:
-                self._record_losses(learners, group.learn(learners, self.replay, generators))
+                record_losses(learners, group.learn(learners, self.replay, generators),
+                              self.loss_sum, self.loss_count, self.is_diverged)  # fmt: skip
             if refreshed.size:
                 group.update_target(refreshed)
-
-    def _record_losses(self, due: np.ndarray, values: np.ndarray) -> None:
-        finite = np.isfinite(values)
-        if finite.all():
-            self.loss_sum[due] += values
-            self.loss_count[due] += 1
-            return
-        self.is_diverged[due[~finite]] = True
-        self.loss_sum[due[finite]] += values[finite]
-        self.loss_count[due[finite]] += 1
 
     def end_episode(self, member: int) -> float:
         count = self.loss_count[member]

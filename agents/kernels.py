@@ -231,9 +231,10 @@ def _row_argmax(values: np.ndarray) -> int:
 # (NumPy's OpenBLAS): the same kernel for these shapes, so the sums come out as
 # numpy's, bit for bit (``tests/test_dqn_math.py`` holds them to the numpy passes in
 # ``agents.nets``). One call replaces some forty numpy and compiled-pass calls of a
-# gradient step; measured on the idle machine, no run got measurably faster (K=1
-# 1.09x [0.99, 1.19], the K=32 mix 1.01x [0.85, 1.16]): the matmuls and the replay
-# sample are the step (docs/PERFORMANCE.md, "A third pass").
+# gradient step (docs/PERFORMANCE.md, "A third pass"); ``learn_group`` takes in the
+# replay draws, Adam's step counts and the losses too, whose Python around the
+# kernel cost about 60 us a call in a tick's cold caches (docs/PERFORMANCE.md,
+# "The gradient step's Python folded in").
 
 
 @compiled
@@ -276,50 +277,166 @@ def greedy_actions(members: np.ndarray, joined: np.ndarray, slots: np.ndarray,
 
 
 @compiled
-def learn_step(layers, online, target, grad, exp_avg, exp_avg_sq, rows, batch, obs_dim, gamma,
+def learn_group(members, due, states, next_uint32, ring_rows, capacities, sizes, layers, online,
+                target, grad, exp_avg, exp_avg_sq, batch_size, obs_dim, gamma, huber, double,
+                lr, adam_steps, first, second, weight1, beta2, weight2, eps,
+                losses) -> int:  # fmt: skip
+    """One gradient step of DQN for the members ``due`` (ascending, each once) of a shape
+    group, in place, and each one's TD loss into ``losses [len(due)]``: one call per
+    group and tick.
+
+    ``members`` are the group's member ids (its rows, in order); ``online``,
+    ``target``, ``grad`` and the Adam moments are its ``[K, P]`` arrays, and
+    ``gamma``, ``huber``, ``double``, ``lr`` and ``adam_steps`` its columns by row.
+    ``states``, ``next_uint32``, ``ring_rows``, ``capacities`` and ``sizes`` are
+    the generators and replay rings by member id (:func:`sample_rows`); ``first``
+    and ``second`` Adam's bias-correction tables (``agents.nets.bias_corrections``).
+
+    For each due member: its minibatch drawn from its ring by its generator
+    (``ReplayRing.sample``); one more Adam step counted with its step size and
+    bias correction (``StackedAdam.advance``); the online forward pass, the target
+    network's value of the next state (Double DQN: at the online network's
+    argmax), the TD errors and their gradient, the backward pass into its ``grad``
+    row and the Adam step of its row (``agents.dqn._Group.reference_learn``'s numpy
+    passes, in their order); and its loss as ``agents.dqn.td_losses`` gives it.
+    Each member's arithmetic is that of the separate passes and owes nothing to
+    the other rows.
+
+    Returns -1; or, before anything is drawn or changed, the place in ``due`` of
+    the first member that has no generator or no stored transition."""
+    for i in range(due.size):
+        k = due[i]
+        if (k < 0 or k >= states.size or k >= sizes.size or states[k] == 0 or sizes[k] == 0
+                or ring_rows[k] == 0):  # fmt: skip
+            return i
+    rows = np.searchsorted(members, due)
+    batch = np.empty((due.size, batch_size, 2 * obs_dim + 3), dtype=np.float32)
+    sample_rows(due, states, next_uint32, ring_rows, capacities, sizes, batch)
+    error = np.empty(batch_size, dtype=np.float32)
+    for i in range(due.size):
+        k = rows[i]
+        count = adam_steps[k] + 1
+        adam_steps[k] = count
+        step_size = np.float32(lr[k] / first[min(count, first.size - 1)])
+        bias2_sqrt = np.float32(np.sqrt(second[min(count, second.size - 1)]))
+        _learn_row(layers, online[k], target[k], grad[k], exp_avg[k], exp_avg_sq[k], batch[i],
+                   obs_dim, gamma[k], huber[k], double[k], step_size, bias2_sqrt, weight1,
+                   beta2, weight2, eps, error)  # fmt: skip
+        losses[i] = _td_loss(error, huber[k])
+    return -1
+
+
+@compiled
+def _learn_row(layers, online, target, grad, exp_avg, exp_avg_sq, batch, obs_dim, gamma,
                huber, double, step_size, bias2_sqrt, weight1, beta2, weight2, eps,
                error) -> None:  # fmt: skip
-    """One gradient step of DQN for the agents at ``rows`` of a shape group, in place.
-
-    ``online``, ``target``, ``grad`` and the Adam moments are the group's ``[K, P]``
-    arrays; ``batch [D, B, 2 obs_dim + 3]`` is each due agent's minibatch as the
-    replay stores it (``s``, ``s'``, action, reward, terminated); ``gamma``,
-    ``huber`` and ``double`` are per group row, ``step_size`` and ``bias2_sqrt``
-    per due agent (:func:`adam_rows`). For each due agent: the online forward
-    pass, the target network's value of the next state (Double DQN: at the online
-    network's argmax), the TD errors into ``error [D, B]`` and their gradient,
-    the backward pass into its ``grad`` row and the Adam step of its row: the
-    steps of ``agents.dqn._Group``'s numpy reference, in their order, so each
-    agent's arithmetic is that of the separate passes and owes nothing to the
-    other rows."""
+    """:func:`learn_group`'s gradient step for one member: its parameter rows ``[P]``,
+    its minibatch ``batch [B, 2 obs_dim + 3]`` as the replay stores it (``s``,
+    ``s'``, action, reward, terminated), its TD errors into ``error [B]``."""
     last = layers.shape[0] - 1
-    for i in range(rows.size):
-        k = rows[i]
-        obs = np.ascontiguousarray(batch[i, :, :obs_dim])
-        next_obs = np.ascontiguousarray(batch[i, :, obs_dim : 2 * obs_dim])
-        outputs = _forward_row(layers, online[k], obs)
-        q_next = _forward_row(layers, target[k], next_obs)[-1]
-        next_value = np.empty(q_next.shape[0], dtype=np.float32)
-        if double[k]:
-            online_next = _forward_row(layers, online[k], next_obs)[-1]
-            for b in range(q_next.shape[0]):
-                next_value[b] = q_next[b, _row_argmax(online_next[b])]
+    obs = np.ascontiguousarray(batch[:, :obs_dim])
+    next_obs = np.ascontiguousarray(batch[:, obs_dim : 2 * obs_dim])
+    outputs = _forward_row(layers, online, obs)
+    q_next = _forward_row(layers, target, next_obs)[-1]
+    next_value = np.empty(q_next.shape[0], dtype=np.float32)
+    if double:
+        online_next = _forward_row(layers, online, next_obs)[-1]
+        for b in range(q_next.shape[0]):
+            next_value[b] = q_next[b, _row_argmax(online_next[b])]
+    else:
+        for b in range(q_next.shape[0]):
+            next_value[b] = _row_max(q_next[b])
+    g = np.empty_like(outputs[-1])
+    stored = batch[:, 2 * obs_dim :]  # action, reward, terminated
+    _td_rows(outputs[-1], stored[:, 0], stored[:, 1], stored[:, 2], next_value, gamma, huber,
+             error, g)  # fmt: skip
+    for j in range(last, -1, -1):
+        w_off, b_off, fan_in, fan_out = layers[j, 0], layers[j, 1], layers[j, 2], layers[j, 3]
+        np.dot(outputs[j].T, g, grad[w_off:b_off].reshape(fan_in, fan_out))
+        _sum_rows(g, grad[b_off : b_off + fan_out])
+        if j:
+            g = np.dot(g, online[w_off:b_off].reshape(fan_in, fan_out).T)
+            _relu_grad_rows(g, outputs[j])  # through the ReLU of layer j - 1
+    _adam_row(online, grad, exp_avg, exp_avg_sq, step_size, bias2_sqrt, weight1, beta2, weight2,
+              eps)  # fmt: skip
+
+
+@compiled
+def _td_loss(error: np.ndarray, huber: bool) -> np.float32:
+    """The mean loss over TD errors ``error [B]``, as ``agents.dqn.td_losses`` computes
+    it: each squared (or Huber's ``0.5 e e`` below 1 and ``|e| - 0.5`` above, in
+    float32), summed in numpy's order (:func:`_pairwise_sum`), then divided by ``B``
+    in float64 and rounded to float32, as numpy divides by an integer count."""
+    values = np.empty_like(error)
+    half = np.float32(0.5)
+    for b in range(error.size):
+        e = error[b]
+        if huber:
+            absolute = abs(e)
+            values[b] = half * e * e if absolute < np.float32(1.0) else absolute - half
         else:
-            for b in range(q_next.shape[0]):
-                next_value[b] = _row_max(q_next[b])
-        g = np.empty_like(outputs[-1])
-        stored = batch[i, :, 2 * obs_dim :]  # action, reward, terminated
-        _td_rows(outputs[-1], stored[:, 0], stored[:, 1], stored[:, 2], next_value, gamma[k],
-                 huber[k], error[i], g)  # fmt: skip
-        for j in range(last, -1, -1):
-            w_off, b_off, fan_in, fan_out = layers[j, 0], layers[j, 1], layers[j, 2], layers[j, 3]
-            np.dot(outputs[j].T, g, grad[k, w_off:b_off].reshape(fan_in, fan_out))
-            _sum_rows(g, grad[k, b_off : b_off + fan_out])
-            if j:
-                g = np.dot(g, online[k, w_off:b_off].reshape(fan_in, fan_out).T)
-                _relu_grad_rows(g, outputs[j])  # through the ReLU of layer j - 1
-        _adam_row(online[k], grad[k], exp_avg[k], exp_avg_sq[k], step_size[i], bias2_sqrt[i],
-                  weight1, beta2, weight2, eps)  # fmt: skip
+            values[b] = e * e
+    return np.float32(np.float64(np.float32(0.0) + _pairwise_sum(values, 0, values.size))
+                      / values.size)  # fmt: skip
+
+
+@compiled
+def _pairwise_sum(values: np.ndarray, start: int, count: int) -> np.float32:
+    """The float32 sum of ``values[start : start + count]`` in the order numpy's
+    ``add.reduce`` adds a contiguous run: up to 128 values as :func:`_block_sum`
+    does; above, the two halves (the first a multiple of 8) each so, then added
+    (``tests/test_dqn_math.py`` holds it to numpy's, bit for bit). numpy's
+    recursion is a loop over a stack here: numba cannot load a recursive function
+    from its cache (the cached call crashes)."""
+    if count <= 128:
+        return _block_sum(values, start, count)
+    starts, counts = np.empty(64, dtype=np.int64), np.empty(64, dtype=np.int64)
+    stages, lefts = np.zeros(64, dtype=np.int64), np.empty(64, dtype=np.float32)
+    starts[0], counts[0] = start, count
+    top, value = 0, np.float32(0.0)
+    while top >= 0:  # each frame: 0 its left half next, 1 its right, 2 their sum
+        n = counts[top]
+        if n <= 128:
+            value = _block_sum(values, starts[top], n)
+            top -= 1
+            continue
+        half = n // 2
+        half -= half % 8
+        if stages[top] == 2:
+            value = lefts[top] + value
+            top -= 1
+            continue
+        if stages[top] == 1:
+            lefts[top] = value
+        stages[top] += 1
+        left = stages[top] == 1
+        top += 1
+        starts[top] = starts[top - 1] + (0 if left else half)
+        counts[top] = half if left else n - half
+        stages[top] = 0
+    return value
+
+
+@compiled
+def _block_sum(values: np.ndarray, start: int, count: int) -> np.float32:
+    """numpy's float32 sum of up to 128 contiguous values: one by one below 8; else
+    eight running sums of every eighth value, added in pairs, then the rest one
+    by one."""
+    if count < 8:
+        total = np.float32(0.0)
+        for i in range(start, start + count):
+            total += values[i]
+        return total
+    r = values[start : start + 8].copy()
+    i = 8
+    while i < count - count % 8:
+        for j in range(8):
+            r[j] += values[start + i + j]
+        i += 8
+    total = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    for j in range(start + i, start + count):
+        total += values[j]
+    return total
 
 
 @compiled
@@ -346,6 +463,21 @@ def count_step(members: np.ndarray, steps: np.ndarray, train_every: np.ndarray,
             refresh[n_refresh] = k
             n_refresh += 1
     return due[:n_due], refresh[:n_refresh]
+
+
+@compiled
+def record_losses(members: np.ndarray, losses: np.ndarray, loss_sum: np.ndarray,
+                  loss_count: np.ndarray, diverged: np.ndarray) -> None:  # fmt: skip
+    """Each of ``members``' gradient-step loss ``losses[i]`` counted into its episode's
+    ``loss_sum`` (float64) and ``loss_count``, or, where not finite, the member marked
+    ``diverged`` instead (columns by member id)."""
+    for i in range(members.size):
+        k = members[i]
+        if np.isfinite(losses[i]):
+            loss_sum[k] += np.float64(losses[i])
+            loss_count[k] += 1
+        else:
+            diverged[k] = True
 
 
 # -- draws from the members' own numpy generators, in compiled code --------------------

@@ -16,12 +16,13 @@ the matmuls, the bias and ReLU of each layer, the ReLU's gradient and the bias
 gradient are each one compiled pass, as is Adam over the whole memory
 (``agents.kernels``), each numpy's arithmetic bit for bit but Adam's. Training
 runs a shape group's whole gradient step, and its greedy acting, as one
-compiled pass each (``agents.kernels.learn_step``, ``greedy_actions``); the
+compiled pass each (``agents.kernels.learn_group``, ``greedy_actions``); the
 passes here are what those are held to, bit for bit, and what evaluation runs.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -158,6 +159,27 @@ class StackedMLP:
         return row.unsqueeze(0)
 
 
+@functools.cache
+def bias_corrections(beta: float) -> np.ndarray:
+    """``1 - beta ** step`` for ``step`` = 0, 1, ... as numpy computes it (float64), up
+    to the first step from which it is 1.0 exactly: the table's last entry, which
+    stands for every later step.
+
+    A table, so that compiled code (``agents.kernels.learn_group``) takes numpy's
+    own values: numpy's ``power`` is not libm's ``pow`` on every machine (on an
+    AVX-512 core, 37,437 of the first 2M powers of 0.999 differ from libm's in
+    the last bit), and a compiled ``pow`` would move an Adam step by a bit now
+    and then. From the last step on, ``beta ** step`` is below 2**-60, far under
+    the 2**-54 at which ``1 - beta ** step`` rounds to 1.0 (``tests/test_dqn_math.py``
+    holds the table to the formula over millions of steps)."""
+    if not 0.0 <= beta < 1.0:
+        raise ValueError(f"Adam's beta: expected a number in [0, 1), got {beta!r}")
+    last = 1 if beta == 0.0 else math.ceil(-60 * math.log(2) / math.log(beta))
+    table = 1 - beta ** np.arange(last + 1, dtype=np.int64)
+    table.setflags(write=False)
+    return table
+
+
 class StackedAdam:
     """Adam over a ``[K, P]`` parameter tensor with a learning rate per agent.
 
@@ -167,7 +189,8 @@ class StackedAdam:
     agents that are not due for an update are untouched. The arithmetic is
     ``torch.optim.Adam``'s, in one compiled pass over the arrays (eight torch
     ops over the whole ``[K, P]`` arrays cost a quarter of all learning time in
-    a profile, issue 20); the per-agent bias corrections are computed in numpy.
+    a profile, issue 20); the per-agent bias corrections come from numpy's
+    (:func:`bias_corrections`).
     """
 
     def __init__(
@@ -210,13 +233,19 @@ class StackedAdam:
     def advance(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Count one more step for the agents at ``rows`` and return their step sizes
         (lr over the first bias correction) and the square roots of their second
-        bias corrections, float32, for :func:`agents.kernels.adam_rows` (or a pass
-        that ends in it, ``agents.kernels.learn_step``)."""
+        bias corrections, float32, for :func:`agents.kernels.adam_rows`.
+        ``agents.kernels.learn_group`` computes the same from the same tables."""
         self.steps[rows] += 1
+        first, second = self.corrections()
         steps = self.steps[rows]
-        step_size = (self.lr[rows] / (1 - self.beta1**steps)).astype(np.float32)
-        bias2_sqrt = np.sqrt(1 - self.beta2**steps).astype(np.float32)
+        step_size = (self.lr[rows] / first[np.minimum(steps, len(first) - 1)]).astype(np.float32)
+        bias2_sqrt = np.sqrt(second[np.minimum(steps, len(second) - 1)]).astype(np.float32)
         return step_size, bias2_sqrt
+
+    def corrections(self) -> tuple[np.ndarray, np.ndarray]:
+        """The bias corrections ``1 - beta ** step`` of both moments, by step
+        (:func:`bias_corrections`; the last entry stands for every later step)."""
+        return bias_corrections(self.beta1), bias_corrections(self.beta2)
 
     def scalars(self) -> tuple[np.float32, np.float32, np.float32, np.float32]:
         """1 - beta1, beta2, 1 - beta2 and eps, rounded to float32 as torch's scalars are."""

@@ -178,6 +178,22 @@ class ReplayRing:
                                  f"{values.shape}")  # fmt: skip
         add_rows(agents, *columns, self.address, self.capacity, self.position, self.size)
 
+    def sample_problem(self, agents: np.ndarray, generators: Generators) -> str | None:
+        """Why these members cannot be sampled (one has no ring, no stored transition or
+        no generator), or None: the rule ``sample`` and ``agents.kernels.learn_group``
+        both keep."""
+        agents = np.asarray(agents, dtype=np.int64)
+        if len(agents) and not 0 <= agents.min() <= agents.max() < len(self.size):
+            return f"replay sample: agents {agents.tolist()} do not all have a ring"
+        stored = self.size[agents]
+        if not stored.all():
+            return f"agent {agents[stored == 0][0]} has an empty replay buffer"
+        given = generators.state
+        if len(agents) and (agents.max() >= len(given) or not given[agents].all()):
+            return (f"replay sample: agents {agents.tolist()} are not all in the "
+                    f"{len(given)} generators given")  # fmt: skip
+        return None
+
     def sample(self, agents: np.ndarray, batch_size: int, generators: Generators) -> Batch:
         """``batch_size`` uniform draws (with replacement) from each listed member's ring,
         by its own generator (``generators``, by member id): for each, what
@@ -186,12 +202,9 @@ class ReplayRing:
         from agents.kernels import sample_rows
 
         agents = np.asarray(agents, dtype=np.int64)
-        stored = self.size[agents]
-        if not stored.all():
-            raise ValueError(f"agent {agents[stored == 0][0]} has an empty replay buffer")
-        if len(agents) and not 0 <= agents.min() <= agents.max() < len(generators.state):
-            raise ValueError(f"replay sample: agents {agents.tolist()} are not all in the "
-                             f"{len(generators.state)} generators given")  # fmt: skip
+        problem = self.sample_problem(agents, generators)
+        if problem:
+            raise ValueError(problem)
         d = self.obs_dim
         rows = np.empty((len(agents), batch_size, 2 * d + 3), dtype=np.float32)
         sample_rows(agents, generators.state, generators.next_uint32, self.address,

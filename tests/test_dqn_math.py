@@ -122,6 +122,62 @@ def test_the_losses_mean_is_numpys_mean_bit_for_bit(width):
     assert _mean_over_last(values).tobytes() == values.mean(-1).tobytes()
 
 
+@pytest.mark.parametrize("width", [1, 7, 8, 64, 127, 128, 129, 136, 1000, 4097, 100_003])
+def test_the_compiled_loss_is_td_losses_bit_for_bit(width):
+    # agents.kernels._td_loss (inside the compiled gradient step) against the numpy
+    # losses it stands for: both losses, widths on both sides of numpy's blocks of 8
+    # and 128 and its halving above 128, values over twelve orders of magnitude.
+    from agents.dqn import td_losses
+    from agents.kernels import _td_loss
+
+    rng = np.random.default_rng(width)
+    error = rng.standard_normal((4, width)) * 10.0 ** rng.integers(-6, 6, (4, 1))
+    error = error.astype(np.float32)
+    error[3, 0] = np.nan
+    huber = np.array([False, True, False, True])
+    with np.errstate(invalid="ignore"):
+        expected = td_losses(error, huber)
+    ours = np.array([_td_loss(row, flag) for row, flag in zip(error, huber, strict=True)],
+                    dtype=np.float32)  # fmt: skip
+    assert ours.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("beta", [0.9, 0.999, 0.5, 0.0])
+def test_adams_bias_correction_table_is_numpys_formula(beta):
+    # The compiled step reads 1 - beta ** step from a table, its last entry standing
+    # for every later step: against numpy's formula over millions of steps.
+    from agents.nets import bias_corrections
+
+    table = bias_corrections(beta)
+    steps = np.arange(3_000_000, dtype=np.int64)
+    expected = 1 - beta**steps
+    assert table[np.minimum(steps, len(table) - 1)].tobytes() == expected.tobytes()
+    assert len(table) < 50_000 and not table.flags.writeable
+    with pytest.raises(ValueError, match=r"Adam's beta: expected a number in \[0, 1\), got 1.0"):
+        bias_corrections(1.0)
+
+
+def test_a_gradient_step_refuses_a_member_it_cannot_sample_and_changes_nothing():
+    # learn_group checks every due member before it draws or changes anything: a
+    # ring emptied (a member's place reused before it stored anything) is refused
+    # with ReplayRing.sample's own message.
+    sizes, configs = (8, 32, 32, 4), [make_config("dqn", {"batch_size": 8})] * 3
+    (group, _), replay, (rngs, _) = _twin_groups(sizes, 8, configs)
+    generators = Generators.of(rngs[:3])
+    replay.size[2] = 0
+    states = [rng.bit_generator.state for rng in rngs]
+    before = [group.online.copy(), group.optimizer.steps.copy()]
+    with pytest.raises(ValueError, match="agent 2 has an empty replay buffer"):
+        group.learn(np.array([0, 2]), replay, generators)
+    with pytest.raises(ValueError, match="not all in the 1 generators given"):
+        group.learn(np.array([0, 1]), replay, Generators.of(rngs[:1]))
+    assert group.online.tobytes() == before[0].tobytes()
+    assert group.optimizer.steps.tolist() == before[1].tolist() == [0, 0, 0]
+    assert [rng.bit_generator.state for rng in rngs] == states  # nothing drawn
+    assert np.isfinite(group.learn(np.array([0, 1]), replay, generators)).all()
+    assert group.optimizer.steps.tolist() == [1, 1, 0]
+
+
 def _torch_mlp(net: StackedMLP, params: np.ndarray, agent: int) -> torch.nn.Sequential:
     sizes = net.sizes
     layers: list[torch.nn.Module] = []
