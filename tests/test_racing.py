@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import signal
 import subprocess
 from pathlib import Path
@@ -160,7 +161,10 @@ def test_a_race_drops_some_early_gives_others_more_and_confirms_the_winner(race,
 
 def test_a_killed_race_resumes_each_run_once_and_ends(tmp_path):
     # The shipped race with 40 episodes per evaluation: a run of round 2 takes about
-    # a second, so the kill lands while round 2 trains.
+    # a second, so the kill mostly lands while round 2 trains (7 times in 7 alone, but
+    # once in a whole suite's load not). Where it lands just as the last run that was
+    # training ends, nothing is left running: the sweep is then started afresh and
+    # killed again, as the test is of the runs a kill cuts.
     text = (Path(__file__).parent.parent / "search_spaces" / "smoke_race.yaml").read_text()
     path = tmp_path / "smoke_race.yaml"
     path.write_text(text.replace("\neval_episodes: 3\n", "\neval_episodes: 40\n"))
@@ -168,8 +172,6 @@ def test_a_killed_race_resumes_each_run_once_and_ends(tmp_path):
     folder = results / "smoke_race"
     command = [SWEEPER, "run", str(path), "--results", str(results), "--workers", "2",
                "--side-by-side", "1"]  # fmt: skip
-    process = subprocess.Popen(command, env=run_env(), start_new_session=True, text=True,
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
 
     def round_two_runs() -> bool:
         if not (folder / "journal.log").exists():
@@ -181,11 +183,19 @@ def test_a_killed_race_resumes_each_run_once_and_ends(tmp_path):
         return any(t.user_attrs.get("round") == 2 and t.state == TrialState.RUNNING
                    for t in trials)  # fmt: skip
 
-    wait_for(round_two_runs, process, timeout=180)
-    os.killpg(process.pid, signal.SIGKILL)  # driver and workers at once: a power cut
-    process.communicate(timeout=30)
-    trials = trials_of(folder, "smoke_race", RERUNS)
-    assert not racing.standing(trials, load_space(str(path))).over  # cut mid-race
+    for _ in range(5):
+        shutil.rmtree(results, ignore_errors=True)
+        process = subprocess.Popen(command, env=run_env(), start_new_session=True, text=True,
+                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+        wait_for(round_two_runs, process, timeout=180)
+        os.killpg(process.pid, signal.SIGKILL)  # driver and workers at once: a power cut
+        process.communicate(timeout=30)
+        cut = trials_of(folder, "smoke_race", RERUNS)
+        if any(t.state == TrialState.RUNNING for t in cut):
+            break
+    else:
+        pytest.fail("five kills in a row landed where no run was training")
+    assert not racing.standing(cut, load_space(str(path))).over  # cut mid-race
     done = subprocess.run(command, env=run_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "recovered" in done.stdout  # the runs the kill left running, queued again
