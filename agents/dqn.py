@@ -720,8 +720,8 @@ class DQNLearner:
 
     def _index_groups(self) -> None:
         """``acting``, the table of the groups for the compiled greedy pass, and each
-        member's place in it: remade whenever a membership changes, as a group's
-        arrays are then made anew."""
+        member's place in it (and whether a member's epsilon is linear in its steps):
+        remade whenever a membership changes, as a group's arrays are then made anew."""
         groups, tables, start = [], [], 0
         for slot, group in enumerate(self.groups.values()):
             groups.append((group.online.ctypes.data, *group.online.shape, start,
@@ -732,6 +732,7 @@ class DQNLearner:
             self.group_row[group.members] = np.arange(len(group.members))
         layers = np.concatenate(tables) if tables else np.zeros((0, 4), np.int64)
         self.acting = (np.array(groups, dtype=np.int64).reshape(len(groups), 5), layers)
+        self.any_linear = bool((self.linear & self.joined).any())  # whether act updates epsilons
 
     def _flush_while_members(self, holding: bool | None = None) -> None:
         """Denormals flushed while this learner has members, the thread's mode put
@@ -757,8 +758,10 @@ class DQNLearner:
         actions = np.empty(len(members), dtype=np.int64)
         greedy_actions(members, self.joined, self.group_slot, self.group_row, *self.acting, obs,
                        actions)  # fmt: skip
-        for k in members[self.linear[members]].tolist():
-            self.epsilon[k] = self.schedules[k].value(int(self.episodes[k]), int(self.steps[k]))
+        if self.any_linear:
+            for k in members[self.linear[members]].tolist():
+                self.epsilon[k] = self.schedules[k].value(int(self.episodes[k]),
+                                                          int(self.steps[k]))  # fmt: skip
         # Each member's own generator, one draw a step (two when it explores).
         explore(members, self.rng_state, self.rng_next_double, self.rng_next_uint32,
                 self.epsilon, self.n_actions, actions)  # fmt: skip

@@ -171,11 +171,11 @@ class ReplayRing:
         count, d = len(agents), self.obs_dim
         columns = [np.ascontiguousarray(values, dtype=np.float32)
                    for values in (obs, actions, rewards, next_obs, terminated)]  # fmt: skip
-        for values, shape in zip(columns, ((count, d), (count,), (count,), (count, d), (count,)),
-                                 strict=True):  # fmt: skip
-            if values.shape != shape:
-                raise ValueError(f"replay add: expected an array of shape {shape}, got "
-                                 f"{values.shape}")  # fmt: skip
+        shapes = ((count, d), (count,), (count,), (count, d), (count,))
+        if tuple(values.shape for values in columns) != shapes:
+            shape, got = next((shape, values.shape) for values, shape in
+                              zip(columns, shapes, strict=True) if values.shape != shape)  # fmt: skip
+            raise ValueError(f"replay add: expected an array of shape {shape}, got {got}")
         add_rows(agents, *columns, self.address, self.capacity, self.position, self.size)
 
     def sample_problem(self, agents: np.ndarray, generators: Generators) -> str | None:
