@@ -173,8 +173,9 @@ class ReplayRing:
                    for values in (obs, actions, rewards, next_obs, terminated)]  # fmt: skip
         shapes = ((count, d), (count,), (count,), (count, d), (count,))
         if tuple(values.shape for values in columns) != shapes:
-            shape, got = next((shape, values.shape) for values, shape in
-                              zip(columns, shapes, strict=True) if values.shape != shape)  # fmt: skip
+            shape, got = next((shape, values.shape)
+                              for values, shape in zip(columns, shapes, strict=True)
+                              if values.shape != shape)  # fmt: skip
             raise ValueError(f"replay add: expected an array of shape {shape}, got {got}")
         add_rows(agents, *columns, self.address, self.capacity, self.position, self.size)
 
