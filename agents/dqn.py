@@ -312,7 +312,10 @@ class _Group:
                                 self.double[:, 0], opt.lr, opt.steps, *opt.corrections(),
                                 *opt.scalars(), losses)  # fmt: skip
         if unsampled >= 0:
-            raise ValueError(replay.sample_problem(due, generators))
+            raise ValueError(
+                replay.sample_problem(due, generators)
+                or f"replay sample: member {due[unsampled]} cannot be sampled"
+            )
         return losses
 
     def reference_learn(self, due: np.ndarray, replay: ReplayRing,

@@ -162,16 +162,16 @@ class StackedMLP:
 @functools.cache
 def bias_corrections(beta: float) -> np.ndarray:
     """``1 - beta ** step`` for ``step`` = 0, 1, ... as numpy computes it (float64), up
-    to the first step from which it is 1.0 exactly: the table's last entry, which
-    stands for every later step.
+    to the first step at which ``beta ** step`` is below 2**-60: from there on the
+    formula gives 1.0 exactly (it rounds to 1.0 below 2**-54), so the last entry
+    stands for every later step (``tests/test_dqn_math.py`` holds the table to the
+    formula over millions of steps).
 
     A table, so that compiled code (``agents.kernels.learn_group``) takes numpy's
-    own values: numpy's ``power`` is not libm's ``pow`` on every machine (on an
-    AVX-512 core, 37,437 of the first 2M powers of 0.999 differ from libm's in
-    the last bit), and a compiled ``pow`` would move an Adam step by a bit now
-    and then. From the last step on, ``beta ** step`` is below 2**-60, far under
-    the 2**-54 at which ``1 - beta ** step`` rounds to 1.0 (``tests/test_dqn_math.py``
-    holds the table to the formula over millions of steps)."""
+    own values: numpy's ``power`` is not libm's ``pow`` everywhere (on a Zen 5
+    core, 37,437 of the first 2M powers of 0.999 differ from the ``pow`` numba
+    calls in the last bit), and a compiled ``pow`` would move an Adam step by a
+    bit now and then."""
     if not 0.0 <= beta < 1.0:
         raise ValueError(f"Adam's beta: expected a number in [0, 1), got {beta!r}")
     last = 1 if beta == 0.0 else math.ceil(-60 * math.log(2) / math.log(beta))
