@@ -312,10 +312,10 @@ class _Group:
                                 self.double[:, 0], opt.lr, opt.steps, *opt.corrections(),
                                 *opt.scalars(), losses)  # fmt: skip
         if unsampled >= 0:
-            raise ValueError(
-                replay.sample_problem(due, generators)
-                or f"replay sample: member {due[unsampled]} cannot be sampled"
-            )
+            stray = due[unsampled]
+            if stray not in self.members:
+                raise ValueError(f"member {stray} is not in this shape group")
+            raise ValueError(replay.sample_problem(due, generators))
         return losses
 
     def reference_learn(self, due: np.ndarray, replay: ReplayRing,

@@ -303,13 +303,15 @@ def learn_group(members, due, states, next_uint32, ring_rows, capacities, sizes,
     the other rows.
 
     Returns -1; or, before anything is drawn or changed, the place in ``due`` of
-    the first member that has no generator or no stored transition."""
+    the first member that is not in the group or has no generator or no stored
+    transition."""
+    rows = np.searchsorted(members, due)
     for i in range(due.size):
         k = due[i]
-        if (k < 0 or k >= states.size or k >= sizes.size or states[k] == 0 or sizes[k] == 0
+        if (rows[i] >= members.size or members[rows[i]] != k or k >= states.size
+                or k >= sizes.size or states[k] == 0 or sizes[k] == 0
                 or ring_rows[k] == 0):  # fmt: skip
             return i
-    rows = np.searchsorted(members, due)
     batch = np.empty((due.size, batch_size, 2 * obs_dim + 3), dtype=np.float32)
     sample_rows(due, states, next_uint32, ring_rows, capacities, sizes, batch)
     error = np.empty(batch_size, dtype=np.float32)

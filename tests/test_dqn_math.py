@@ -160,7 +160,7 @@ def test_adams_bias_correction_table_is_numpys_formula(beta):
 def test_a_gradient_step_refuses_a_member_it_cannot_sample_and_changes_nothing():
     # learn_group checks every due member before it draws or changes anything: a
     # ring emptied (a member's place reused before it stored anything) is refused
-    # with ReplayRing.sample's own message.
+    # with ReplayRing.sample's own message, and so is a member of another group.
     sizes, configs = (8, 32, 32, 4), [make_config("dqn", {"batch_size": 8})] * 3
     (group, _), replay, (rngs, _) = _twin_groups(sizes, 8, configs)
     generators = Generators.of(rngs[:3])
@@ -171,6 +171,8 @@ def test_a_gradient_step_refuses_a_member_it_cannot_sample_and_changes_nothing()
         group.learn(np.array([0, 2]), replay, generators)
     with pytest.raises(ValueError, match="not all in the 1 generators given"):
         group.learn(np.array([0, 1]), replay, Generators.of(rngs[:1]))
+    with pytest.raises(ValueError, match="member 3 is not in this shape group"):
+        group.learn(np.array([0, 3]), replay, generators)  # its row would be past the last
     assert group.online.tobytes() == before[0].tobytes()
     assert group.optimizer.steps.tolist() == before[1].tolist() == [0, 0, 0]
     assert [rng.bit_generator.state for rng in rngs] == states  # nothing drawn
