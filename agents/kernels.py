@@ -378,8 +378,9 @@ def _td_loss(error: np.ndarray, huber: bool) -> np.float32:
             values[b] = half * e * e if absolute < np.float32(1.0) else absolute - half
         else:
             values[b] = e * e
-    return np.float32(np.float64(np.float32(0.0) + _pairwise_sum(values, 0, values.size))
-                      / values.size)  # fmt: skip
+    # numpy's reduce starts from add's identity, 0: the sum is 0 + the pairwise sum
+    total = np.float32(0.0) + _pairwise_sum(values, 0, values.size)
+    return np.float32(np.float64(total) / values.size)
 
 
 @compiled
